@@ -1,0 +1,71 @@
+"""Config loading: presets, `base:` inheritance, errors naming the key's path, resolved-config round trip."""
+
+import dataclasses
+
+import pytest
+
+from neds_slam.configs import ConfigError, DepthErrorMode, SlamConfig, dump_yaml, load_config, preset_names
+
+
+def test_every_preset_loads():
+    """Each shipped preset resolves to a SlamConfig with its own name."""
+    names = preset_names()
+    assert {"synthetic", "replica", "tum", "scannet"} <= set(names)
+    for name in names:
+        config = load_config(name)
+        assert isinstance(config, SlamConfig) and config.name == name
+
+
+def test_replica_preset_has_the_papers_settings():
+    """The Replica preset carries the paper's iteration counts and learning rates."""
+    config = load_config("replica")
+    assert (config.tracking.iterations, config.mapping.iterations) == (60, 40)
+    assert config.tracking.lr_rotation == config.tracking.lr_translation == 0.0005
+    assert config.mapping.lr.colors == 0.005
+    assert load_config("scannet").mapping.lr.colors == 0.001
+
+
+def test_base_inheritance_overrides_key_by_key(tmp_path):
+    """A user file with `base: replica` overrides only the keys it names, even inside nested sections."""
+    path = tmp_path / "mine.yaml"
+    path.write_text("base: replica\nname: mine\nmapping:\n  lr:\n    colors: 0.01\n")
+    config = load_config(path)
+    assert config.mapping.lr.colors == 0.01
+    assert config.mapping.lr.log_radii == 0.005 and config.mapping.iterations == 40
+
+
+def test_unknown_key_is_reported_with_its_path(tmp_path):
+    """A misspelt nested key raises ConfigError naming its dotted path."""
+    path = tmp_path / "bad.yaml"
+    path.write_text("base: synthetic\nmapping:\n  lr:\n    colours: 0.01\n")
+    with pytest.raises(ConfigError, match=r"mapping\.lr\.colours"):
+        load_config(path)
+
+
+def test_bad_type_is_reported_with_its_path():
+    """A value of the wrong type raises ConfigError naming the key's path and the expected type."""
+    with pytest.raises(ConfigError, match=r"tracking\.iterations: expected an int"):
+        load_config("replica", overrides={"tracking": {"iterations": "sixty"}})
+    with pytest.raises(ConfigError, match=r"dataset\.stop: expected an int"):
+        load_config("replica", overrides={"dataset": {"stop": 2.5}})
+    with pytest.raises(ConfigError, match=r"densify\.depth_error_mode"):
+        load_config("replica", overrides={"densify": {"depth_error_mode": "sometimes"}})
+
+
+def test_base_cycle_is_an_error(tmp_path):
+    """Two files naming each other as base raise ConfigError instead of recursing forever."""
+    (tmp_path / "a.yaml").write_text("base: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\n")
+    with pytest.raises(ConfigError, match="cycle"):
+        load_config(tmp_path / "a.yaml")
+
+
+def test_resolved_config_round_trips(tmp_path):
+    """The saved resolved config loads back to an equal SlamConfig, and configs are frozen."""
+    config = load_config("synthetic", overrides={"densify": {"depth_error_mode": "absolute"}})
+    assert config.densify.depth_error_mode is DepthErrorMode.ABSOLUTE
+    path = tmp_path / "config.yaml"
+    path.write_text(dump_yaml(config))
+    assert load_config(path) == config
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.tracking.iterations = 3
