@@ -1,0 +1,17 @@
+"""wsplat: differentiable Gaussian splatting in NVIDIA Warp, on CUDA and CPU, with a PyTorch bridge.
+
+    import wsplat
+    out = wsplat.render(means, opacities, colors, camera_from_world, K, width, height, radii=radii)
+
+See docs/wsplat.md for the conventions and the exact rendering rules.
+"""
+
+import warp as _wp
+
+_wp.config.quiet = True
+
+from .render import render  # noqa: E402
+from .types import RenderOutput  # noqa: E402
+
+__all__ = ["render", "RenderOutput"]
+__version__ = "0.1.0"

@@ -1,0 +1,1 @@
+"""Warp kernels of the renderer. Only @wp.func / @wp.kernel / @wp.struct live here; no torch."""

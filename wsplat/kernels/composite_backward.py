@@ -1,0 +1,110 @@
+"""Hand-written back-to-front backward of the compositing pass.
+
+Warp cannot differentiate the forward's dynamic loop with its running product, so this kernel walks
+each pixel's list from its last contributor back to the first, recovering the transmittance by
+division (alpha <= 0.99 keeps that stable) and the colour behind each Gaussian as a running sum.
+"""
+
+import functools
+
+import warp as wp
+
+from .channels import channel_vector
+from .constants import ALPHA_MAX, ALPHA_MIN, S_CUTOFF, TILE_SIZE
+from .geometry import gaussian_alpha, quadratic_form
+
+
+@functools.cache
+def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
+    """The compositing backward kernel for `num_channels` channels."""
+    Channels = channel_vector(num_channels)
+
+    def composite_tiles_backward(
+        ranges: wp.array2d(dtype=wp.int32),
+        sorted_ids: wp.array(dtype=wp.int32),
+        means2d: wp.array(dtype=wp.vec2),
+        conics: wp.array(dtype=wp.vec3),
+        depths: wp.array(dtype=float),
+        opacities: wp.array(dtype=float),
+        channels: wp.array(dtype=Channels),
+        background: wp.array(dtype=Channels),
+        final_transmittance: wp.array(dtype=float),
+        last_index: wp.array(dtype=wp.int32),
+        adj_out_channels: wp.array(dtype=Channels),
+        adj_out_depth: wp.array(dtype=float),
+        adj_out_alpha: wp.array(dtype=float),
+        num_gaussians: int,
+        width: int,
+        height: int,
+        tiles_x: int,
+        tiles_per_camera: int,
+        adj_means2d: wp.array(dtype=wp.vec2),
+        adj_conics: wp.array(dtype=wp.vec3),
+        adj_depths: wp.array(dtype=float),
+        adj_opacities: wp.array(dtype=float),
+        adj_channels: wp.array(dtype=Channels),
+    ):
+        camera_tile, lane = wp.tid()
+        c = camera_tile / tiles_per_camera
+        tile = camera_tile - c * tiles_per_camera
+        ty = tile / tiles_x
+        tx = tile - ty * tiles_x
+        px = tx * TILE_SIZE + lane % TILE_SIZE
+        py = ty * TILE_SIZE + lane / TILE_SIZE
+        if px >= width or py >= height:
+            return
+        pixel = (c * height + py) * width + px
+        fx = float(px)
+        fy = float(py)
+        start = ranges[camera_tile, 0]
+        t_final = final_transmittance[pixel]
+        transmittance = t_final
+        adj_c = adj_out_channels[pixel]
+        adj_d = adj_out_depth[pixel]
+        adj_a = adj_out_alpha[pixel]
+        adj_background = wp.dot(background[0], adj_c)
+        behind_c = Channels()
+        behind_d = float(0.0)
+        prev_alpha = float(0.0)
+        prev_c = Channels()
+        prev_d = float(0.0)
+        for step in range(last_index[pixel] - start + 1):
+            k = last_index[pixel] - step
+            ci = sorted_ids[k]
+            g = ci - c * num_gaussians
+            mean = means2d[ci]
+            conic = conics[ci]
+            dx = fx - mean[0]
+            dy = fy - mean[1]
+            s = quadratic_form(conic, dx, dy)
+            if s > S_CUTOFF:
+                continue
+            opacity = opacities[g]
+            alpha = gaussian_alpha(opacity, s)
+            if alpha < ALPHA_MIN:
+                continue
+            one_minus = 1.0 - alpha
+            transmittance = transmittance / one_minus
+            weight = alpha * transmittance
+            color = channels[g]
+            z = depths[ci]
+            wp.atomic_add(adj_channels, g, weight * adj_c)
+            wp.atomic_add(adj_depths, ci, weight * adj_d)
+            # What lies behind Gaussian k, as seen through it (background excluded; handled below).
+            behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
+            behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
+            prev_alpha = alpha
+            prev_c = color
+            prev_d = z
+            adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
+            adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
+            raw = opacity * wp.exp(-s)
+            if raw < ALPHA_MAX:
+                wp.atomic_add(adj_opacities, g, adj_alpha * wp.exp(-s))
+                adj_s = -adj_alpha * alpha
+                wp.atomic_add(
+                    adj_means2d, ci, wp.vec2(-adj_s * (conic[0] * dx + conic[1] * dy), -adj_s * (conic[1] * dx + conic[2] * dy))
+                )
+                wp.atomic_add(adj_conics, ci, wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy))
+
+    return wp.kernel(composite_tiles_backward, enable_backward=False, module="unique")

@@ -1,0 +1,334 @@
+"""The launch sequence of one render and of its backward, over Warp views of torch-allocated buffers.
+
+Every buffer is a torch tensor sized from the counts of this render (Gaussians, cameras, pixels,
+tile-Gaussian intersections) and handed to Warp zero-copy through `wp.from_torch`, so torch's caching
+allocator reuses the memory between calls without a device allocation, and a render whose backward is
+still pending keeps its own buffers alive (mapping renders several views before one backward).
+The only host read is the intersection count that sizes the sort buffers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import warp as wp
+
+from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_counts
+from .kernels.channels import channel_vector
+from .kernels.composite import composite_tiles_kernel
+from .kernels.composite_backward import composite_tiles_backward_kernel
+from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
+from .kernels.projection import project_gaussians, project_gaussians_backward
+
+CUDA_REDUCTION_BLOCK = 256
+"""Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
+
+
+@dataclass
+class Scene:
+    """Validated, contiguous float32 inputs of one render, all on one device.
+
+    Attributes:
+        means: [N, 3] world-frame centres, metres.
+        radii: [N] isotropic standard deviations (metres), or None when scales/quats are given.
+        scales: [N, 3] standard deviations (metres) along the rotated axes, or None.
+        quats: [N, 4] wxyz rotations (not necessarily unit), or None.
+        opacities: [N] in [0, 1].
+        channels: [N, Ch] colours followed by features.
+        camera_from_world: [C, 4, 4] world-to-camera transforms, OpenCV axes.
+        intrinsics: [C, 4] (fx, fy, cx, cy) in pixels.
+        background: [Ch] value behind the splats (zero for feature channels).
+    """
+
+    means: torch.Tensor
+    radii: torch.Tensor | None
+    scales: torch.Tensor | None
+    quats: torch.Tensor | None
+    opacities: torch.Tensor
+    channels: torch.Tensor
+    camera_from_world: torch.Tensor
+    intrinsics: torch.Tensor
+    background: torch.Tensor
+    width: int
+    height: int
+    near: float
+    far: float
+
+    @property
+    def num_gaussians(self) -> int:
+        return self.means.shape[0]
+
+    @property
+    def num_cameras(self) -> int:
+        return self.camera_from_world.shape[0]
+
+    @property
+    def num_channels(self) -> int:
+        return self.channels.shape[1]
+
+    @property
+    def isotropic(self) -> bool:
+        return self.radii is not None
+
+    @property
+    def tiles_x(self) -> int:
+        return (self.width + TILE_SIZE - 1) // TILE_SIZE
+
+    @property
+    def tiles_per_camera(self) -> int:
+        return self.tiles_x * ((self.height + TILE_SIZE - 1) // TILE_SIZE)
+
+
+@dataclass
+class Images:
+    """Flattened per-pixel outputs: channels [C*H*W, Ch], depth, alpha [C*H*W]; per-Gaussian visibility
+    [C*N] and radii_px [C*N]."""
+
+    channels: torch.Tensor
+    depth: torch.Tensor
+    alpha: torch.Tensor
+    visibility: torch.Tensor
+    radii_px: torch.Tensor
+
+
+@dataclass
+class SceneGradients:
+    """Gradients of the loss w.r.t. each Scene input (None where the input was None)."""
+
+    means: torch.Tensor
+    radii: torch.Tensor | None
+    scales: torch.Tensor | None
+    quats: torch.Tensor | None
+    opacities: torch.Tensor
+    channels: torch.Tensor
+    camera_from_world: torch.Tensor
+
+
+def _empty(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
+    return torch.empty(shape, dtype=dtype, device=device)
+
+
+def _zeros(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
+    return torch.zeros(shape, dtype=dtype, device=device)
+
+
+def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> wp.array:
+    """A Warp view of an optional input, or an empty array of the kernel's type when absent."""
+    if t is None:
+        t = like.new_empty((0, cols) if cols > 1 else (0,))
+    return wp.from_torch(t, dtype=dtype)
+
+
+class Rasterization:
+    """One render: runs the forward launches, records the backward on a wp.Tape, and runs it on demand."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.device = scene.means.device
+        self.tape = wp.Tape()
+        self._channel_type = channel_vector(scene.num_channels)
+        self._wp_device = wp.device_from_torch(self.device)
+
+    # ----------------------------------------------------------------------------------------------
+    # forward
+    def forward(self) -> Images:
+        """Projects, bins, sorts and composites; returns the flattened images."""
+        s = self.scene
+        dev = self.device
+        cn = s.num_cameras * s.num_gaussians
+        pixels = s.num_cameras * s.height * s.width
+        self.means2d = _zeros(dev, cn, 2)
+        self.conics = _zeros(dev, cn, 3)
+        self.depths = _zeros(dev, cn)
+        self.radii_px = _zeros(dev, cn, dtype=torch.int32)
+        self.ranges = _zeros(dev, s.num_cameras * s.tiles_per_camera, 2, dtype=torch.int32)
+        self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
+        images = Images(
+            channels=_empty(dev, pixels, s.num_channels),
+            depth=_empty(dev, pixels),
+            alpha=_empty(dev, pixels),
+            visibility=_zeros(dev, cn),
+            radii_px=self.radii_px,
+        )
+        self.final_transmittance = _empty(dev, pixels)
+        self.last_index = _empty(dev, pixels, dtype=torch.int32)
+        if cn > 0:
+            self._project()
+            self._bin_and_sort()
+        self._composite(images)
+        self.images = images
+        self.tape.record_func(self._backward_composite, [])
+        self.tape.record_func(self._backward_projection, [])
+        return images
+
+    def _scene_views(self) -> dict[str, wp.array]:
+        s = self.scene
+        return dict(
+            means=wp.from_torch(s.means, dtype=wp.vec3),
+            radii=_optional(s.radii, s.means, 1, wp.float32),
+            scales=_optional(s.scales, s.means, 3, wp.vec3),
+            quats=_optional(s.quats, s.means, 4, wp.vec4),
+            opacities=wp.from_torch(s.opacities),
+            channels=wp.from_torch(s.channels, dtype=self._channel_type),
+            camera_from_world=wp.from_torch(s.camera_from_world, dtype=wp.mat44),
+            intrinsics=wp.from_torch(s.intrinsics, dtype=wp.vec4),
+            background=wp.from_torch(s.background.reshape(1, -1), dtype=self._channel_type),
+        )
+
+    def _project(self) -> None:
+        s = self.scene
+        v = self.views = self._scene_views()
+        cn = s.num_cameras * s.num_gaussians
+        self.tile_counts = _empty(self.device, cn, dtype=torch.int32)
+        # The radix sort needs room for twice the count in keys and values.
+        self.sort_depths = _empty(self.device, 2 * cn)
+        self.sort_ids = _empty(self.device, 2 * cn, dtype=torch.int32)
+        wp.launch(
+            project_gaussians,
+            dim=(s.num_cameras, s.num_gaussians),
+            inputs=[
+                v["means"], v["radii"], v["scales"], v["quats"], v["opacities"],
+                wp.from_torch(s.channels), v["camera_from_world"], v["intrinsics"],
+                s.num_gaussians, int(s.isotropic), s.width, s.height, s.near, s.far,
+            ],
+            outputs=[
+                wp.from_torch(self.means2d, dtype=wp.vec2), wp.from_torch(self.conics, dtype=wp.vec3),
+                wp.from_torch(self.depths), wp.from_torch(self.radii_px), wp.from_torch(self.tile_counts),
+                wp.from_torch(self.sort_depths),
+            ],
+            device=self._wp_device,
+            record_tape=False,
+        )
+
+    def _bin_and_sort(self) -> None:
+        s = self.scene
+        dev = self.device
+        cn = s.num_cameras * s.num_gaussians
+        torch.arange(cn, out=self.sort_ids[:cn])
+        wp.utils.radix_sort_pairs(wp.from_torch(self.sort_depths), wp.from_torch(self.sort_ids), cn)
+        depth_order = wp.from_torch(self.sort_ids[:cn])
+        sorted_counts = _empty(dev, cn, dtype=torch.int32)
+        offsets = _empty(dev, cn, dtype=torch.int32)
+        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, wp.from_torch(self.tile_counts)],
+                  outputs=[wp.from_torch(sorted_counts)], device=self._wp_device, record_tape=False)
+        wp.utils.array_scan(wp.from_torch(sorted_counts), wp.from_torch(offsets), inclusive=True)
+        total = int(offsets[-1].item())  # the one host read: sizes the intersection buffers
+        self.num_intersections = total
+        if total == 0:
+            return
+        keys = _empty(dev, 2 * total, dtype=torch.int32)
+        values = _empty(dev, 2 * total, dtype=torch.int32)
+        wp.launch(
+            emit_intersections,
+            dim=cn,
+            inputs=[depth_order, wp.from_torch(offsets), wp.from_torch(self.means2d, dtype=wp.vec2),
+                    wp.from_torch(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
+                    s.width, s.height, s.tiles_x, s.tiles_per_camera],
+            outputs=[wp.from_torch(keys), wp.from_torch(values)],
+            device=self._wp_device,
+            record_tape=False,
+        )
+        key_bits = max(1, int(s.num_cameras * s.tiles_per_camera - 1).bit_length())
+        wp.utils.radix_sort_pairs(wp.from_torch(keys), wp.from_torch(values), total, 0, key_bits)
+        wp.launch(find_tile_ranges, dim=total, inputs=[wp.from_torch(keys), total],
+                  outputs=[wp.from_torch(self.ranges)], device=self._wp_device, record_tape=False)
+        self.sorted_ids = values[:total]
+
+    def _geometry_views(self) -> list:
+        s = self.scene
+        if not hasattr(self, "views"):
+            self.views = self._scene_views()
+        return [
+            wp.from_torch(self.ranges), wp.from_torch(self.sorted_ids),
+            wp.from_torch(self.means2d, dtype=wp.vec2), wp.from_torch(self.conics, dtype=wp.vec3),
+            wp.from_torch(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
+        ]
+
+    def _composite(self, images: Images) -> None:
+        s = self.scene
+        wp.launch(
+            composite_tiles_kernel(s.num_channels),
+            dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
+            inputs=[*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
+            outputs=[
+                wp.from_torch(images.channels, dtype=self._channel_type), wp.from_torch(images.depth),
+                wp.from_torch(images.alpha), wp.from_torch(self.final_transmittance),
+                wp.from_torch(self.last_index), wp.from_torch(images.visibility),
+            ],
+            device=self._wp_device,
+            record_tape=False,
+        )
+
+    # ----------------------------------------------------------------------------------------------
+    # backward
+    def backward(self, adj_channels: torch.Tensor, adj_depth: torch.Tensor, adj_alpha: torch.Tensor) -> SceneGradients:
+        """Gradients of the inputs given those of the flattened images ([C*H*W, Ch], [C*H*W], [C*H*W])."""
+        self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
+        self.tape.backward()
+        self.tape.reset()
+        return self.gradients
+
+    def _backward_composite(self) -> None:
+        s = self.scene
+        dev = self.device
+        cn = s.num_cameras * s.num_gaussians
+        self.adj_means2d = _zeros(dev, cn, 2)
+        self.adj_conics = _zeros(dev, cn, 3)
+        self.adj_depths = _zeros(dev, cn)
+        self.adj_opacities = _zeros(dev, s.num_gaussians)
+        self.adj_channels = _zeros(dev, s.num_gaussians, s.num_channels)
+        adj_c, adj_d, adj_a = self.adj_images
+        wp.launch(
+            composite_tiles_backward_kernel(s.num_channels),
+            dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
+            inputs=[
+                *self._geometry_views(), wp.from_torch(self.final_transmittance), wp.from_torch(self.last_index),
+                wp.from_torch(adj_c, dtype=self._channel_type), wp.from_torch(adj_d), wp.from_torch(adj_a),
+                s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera,
+            ],
+            outputs=[
+                wp.from_torch(self.adj_means2d, dtype=wp.vec2), wp.from_torch(self.adj_conics, dtype=wp.vec3),
+                wp.from_torch(self.adj_depths), wp.from_torch(self.adj_opacities),
+                wp.from_torch(self.adj_channels, dtype=self._channel_type),
+            ],
+            device=self._wp_device,
+            record_tape=False,
+        )
+
+    def _backward_projection(self) -> None:
+        s = self.scene
+        dev = self.device
+        n = s.num_gaussians
+        grads = SceneGradients(
+            means=_zeros(dev, n, 3),
+            radii=_zeros(dev, n) if s.radii is not None else None,
+            scales=_zeros(dev, n, 3) if s.scales is not None else None,
+            quats=_zeros(dev, n, 4) if s.quats is not None else None,
+            opacities=self.adj_opacities,
+            channels=self.adj_channels,
+            camera_from_world=_zeros(dev, s.num_cameras, 4, 4),
+        )
+        self.gradients = grads
+        if n == 0:
+            return
+        block = CUDA_REDUCTION_BLOCK if dev.type == "cuda" else 1
+        v = self.views
+        wp.launch_tiled(
+            project_gaussians_backward,
+            dim=(s.num_cameras, (n + block - 1) // block),
+            inputs=[
+                v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],
+                wp.from_torch(self.radii_px), wp.from_torch(self.conics, dtype=wp.vec3),
+                wp.from_torch(self.adj_means2d, dtype=wp.vec2), wp.from_torch(self.adj_conics, dtype=wp.vec3),
+                wp.from_torch(self.adj_depths), n, int(s.isotropic), s.width, s.height,
+            ],
+            outputs=[
+                wp.from_torch(grads.means, dtype=wp.vec3), _optional(grads.radii, grads.means, 1, wp.float32),
+                _optional(grads.scales, grads.means, 3, wp.vec3), _optional(grads.quats, grads.means, 4, wp.vec4),
+                wp.from_torch(grads.camera_from_world, dtype=wp.mat44),
+            ],
+            block_dim=block,
+            device=self._wp_device,
+            record_tape=False,
+        )

@@ -1,0 +1,128 @@
+"""The public entry point: wsplat.render."""
+
+from __future__ import annotations
+
+import torch
+
+from .torch_bridge import RenderFunction
+from .types import RenderOutput
+from .validation import check_batched, check_image_size, check_intrinsics, check_same_device, check_tensor
+
+
+def render(
+    means: torch.Tensor,
+    opacities: torch.Tensor,
+    colors: torch.Tensor,
+    camera_from_world: torch.Tensor,
+    K: torch.Tensor,
+    width: int,
+    height: int,
+    *,
+    radii: torch.Tensor | None = None,
+    scales: torch.Tensor | None = None,
+    quats: torch.Tensor | None = None,
+    features: torch.Tensor | None = None,
+    background: torch.Tensor | None = None,
+    near: float = 0.01,
+    far: float = 1e4,
+) -> RenderOutput:
+    """Renders 3D Gaussians into one or several pinhole cameras, differentiably.
+
+    Colour, depth, silhouette and features are composited front to back in one pass (see
+    docs/wsplat.md for the exact rules). Gradients flow to means, radii or scales and quats,
+    opacities, colors, features and camera_from_world. All tensors are float32 on one device.
+
+    Args:
+        means: [N, 3] Gaussian centres, world frame, metres.
+        opacities: [N] opacities in [0, 1].
+        colors: [N, 3] colours (any range; composited linearly).
+        camera_from_world: [4, 4] or [C, 4, 4] world-to-camera transforms, OpenCV axes
+            (x right, y down, z forward); p_camera = camera_from_world @ p_world.
+        K: [3, 3] or [C, 3, 3] pinhole intrinsics in pixels, zero skew; pixel (u, v) is centred at (u, v).
+        width: Image width in pixels.
+        height: Image height in pixels.
+        radii: [N] isotropic standard deviations, metres. Exactly one of `radii` or (`scales`, `quats`).
+        scales: [N, 3] standard deviations along the Gaussian's axes, metres.
+        quats: [N, 4] wxyz rotations of the Gaussian's axes; need not be normalised.
+        features: [N, D] extra channels (D >= 1) composited like colours, e.g. semantic codes.
+        background: [3] colour behind the splats; black when None. Features have a zero background.
+        near: Gaussians with camera z <= near (metres) are not drawn.
+        far: Gaussians with camera z >= far (metres) are not drawn.
+
+    Returns:
+        RenderOutput with color [H, W, 3], depth [H, W] (sum of w_i z_i, not normalised), alpha [H, W],
+        features [H, W, D] or None, visibility [N] and radii_px [N]; each with a leading [C] when
+        camera_from_world is batched.
+
+    Raises:
+        ValueError: naming the argument, for a wrong type, dtype, shape, device or combination.
+    """
+    means = check_tensor("means", means, (None, 3))
+    n = means.shape[0]
+    opacities = check_tensor("opacities", opacities, (n,))
+    colors = check_tensor("colors", colors, (n, 3))
+    camera_from_world, batched = check_batched("camera_from_world", camera_from_world, (4, 4))
+    K, k_batched = check_batched("K", K, (3, 3))
+    num_cameras = camera_from_world.shape[0]
+    if K.shape[0] != num_cameras:
+        if K.shape[0] == 1 and not k_batched:
+            K = K.expand(num_cameras, 3, 3)
+        else:
+            raise ValueError(f"K has {K.shape[0]} cameras but camera_from_world has {num_cameras}")
+    check_image_size(width, height)
+    if radii is not None and (scales is not None or quats is not None):
+        raise ValueError("give either radii or (scales and quats), not both")
+    if radii is None and (scales is None or quats is None):
+        raise ValueError("give radii (isotropic), or both scales and quats (anisotropic)")
+    if radii is not None:
+        radii = check_tensor("radii", radii, (n,))
+    else:
+        scales = check_tensor("scales", scales, (n, 3))
+        quats = check_tensor("quats", quats, (n, 4))
+    if features is not None:
+        features = check_tensor("features", features, (n, None))
+        if features.shape[1] < 1:
+            raise ValueError("features must have at least one channel, got shape [N, 0]")
+    if background is not None:
+        background = check_tensor("background", background, (3,))
+    if not (isinstance(near, (int, float)) and isinstance(far, (int, float)) and 0 < near < far):
+        raise ValueError(f"near and far must satisfy 0 < near < far, got near={near!r}, far={far!r}")
+    device = check_same_device(dict(means=means, opacities=opacities, colors=colors, camera_from_world=camera_from_world,
+                                    K=K, radii=radii, scales=scales, quats=quats, features=features, background=background))
+    check_intrinsics(K)
+
+    channels = colors if features is None else torch.cat([colors, features], dim=1)
+    num_channels = channels.shape[1]
+    full_background = torch.zeros(num_channels, dtype=torch.float32, device=device)
+    if background is not None:
+        full_background = torch.cat([background, full_background[3:]])
+    intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1)
+
+    def contiguous(t):
+        return None if t is None else t.contiguous()
+
+    flat_channels, depth, alpha, visibility, radii_px = RenderFunction.apply(
+        means.contiguous(), contiguous(radii), contiguous(scales), contiguous(quats), opacities.contiguous(),
+        channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
+        width, height, float(near), float(far),
+    )
+    image_shape = (num_cameras, height, width)
+    images = flat_channels.view(*image_shape, num_channels)
+    out = RenderOutput(
+        color=images[..., :3],
+        depth=depth.view(image_shape),
+        alpha=alpha.view(image_shape),
+        features=images[..., 3:] if features is not None else None,
+        visibility=visibility.view(num_cameras, n),
+        radii_px=radii_px.view(num_cameras, n),
+    )
+    return out if batched else _unbatch(out)
+
+
+def _unbatch(out: RenderOutput) -> RenderOutput:
+    """Drops the leading camera dimension of a single-camera render."""
+    return RenderOutput(
+        color=out.color[0], depth=out.depth[0], alpha=out.alpha[0],
+        features=None if out.features is None else out.features[0],
+        visibility=out.visibility[0], radii_px=out.radii_px[0],
+    )

@@ -1,0 +1,48 @@
+"""The torch.autograd.Function over one Rasterization: forward launches, backward through its wp.Tape."""
+
+from __future__ import annotations
+
+import contextlib
+
+import torch
+import warp as wp
+
+from .rasterize import Images, Rasterization, Scene
+
+
+@contextlib.contextmanager
+def warp_on_torch_stream(device: torch.device):
+    """Runs Warp launches on torch's current stream of `device`, so no extra synchronisation is needed."""
+    if device.type != "cuda":
+        yield
+        return
+    stream = wp.stream_from_torch(torch.cuda.current_stream(device))
+    with wp.ScopedStream(stream, sync_enter=False, sync_exit=False):
+        yield
+
+
+class RenderFunction(torch.autograd.Function):
+    """Differentiable rasterisation: inputs are a Scene's tensors, outputs the flattened Images."""
+
+    @staticmethod
+    def forward(ctx, means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
+                width, height, near, far):
+        scene = Scene(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
+                      width, height, near, far)
+        raster = Rasterization(scene)
+        with warp_on_torch_stream(means.device):
+            images: Images = raster.forward()
+        ctx.raster = raster
+        ctx.mark_non_differentiable(images.visibility, images.radii_px)
+        return images.channels, images.depth, images.alpha, images.visibility, images.radii_px
+
+    @staticmethod
+    def backward(ctx, adj_channels, adj_depth, adj_alpha, _adj_visibility, _adj_radii_px):
+        raster: Rasterization | None = ctx.raster
+        if raster is None:
+            raise RuntimeError("wsplat.render: backward called twice on one render; render again instead")
+        ctx.raster = None  # frees this render's buffers once the gradients are out
+        with warp_on_torch_stream(adj_channels.device):
+            g = raster.backward(adj_channels, adj_depth, adj_alpha)
+        return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
+                None, None, None, None, None, None)
