@@ -9,6 +9,7 @@ See docs/wsplat.md for the conventions and the exact rendering rules.
 import warp as _wp
 
 _wp.config.quiet = True
+_wp.init()
 
 from .render import render  # noqa: E402
 from .types import RenderOutput  # noqa: E402

@@ -105,6 +105,12 @@ class SceneGradients:
     camera_from_world: torch.Tensor
 
 
+def _view(t: torch.Tensor, dtype=None) -> wp.array:
+    """Zero-copy Warp view of a torch tensor. requires_grad=False: otherwise Warp would allocate and
+    attach a .grad to the caller's tensor on every call."""
+    return wp.from_torch(t, dtype=dtype, requires_grad=False)
+
+
 def _empty(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
     return torch.empty(shape, dtype=dtype, device=device)
 
@@ -117,7 +123,7 @@ def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> w
     """A Warp view of an optional input, or an empty array of the kernel's type when absent."""
     if t is None:
         t = like.new_empty((0, cols) if cols > 1 else (0,))
-    return wp.from_torch(t, dtype=dtype)
+    return _view(t, dtype)
 
 
 class Rasterization:
@@ -158,22 +164,23 @@ class Rasterization:
             self._bin_and_sort()
         self._composite(images)
         self.images = images
-        self.tape.record_func(self._backward_composite, [])
+        # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
+        self.tape.record_func(self._backward_composite, [])
         return images
 
     def _scene_views(self) -> dict[str, wp.array]:
         s = self.scene
         return dict(
-            means=wp.from_torch(s.means, dtype=wp.vec3),
+            means=_view(s.means, dtype=wp.vec3),
             radii=_optional(s.radii, s.means, 1, wp.float32),
             scales=_optional(s.scales, s.means, 3, wp.vec3),
             quats=_optional(s.quats, s.means, 4, wp.vec4),
-            opacities=wp.from_torch(s.opacities),
-            channels=wp.from_torch(s.channels, dtype=self._channel_type),
-            camera_from_world=wp.from_torch(s.camera_from_world, dtype=wp.mat44),
-            intrinsics=wp.from_torch(s.intrinsics, dtype=wp.vec4),
-            background=wp.from_torch(s.background.reshape(1, -1), dtype=self._channel_type),
+            opacities=_view(s.opacities),
+            channels=_view(s.channels, dtype=self._channel_type),
+            camera_from_world=_view(s.camera_from_world, dtype=wp.mat44),
+            intrinsics=_view(s.intrinsics, dtype=wp.vec4),
+            background=_view(s.background.reshape(1, -1), dtype=self._channel_type),
         )
 
     def _project(self) -> None:
@@ -189,13 +196,13 @@ class Rasterization:
             dim=(s.num_cameras, s.num_gaussians),
             inputs=[
                 v["means"], v["radii"], v["scales"], v["quats"], v["opacities"],
-                wp.from_torch(s.channels), v["camera_from_world"], v["intrinsics"],
+                _view(s.channels), v["camera_from_world"], v["intrinsics"],
                 s.num_gaussians, int(s.isotropic), s.width, s.height, s.near, s.far,
             ],
             outputs=[
-                wp.from_torch(self.means2d, dtype=wp.vec2), wp.from_torch(self.conics, dtype=wp.vec3),
-                wp.from_torch(self.depths), wp.from_torch(self.radii_px), wp.from_torch(self.tile_counts),
-                wp.from_torch(self.sort_depths),
+                _view(self.means2d, dtype=wp.vec2), _view(self.conics, dtype=wp.vec3),
+                _view(self.depths), _view(self.radii_px), _view(self.tile_counts),
+                _view(self.sort_depths),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -206,13 +213,13 @@ class Rasterization:
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
         torch.arange(cn, out=self.sort_ids[:cn])
-        wp.utils.radix_sort_pairs(wp.from_torch(self.sort_depths), wp.from_torch(self.sort_ids), cn)
-        depth_order = wp.from_torch(self.sort_ids[:cn])
+        wp.utils.radix_sort_pairs(_view(self.sort_depths), _view(self.sort_ids), cn)
+        depth_order = _view(self.sort_ids[:cn])
         sorted_counts = _empty(dev, cn, dtype=torch.int32)
         offsets = _empty(dev, cn, dtype=torch.int32)
-        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, wp.from_torch(self.tile_counts)],
-                  outputs=[wp.from_torch(sorted_counts)], device=self._wp_device, record_tape=False)
-        wp.utils.array_scan(wp.from_torch(sorted_counts), wp.from_torch(offsets), inclusive=True)
+        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, _view(self.tile_counts)],
+                  outputs=[_view(sorted_counts)], device=self._wp_device, record_tape=False)
+        wp.utils.array_scan(_view(sorted_counts), _view(offsets), inclusive=True)
         total = int(offsets[-1].item())  # the one host read: sizes the intersection buffers
         self.num_intersections = total
         if total == 0:
@@ -222,17 +229,17 @@ class Rasterization:
         wp.launch(
             emit_intersections,
             dim=cn,
-            inputs=[depth_order, wp.from_torch(offsets), wp.from_torch(self.means2d, dtype=wp.vec2),
-                    wp.from_torch(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
+            inputs=[depth_order, _view(offsets), _view(self.means2d, dtype=wp.vec2),
+                    _view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
                     s.width, s.height, s.tiles_x, s.tiles_per_camera],
-            outputs=[wp.from_torch(keys), wp.from_torch(values)],
+            outputs=[_view(keys), _view(values)],
             device=self._wp_device,
             record_tape=False,
         )
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera - 1).bit_length())
-        wp.utils.radix_sort_pairs(wp.from_torch(keys), wp.from_torch(values), total, 0, key_bits)
-        wp.launch(find_tile_ranges, dim=total, inputs=[wp.from_torch(keys), total],
-                  outputs=[wp.from_torch(self.ranges)], device=self._wp_device, record_tape=False)
+        wp.utils.radix_sort_pairs(_view(keys), _view(values), total, 0, key_bits)
+        wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
+                  outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
 
     def _geometry_views(self) -> list:
@@ -240,9 +247,9 @@ class Rasterization:
         if not hasattr(self, "views"):
             self.views = self._scene_views()
         return [
-            wp.from_torch(self.ranges), wp.from_torch(self.sorted_ids),
-            wp.from_torch(self.means2d, dtype=wp.vec2), wp.from_torch(self.conics, dtype=wp.vec3),
-            wp.from_torch(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
+            _view(self.ranges), _view(self.sorted_ids),
+            _view(self.means2d, dtype=wp.vec2), _view(self.conics, dtype=wp.vec3),
+            _view(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
         ]
 
     def _composite(self, images: Images) -> None:
@@ -252,9 +259,9 @@ class Rasterization:
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
             inputs=[*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
             outputs=[
-                wp.from_torch(images.channels, dtype=self._channel_type), wp.from_torch(images.depth),
-                wp.from_torch(images.alpha), wp.from_torch(self.final_transmittance),
-                wp.from_torch(self.last_index), wp.from_torch(images.visibility),
+                _view(images.channels, dtype=self._channel_type), _view(images.depth),
+                _view(images.alpha), _view(self.final_transmittance),
+                _view(self.last_index), _view(images.visibility),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -283,14 +290,14 @@ class Rasterization:
             composite_tiles_backward_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
             inputs=[
-                *self._geometry_views(), wp.from_torch(self.final_transmittance), wp.from_torch(self.last_index),
-                wp.from_torch(adj_c, dtype=self._channel_type), wp.from_torch(adj_d), wp.from_torch(adj_a),
+                *self._geometry_views(), _view(self.final_transmittance), _view(self.last_index),
+                _view(adj_c, dtype=self._channel_type), _view(adj_d), _view(adj_a),
                 s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera,
             ],
             outputs=[
-                wp.from_torch(self.adj_means2d, dtype=wp.vec2), wp.from_torch(self.adj_conics, dtype=wp.vec3),
-                wp.from_torch(self.adj_depths), wp.from_torch(self.adj_opacities),
-                wp.from_torch(self.adj_channels, dtype=self._channel_type),
+                _view(self.adj_means2d, dtype=wp.vec2), _view(self.adj_conics, dtype=wp.vec3),
+                _view(self.adj_depths), _view(self.adj_opacities),
+                _view(self.adj_channels, dtype=self._channel_type),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -319,14 +326,14 @@ class Rasterization:
             dim=(s.num_cameras, (n + block - 1) // block),
             inputs=[
                 v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],
-                wp.from_torch(self.radii_px), wp.from_torch(self.conics, dtype=wp.vec3),
-                wp.from_torch(self.adj_means2d, dtype=wp.vec2), wp.from_torch(self.adj_conics, dtype=wp.vec3),
-                wp.from_torch(self.adj_depths), n, int(s.isotropic), s.width, s.height,
+                _view(self.radii_px), _view(self.conics, dtype=wp.vec3),
+                _view(self.adj_means2d, dtype=wp.vec2), _view(self.adj_conics, dtype=wp.vec3),
+                _view(self.adj_depths), n, int(s.isotropic), s.width, s.height,
             ],
             outputs=[
-                wp.from_torch(grads.means, dtype=wp.vec3), _optional(grads.radii, grads.means, 1, wp.float32),
+                _view(grads.means, dtype=wp.vec3), _optional(grads.radii, grads.means, 1, wp.float32),
                 _optional(grads.scales, grads.means, 3, wp.vec3), _optional(grads.quats, grads.means, 4, wp.vec4),
-                wp.from_torch(grads.camera_from_world, dtype=wp.mat44),
+                _view(grads.camera_from_world, dtype=wp.mat44),
             ],
             block_dim=block,
             device=self._wp_device,
