@@ -1,0 +1,242 @@
+"""The frame type every loader returns and the lazy dataset base class they share.
+
+A loader subclass only says where its files are: how many frames the full sequence has, each frame's
+timestamp and pose (parsed when the dataset is opened, which is the cheap check of the pose files), and how
+to read one frame's images. This class applies the frame range and stride, the intrinsics and depth-scale
+overrides, the downscale, and the per-frame size checks, identically for every layout.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from neds_slam.datasets.config import DatasetConfig
+from neds_slam.datasets.errors import DatasetError
+from neds_slam.datasets.image_io import resize_area, resize_nearest, scale_intrinsics
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One RGB-D frame.
+
+    Attributes:
+        index: Index of the frame in the full sequence (before range and stride are applied).
+        timestamp: Capture time in seconds (the layout's clock, or index / 30 where it has none).
+        color: float32 [H, W, 3] RGB in [0, 1].
+        depth: float32 [H, W] camera-z depth in metres; 0 = invalid.
+        semantics: int64 [H, W] class ids (0 = unlabeled), or None when the layout has no labels.
+        K: float64 [3, 3] pinhole intrinsics of these images, pixel (u, v) centred at (u, v).
+        world_from_camera: float64 [4, 4] ground-truth pose (OpenCV camera axes: x right, y down,
+            z forward), or None when there is none for this frame.
+        pose_valid: True when world_from_camera is a usable ground-truth pose.
+    """
+
+    index: int
+    timestamp: float
+    color: np.ndarray
+    depth: np.ndarray
+    semantics: np.ndarray | None
+    K: np.ndarray
+    world_from_camera: np.ndarray | None
+    pose_valid: bool
+
+    @property
+    def height(self) -> int:
+        """Image height in pixels."""
+        return int(self.depth.shape[0])
+
+    @property
+    def width(self) -> int:
+        """Image width in pixels."""
+        return int(self.depth.shape[1])
+
+
+@dataclass(frozen=True)
+class FrameImages:
+    """What a loader reads for one frame, at the native resolution, before the shared processing.
+
+    Attributes:
+        color: float32 [H, W, 3] RGB in [0, 1].
+        depth_raw: uint16 [H, W] stored depth units (0 = invalid).
+        semantics: int64 [H, W] class ids, or None.
+        color_path: File the color came from (for error messages); likewise depth_path, semantics_path.
+    """
+
+    color: np.ndarray
+    depth_raw: np.ndarray
+    semantics: np.ndarray | None
+    color_path: Path
+    depth_path: Path
+    semantics_path: Path | None = None
+
+
+class RGBDDataset(abc.ABC):
+    """A lazy RGB-D sequence: `len(ds)`, `ds[i] -> Frame` (read on access), after range and stride.
+
+    Attributes:
+        root: The dataset folder.
+        name: Short name of the sequence (its folder name).
+        layout: Which loader read it ("replica", "tum", "scannet", "own", "synthetic").
+        config: The DatasetConfig it was opened with.
+        depth_scale: Stored depth units per metre in use (after override).
+        has_poses: Whether the layout provides ground-truth poses (single frames may still lack one).
+        has_semantics: Whether frames carry semantic label images.
+        num_classes: Number of class ids (max id + 1) when the layout states it, else None.
+    """
+
+    layout: str = "rgbd"
+
+    def __init__(
+        self,
+        root: Path,
+        config: DatasetConfig,
+        *,
+        native_K: np.ndarray,
+        native_size: tuple[int, int],
+        depth_scale: float,
+        has_poses: bool,
+        has_semantics: bool,
+        num_classes: int | None = None,
+    ) -> None:
+        self.root = Path(root)
+        self.name = self.root.resolve().name
+        self.config = config
+        self.depth_scale = float(config.depth_scale if config.depth_scale is not None else depth_scale)
+        self.has_poses = has_poses
+        self.has_semantics = has_semantics
+        self.num_classes = num_classes
+        self._native_size = native_size
+        self._native_K = self._override_intrinsics(np.asarray(native_K, dtype=np.float64), config)
+        self._size = (
+            max(1, int(round(native_size[0] / config.downscale))),
+            max(1, int(round(native_size[1] / config.downscale))),
+        )
+        self._K = scale_intrinsics(self._native_K, native_size, self._size)
+        self._indices = self._select_indices(config)
+
+    # --- what a layout provides -------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def _num_source_frames(self) -> int:
+        """Number of frames in the full sequence."""
+
+    @abc.abstractmethod
+    def _timestamp(self, index: int) -> float:
+        """Timestamp in seconds of source frame `index`."""
+
+    @abc.abstractmethod
+    def _world_from_camera(self, index: int) -> np.ndarray | None:
+        """Ground-truth pose [4, 4] of source frame `index` (OpenCV axes), or None if it has none."""
+
+    @abc.abstractmethod
+    def _read_images(self, index: int) -> FrameImages:
+        """Read source frame `index`'s images at the native resolution."""
+
+    # --- public interface -------------------------------------------------------------------------
+
+    @property
+    def K(self) -> np.ndarray:
+        """float64 [3, 3] intrinsics of the returned frames (after override and downscale)."""
+        return self._K.copy()
+
+    @property
+    def width(self) -> int:
+        """Width in pixels of the returned frames."""
+        return self._size[0]
+
+    @property
+    def height(self) -> int:
+        """Height in pixels of the returned frames."""
+        return self._size[1]
+
+    @property
+    def source_indices(self) -> list[int]:
+        """Index in the full sequence of each frame of this dataset."""
+        return list(self._indices)
+
+    def __len__(self) -> int:
+        return len(self._indices)
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __getitem__(self, i: int) -> Frame:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"frame {i} out of range for a dataset of {len(self)} frames")
+        index = self._indices[i]
+        images = self._read_images(index)
+        self._check_sizes(images)
+        pose = self._world_from_camera(index)
+        return Frame(
+            index=index,
+            timestamp=float(self._timestamp(index)),
+            color=resize_area(images.color, *self._size),
+            depth=self._depth_metres(images.depth_raw),
+            semantics=None if images.semantics is None else resize_nearest(images.semantics, *self._size),
+            K=self.K,
+            world_from_camera=None if pose is None else pose.copy(),
+            pose_valid=pose is not None,
+        )
+
+    def timestamps(self) -> np.ndarray:
+        """float64 [N] timestamps in seconds of this dataset's frames, without reading images."""
+        return np.array([self._timestamp(i) for i in self._indices], dtype=np.float64)
+
+    def gt_world_from_camera(self) -> np.ndarray:
+        """float64 [N, 4, 4] ground-truth poses of this dataset's frames (NaN where a frame has none)."""
+        out = np.full((len(self), 4, 4), np.nan)
+        for k, index in enumerate(self._indices):
+            pose = self._world_from_camera(index)
+            if pose is not None:
+                out[k] = pose
+        return out
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.root)!r}, frames={len(self)}, size={self.width}x{self.height})"
+
+    # --- shared processing ------------------------------------------------------------------------
+
+    @staticmethod
+    def _override_intrinsics(K: np.ndarray, config: DatasetConfig) -> np.ndarray:
+        K = K.copy()
+        for value, (row, col) in ((config.fx, (0, 0)), (config.fy, (1, 1)), (config.cx, (0, 2)), (config.cy, (1, 2))):
+            if value is not None:
+                K[row, col] = value
+        return K
+
+    def _select_indices(self, config: DatasetConfig) -> list[int]:
+        total = self._num_source_frames()
+        if total == 0:
+            raise DatasetError(self.root, "empty sequence: no frames found")
+        stop = total if config.stop is None else min(config.stop, total)
+        indices = list(range(config.start, stop, config.stride))
+        if not indices:
+            raise DatasetError(self.root, f"frame range start={config.start} stop={config.stop} selects none of {total} frames")
+        return indices
+
+    def _check_sizes(self, images: FrameImages) -> None:
+        width, height = self._native_size
+        if images.color.shape[:2] != (height, width):
+            raise DatasetError(images.color_path, f"color is {images.color.shape[1]}x{images.color.shape[0]}, expected {width}x{height}")
+        if images.depth_raw.shape != (height, width):
+            raise DatasetError(
+                images.depth_path,
+                f"depth is {images.depth_raw.shape[1]}x{images.depth_raw.shape[0]} but color is {width}x{height}",
+            )
+        if images.semantics is not None and images.semantics.shape != (height, width):
+            raise DatasetError(
+                images.semantics_path,
+                f"semantic labels are {images.semantics.shape[1]}x{images.semantics.shape[0]}, expected {width}x{height}",
+            )
+
+    def _depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
+        depth = resize_nearest(depth_raw, *self._size).astype(np.float32) / np.float32(self.depth_scale)
+        if self.config.max_depth_m is not None:
+            depth[depth > self.config.max_depth_m] = 0.0
+        return depth

@@ -1,0 +1,72 @@
+"""The `camera.yaml` intrinsics file of the own-camera and synthetic layouts."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
+
+CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """A pinhole camera and its depth encoding.
+
+    Attributes:
+        fx: Focal length along x in pixels; `fy` along y.
+        cx: Principal point x in pixels, pixel centres at integers (cx = (width - 1) / 2 centres it);
+            `cy` likewise along y.
+        width: Image width in pixels; `height` likewise.
+        depth_scale: Stored depth units per metre (depth_m = raw / depth_scale).
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    depth_scale: float
+
+    @property
+    def K(self) -> np.ndarray:
+        """float64 [3, 3] intrinsics matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
+    """Parse and check a camera.yaml with the keys fx, fy, cx, cy, width, height, depth_scale."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetFileNotFoundError(path, "camera intrinsics file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise DatasetError(path, f"not valid YAML ({error})") from None
+    if not isinstance(data, dict):
+        raise DatasetError(path, "expected a mapping with keys " + ", ".join(CAMERA_KEYS))
+    missing = [key for key in CAMERA_KEYS if key not in data]
+    if missing:
+        raise DatasetError(path, f"missing keys: {', '.join(missing)}")
+    try:
+        values = {key: float(data[key]) for key in CAMERA_KEYS}
+    except (TypeError, ValueError):
+        raise DatasetError(path, "every intrinsics value must be a number") from None
+    if not all(np.isfinite(v) for v in values.values()) or min(values["fx"], values["fy"], values["depth_scale"]) <= 0:
+        raise DatasetError(path, "fx, fy and depth_scale must be positive finite numbers")
+    if values["width"] < 1 or values["height"] < 1 or not values["width"].is_integer() or not values["height"].is_integer():
+        raise DatasetError(path, "width and height must be positive integers")
+    return CameraIntrinsics(
+        fx=values["fx"], fy=values["fy"], cx=values["cx"], cy=values["cy"],
+        width=int(values["width"]), height=int(values["height"]), depth_scale=values["depth_scale"],
+    )
+
+
+def write_camera_yaml(path: str | Path, camera: CameraIntrinsics) -> None:
+    """Write `camera` as camera.yaml."""
+    Path(path).write_text(yaml.safe_dump(asdict(camera), sort_keys=False))

@@ -1,0 +1,59 @@
+"""The dataset section of a run config: which sequence, which frames, and overrides."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from neds_slam.datasets.errors import DatasetError
+
+DATASET_TYPES = ("auto", "replica", "tum", "scannet", "own", "synthetic")
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """How to open an RGB-D sequence. Plain types only, so it nests in the YAML run config.
+
+    Attributes:
+        type: Layout of the folder: "auto" recognises it, or one of "replica", "tum", "scannet", "own",
+            "synthetic" forces it.
+        start: First frame index (in the full sequence) to use.
+        stop: One past the last frame index to use (exclusive); None means the end of the sequence.
+        stride: Use every `stride`-th frame of [start, stop).
+        downscale: Divide the image width and height by this factor (>= 1); intrinsics follow.
+        fx: Focal length override in pixels at the native resolution (before downscale); None keeps the
+            layout's value. Likewise `fy`, `cx`, `cy` (principal point, pixel centres at integers).
+        depth_scale: Override of the stored depth units per metre (depth_m = raw / depth_scale).
+        max_depth_m: Depths beyond this many metres become 0 (invalid); None keeps all.
+        max_time_difference_s: TUM only: largest color/depth timestamp gap for an associated pair.
+    """
+
+    type: str = "auto"
+    start: int = 0
+    stop: int | None = None
+    stride: int = 1
+    downscale: float = 1.0
+    fx: float | None = None
+    fy: float | None = None
+    cx: float | None = None
+    cy: float | None = None
+    depth_scale: float | None = None
+    max_depth_m: float | None = None
+    max_time_difference_s: float = 0.08
+
+    def __post_init__(self) -> None:
+        if self.type not in DATASET_TYPES:
+            raise DatasetError(None, f"dataset type {self.type!r} is not one of {DATASET_TYPES}")
+        if self.start < 0:
+            raise DatasetError(None, f"start must be >= 0, got {self.start}")
+        if self.stop is not None and self.stop <= self.start:
+            raise DatasetError(None, f"stop ({self.stop}) must be greater than start ({self.start})")
+        if self.stride < 1:
+            raise DatasetError(None, f"stride must be >= 1, got {self.stride}")
+        if not self.downscale >= 1.0:
+            raise DatasetError(None, f"downscale must be >= 1, got {self.downscale}")
+        for name in ("fx", "fy", "depth_scale", "max_depth_m"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise DatasetError(None, f"{name} must be positive, got {value}")
+        if not self.max_time_difference_s > 0:
+            raise DatasetError(None, f"max_time_difference_s must be positive, got {self.max_time_difference_s}")

@@ -1,0 +1,21 @@
+"""The errors every loader raises, so callers can catch bad input in one place."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class DatasetError(ValueError):
+    """A dataset file or folder is malformed; the message names the file and what is wrong."""
+
+    def __init__(self, path: str | Path | None, problem: str) -> None:
+        self.path = None if path is None else Path(path)
+        self.problem = problem
+        super().__init__(problem if path is None else f"{path}: {problem}")
+
+
+class DatasetFileNotFoundError(DatasetError, FileNotFoundError):
+    """A file or folder the layout needs does not exist."""
+
+    def __init__(self, path: str | Path, what: str = "not found") -> None:
+        DatasetError.__init__(self, path, what)
