@@ -1,0 +1,97 @@
+"""`neds-slam export RUN_DIR --usd OUT.usd[a|c] [--usd-mode instancer|splats|both] --ply OUT.ply`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, UsdMode, WorldUp, read_ply, write_ply, write_usd
+from neds_slam.export.usd import DEFAULT_SIGMA_K
+
+MAP_FILE = "map.pt"
+INTRINSICS_FILE = "intrinsics.json"
+TRAJECTORY_FILES = {"est": "trajectory_est.txt", "gt": "trajectory_gt.txt"}
+
+
+def register(subparsers) -> None:
+    """Add the `export` sub-command."""
+    parser = subparsers.add_parser("export", help="export a run's map to USD and/or 3DGS PLY",
+                                   description="Export a run's Gaussian map (and camera trajectory) to USD and/or "
+                                               "the 3DGS PLY layout. See docs/export.md.")
+    parser.add_argument("run_dir", type=Path, help="run folder holding map.pt, intrinsics.json, trajectory_*.txt")
+    parser.add_argument("--usd", type=Path, help="write a USD stage here (.usd / .usdc binary, .usda text)")
+    parser.add_argument("--usd-mode", choices=[m.value for m in UsdMode], default=UsdMode.BOTH.value,
+                        help="point instancer of spheres, Gaussian splat prim, or both (default)")
+    parser.add_argument("--ply", type=Path, help="write a 3DGS PLY here")
+    parser.add_argument("--map", type=Path, help="export this map (.pt or .ply) instead of RUN_DIR/map.pt")
+    parser.add_argument("--trajectory", choices=["est", "gt", "none"], default="est",
+                        help="which camera trajectory the USD stage animates (default est)")
+    parser.add_argument("--world-up", choices=[w.value for w in WorldUp], default=WorldUp.NEG_Y.value,
+                        help="up direction of the map's world frame (default -y, OpenCV-style); "
+                             "write as --world-up=-y")
+    parser.add_argument("--sigma-k", type=float, default=DEFAULT_SIGMA_K,
+                        help="instancer sphere radius in standard deviations (default %(default)s)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Export as asked; returns 0, or 2 with a message on stderr when an input or output is bad."""
+    if args.usd is None and args.ply is None:
+        print("neds-slam export: nothing to do; give --usd and/or --ply", file=sys.stderr)
+        return 2
+    try:
+        splats = load_splats(args.run_dir, args.map)
+        if args.ply is not None:
+            write_ply(splats, args.ply)
+            print(f"wrote {args.ply} ({splats.num_gaussians} Gaussians)")
+        if args.usd is not None:
+            trajectory = timestamps = intrinsics = None
+            if args.trajectory != "none":
+                timestamps, trajectory = load_trajectory(args.run_dir, args.trajectory)
+                intrinsics = CameraIntrinsics.from_json(args.run_dir / INTRINSICS_FILE)
+            write_usd(splats, args.usd, trajectory=trajectory, intrinsics=intrinsics, timestamps=timestamps,
+                      mode=UsdMode(args.usd_mode), world_up=WorldUp(args.world_up), sigma_k=args.sigma_k)
+            frames = 0 if trajectory is None else len(trajectory)
+            print(f"wrote {args.usd} ({splats.num_gaussians} Gaussians, {args.usd_mode}, {frames} camera frames)")
+    except (ExportError, FileNotFoundError) as error:
+        print(f"neds-slam export: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu") -> GaussianSplats:
+    """The map to export or render: `map_path` (.ply read as splats, anything else as a GaussianMap
+    checkpoint) when given, else RUN_DIR/map.pt."""
+    if map_path is None:
+        if run_dir is None:
+            raise ExportError("no map: give RUN_DIR or --map")
+        map_path = run_dir / MAP_FILE
+    map_path = Path(map_path)
+    if map_path.suffix.lower() == ".ply":
+        return read_ply(map_path, device=device)
+    if not map_path.is_file():
+        raise ExportError(f"{map_path}: no such map file")
+    from neds_slam.gaussian_map import GaussianMap
+
+    try:
+        gaussian_map = GaussianMap.load(map_path, device=device)
+    except Exception as error:  # torch.load raises many kinds; name the file either way
+        raise ExportError(f"{map_path}: cannot load the map: {error}") from error
+    return GaussianSplats.from_map(gaussian_map)
+
+
+def load_trajectory(run_dir: Path, which: str) -> tuple[np.ndarray, np.ndarray]:
+    """(timestamps [F] s, world_from_camera [F, 4, 4] OpenCV axes) of RUN_DIR's `est` or `gt` trajectory."""
+    from neds_slam.evaluation.trajectory_io import read_tum
+
+    path = run_dir / TRAJECTORY_FILES[which]
+    if not path.is_file():
+        raise ExportError(f"{path}: no such trajectory file")
+    try:
+        timestamps, world_from_camera = read_tum(path)
+    except ValueError as error:
+        raise ExportError(f"{path}: {error}") from error
+    return np.asarray(timestamps, np.float64), np.asarray(world_from_camera, np.float64)

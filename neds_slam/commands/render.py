@@ -1,0 +1,310 @@
+"""`neds-slam render RUN_DIR --trajectory est|gt|orbit --out DIR [--width --height] [--video out.mp4] [--map file.ply]`.
+
+For each pose it writes, under DIR:
+    color/NNNNNN.png     8-bit RGB (colors clamped to [0, 1])
+    depth/NNNNNN.png     16-bit depth in millimetres, normalised by the silhouette (depth / alpha); 0 where
+                         alpha < 0.5 (nothing there)
+    semantic/NNNNNN.png  (maps with labels) the per-pixel argmax of the composited one-hot label, colour-coded
+                         with `label_palette`; black where alpha < 0.5. The map's feature vectors are not
+                         decoded (no decoder yet): with features but no labels, the first three principal
+                         components of the composited features are shown instead, as features/NNNNNN.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from neds_slam.commands.export import INTRINSICS_FILE, load_splats, load_trajectory
+from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
+from neds_slam.export.atomic import write_bytes_atomic
+
+_ALPHA_EPS = 1e-6
+_SILHOUETTE = 0.5
+_UP = {WorldUp.NEG_Y: (0.0, -1.0, 0.0), WorldUp.POS_Y: (0.0, 1.0, 0.0), WorldUp.POS_Z: (0.0, 0.0, 1.0)}
+
+
+def register(subparsers) -> None:
+    """Add the `render` sub-command."""
+    parser = subparsers.add_parser("render", help="render a saved map along a trajectory or an orbit",
+                                   description="Render color, depth and semantic images of a saved map "
+                                               "(RUN_DIR/map.pt or --map file.ply) with wsplat.")
+    parser.add_argument("run_dir", type=Path, nargs="?", help="run folder (optional with --map and --trajectory orbit)")
+    parser.add_argument("--trajectory", choices=["est", "gt", "orbit"], default="est")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    parser.add_argument("--width", type=int, help="image width (default: the run's intrinsics, else 640)")
+    parser.add_argument("--height", type=int, help="image height (default: the run's intrinsics, else 480)")
+    parser.add_argument("--video", type=Path, help="also write the color frames as an mp4 video")
+    parser.add_argument("--fps", type=float, default=30.0, help="video frame rate")
+    parser.add_argument("--map", type=Path, help="render this map (.ply or .pt) instead of RUN_DIR/map.pt")
+    parser.add_argument("--every", type=int, default=1, help="render every k-th pose of the trajectory")
+    parser.add_argument("--orbit-frames", type=int, default=120)
+    parser.add_argument("--orbit-radius", type=float, help="metres (default: median distance of the Gaussians "
+                                                            "from the scene centre)")
+    parser.add_argument("--orbit-elevation", type=float, default=20.0, help="degrees above the horizontal")
+    parser.add_argument("--world-up", choices=[w.value for w in WorldUp], default=WorldUp.NEG_Y.value,
+                        help="up direction of the world frame, for the orbit (write as --world-up=-y)")
+    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Render as asked; returns 0, or 2 with a message on stderr when an input or output is bad."""
+    if args.run_dir is None and (args.map is None or args.trajectory != "orbit"):
+        print("neds-slam render: without RUN_DIR, give --map and --trajectory orbit", file=sys.stderr)
+        return 2
+    if args.every < 1:
+        print("neds-slam render: --every must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        splats = load_splats(args.run_dir, args.map, device=args.device)
+        intrinsics = load_intrinsics(args.run_dir, args.width, args.height)
+        if args.trajectory == "orbit":
+            world_from_camera = orbit_poses(scene_centre(splats), args.orbit_radius or default_orbit_radius(splats),
+                                            frames=args.orbit_frames, elevation_deg=args.orbit_elevation,
+                                            world_up=WorldUp(args.world_up))
+        else:
+            world_from_camera = load_trajectory(args.run_dir, args.trajectory)[1][:: args.every]
+        written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps)
+    except (ExportError, FileNotFoundError) as error:
+        print(f"neds-slam render: {error}", file=sys.stderr)
+        return 2
+    print(f"rendered {written} views of {splats.num_gaussians} Gaussians to {args.out}"
+          + (f" and {args.video}" if args.video else ""))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- inputs
+def load_intrinsics(run_dir: Path | None, width: int | None, height: int | None) -> CameraIntrinsics:
+    """The run's camera, resized to (width, height) if given; a 60-degree camera when there is no run."""
+    if run_dir is not None and (run_dir / INTRINSICS_FILE).is_file():
+        intrinsics = CameraIntrinsics.from_json(run_dir / INTRINSICS_FILE)
+        if width or height:
+            width = width or round(intrinsics.width * height / intrinsics.height)
+            height = height or round(intrinsics.height * width / intrinsics.width)
+            intrinsics = intrinsics.resized(width, height)
+        return intrinsics
+    return CameraIntrinsics.from_fov(width or 640, height or 480)
+
+
+def scene_centre(splats: GaussianSplats) -> np.ndarray:
+    """[3] world-frame median of the Gaussian centres (robust to stray Gaussians), metres."""
+    if splats.num_gaussians == 0:
+        return np.zeros(3)
+    return splats.means.detach().median(dim=0).values.double().cpu().numpy()
+
+
+def default_orbit_radius(splats: GaussianSplats) -> float:
+    """Median distance of the Gaussians from the scene centre, metres (1 for an empty map)."""
+    if splats.num_gaussians == 0:
+        return 1.0
+    centre = torch.as_tensor(scene_centre(splats), dtype=splats.means.dtype, device=splats.device)
+    return max(float((splats.means.detach() - centre).norm(dim=1).median()), 1e-3)
+
+
+def orbit_poses(centre: np.ndarray, radius: float, *, frames: int = 120, elevation_deg: float = 20.0,
+                world_up: WorldUp = WorldUp.NEG_Y) -> np.ndarray:
+    """Cameras on a horizontal circle around `centre`, each looking at it.
+
+    Args:
+        centre: [3] world-frame point looked at, metres.
+        radius: horizontal distance of the cameras from `centre`, metres.
+        frames: number of poses, evenly spaced over one turn.
+        elevation_deg: height of the circle above `centre`, as an angle seen from it.
+        world_up: which world direction is up.
+
+    Returns:
+        [frames, 4, 4] world_from_camera, OpenCV camera axes (x right, y down, z towards `centre`).
+    """
+    up = np.asarray(_UP[WorldUp(world_up)])
+    # Two horizontal directions spanning the plane perpendicular to `up`.
+    a = np.array([1.0, 0.0, 0.0])
+    b = np.cross(up, a)
+    angles = np.linspace(0.0, 2.0 * np.pi, frames, endpoint=False)
+    elevation = np.radians(elevation_deg)
+    offsets = radius * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b) \
+        + radius * np.tan(elevation) * up
+    eyes = np.asarray(centre, np.float64) + offsets
+    return look_at(eyes, np.asarray(centre, np.float64), up)
+
+
+def look_at(eyes: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """[F, 4, 4] world_from_camera (OpenCV axes) of cameras at `eyes` [F, 3] looking at `target` [3]."""
+    forward = target - eyes
+    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+    right = np.cross(-up, forward)  # OpenCV: y is down, and x = y cross z
+    right /= np.linalg.norm(right, axis=1, keepdims=True)
+    down = np.cross(forward, right)
+    poses = np.tile(np.eye(4), (len(eyes), 1, 1))
+    poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2], poses[:, :3, 3] = right, down, forward, eyes
+    return poses
+
+
+# ------------------------------------------------------------------------------------------- rendering
+@dataclass(frozen=True)
+class MapView:
+    """One rendered view. color [H, W, 3] in [0, 1]; depth [H, W] metres (normalised, 0 where empty);
+    alpha [H, W]; labels [H, W] int64 (-1 where empty) or None; features [H, W, D] or None."""
+
+    color: torch.Tensor
+    depth: torch.Tensor
+    alpha: torch.Tensor
+    labels: torch.Tensor | None
+    features: torch.Tensor | None
+
+
+def render_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrinsics: CameraIntrinsics) -> MapView:
+    """Render one view of the splats with wsplat.
+
+    Isotropic splats go through `radii=`, others through `scales=` and `quats=`. Semantics: when the map has
+    labels, a one-hot of the label is composited as the feature channels and the per-pixel argmax is the
+    label image; otherwise the map's features (if any) are composited as they are.
+
+    Args:
+        splats: the map.
+        camera_from_world: [4, 4] OpenCV camera axes, metres, on the splats' device.
+        intrinsics: the pinhole camera.
+    """
+    import wsplat
+
+    if camera_from_world.shape != (4, 4):
+        raise ValueError(f"camera_from_world: expected shape [4, 4], got {list(camera_from_world.shape)}")
+    K = torch.as_tensor(intrinsics.K, dtype=torch.float32, device=splats.device)
+    if splats.is_isotropic():
+        shape = {"radii": splats.log_scales[:, 0].exp()}
+    else:
+        shape = {"scales": splats.scales, "quats": splats.quats}
+    features = None
+    if splats.labels is not None:
+        num_classes = int(splats.labels.max()) + 1 if splats.num_gaussians else 1
+        features = torch.nn.functional.one_hot(splats.labels.clamp_min(0), num_classes).float()
+    elif splats.features is not None:
+        features = splats.features
+    with torch.no_grad():
+        out = wsplat.render(splats.means, splats.opacities, splats.colors.clamp(0.0, 1.0),
+                            camera_from_world.float(), K, intrinsics.width, intrinsics.height,
+                            features=features, **shape)
+    seen = out.alpha >= _SILHOUETTE
+    depth = torch.where(seen, out.depth / out.alpha.clamp_min(_ALPHA_EPS), torch.zeros_like(out.depth))
+    labels = None
+    if splats.labels is not None:
+        labels = torch.where(seen, out.features.argmax(dim=-1), torch.full_like(seen, -1, dtype=torch.int64))
+    return MapView(out.color.clamp(0.0, 1.0), depth, out.alpha, labels,
+                   out.features if splats.labels is None else None)
+
+
+def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intrinsics: CameraIntrinsics,
+                    out_dir: Path, *, video: Path | None = None, fps: float = 30.0) -> int:
+    """Render every pose and write its images under `out_dir` (and the color frames to `video`).
+
+    Args:
+        world_from_camera: [F, 4, 4] poses, OpenCV camera axes, metres.
+
+    Returns:
+        The number of views written.
+    """
+    out_dir = Path(out_dir)
+    for sub in ("color", "depth") + (("semantic",) if splats.labels is not None else ()) + (
+            ("features",) if splats.labels is None and splats.features is not None else ()):
+        (out_dir / sub).mkdir(parents=True, exist_ok=True)
+    camera_from_world = torch.linalg.inv(torch.as_tensor(np.asarray(world_from_camera), dtype=torch.float64))
+    writer = VideoWriter(video, fps, intrinsics.width, intrinsics.height) if video else None
+    try:
+        for index, pose in enumerate(camera_from_world):
+            view = render_view(splats, pose.to(device=splats.device, dtype=torch.float32), intrinsics)
+            rgb = (view.color.cpu().numpy() * 255.0 + 0.5).astype(np.uint8)
+            _write_png(out_dir / "color" / f"{index:06d}.png", rgb[..., ::-1])
+            depth_mm = np.clip(view.depth.cpu().numpy() * 1000.0 + 0.5, 0, 65535).astype(np.uint16)
+            _write_png(out_dir / "depth" / f"{index:06d}.png", depth_mm)
+            if view.labels is not None:
+                _write_png(out_dir / "semantic" / f"{index:06d}.png",
+                           label_palette(view.labels.cpu().numpy())[..., ::-1])
+            if view.features is not None:
+                _write_png(out_dir / "features" / f"{index:06d}.png",
+                           feature_image(view.features, view.alpha)[..., ::-1])
+            if writer is not None:
+                writer.write(rgb[..., ::-1])
+        if writer is not None:
+            writer.close()
+            writer = None
+    finally:
+        if writer is not None:
+            writer.abort()
+    return len(camera_from_world)
+
+
+def label_palette(labels: np.ndarray) -> np.ndarray:
+    """[H, W, 3] uint8 RGB of a label image [H, W]: a fixed, well-spread colour per class; -1 is black."""
+    ids = labels.astype(np.int64)
+    # Golden-ratio hue steps keep neighbouring class ids far apart in colour.
+    hue = ((ids * 0.6180339887) % 1.0 * 180).astype(np.uint8)
+    sat = np.full_like(hue, 200)
+    val = (160 + (ids % 3) * 45).astype(np.uint8)
+    hsv = np.stack([hue, sat, val], axis=-1)
+    rgb = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    rgb[ids < 0] = 0
+    return rgb
+
+
+def feature_image(features: torch.Tensor, alpha: torch.Tensor) -> np.ndarray:
+    """[H, W, 3] uint8 RGB: the first three principal components of a feature image [H, W, D], min-max
+    scaled over the pixels with alpha >= 0.5 (black elsewhere)."""
+    h, w, d = features.shape
+    flat = features.reshape(-1, d).double()
+    seen = (alpha.reshape(-1) >= _SILHOUETTE)
+    out = torch.zeros((h * w, 3), dtype=torch.float64, device=features.device)
+    if int(seen.sum()) >= 2:
+        x = flat[seen] - flat[seen].mean(dim=0)
+        components = torch.linalg.svd(x, full_matrices=False).Vh[:3].T
+        projected = x @ components
+        lo, hi = projected.min(dim=0).values, projected.max(dim=0).values
+        out[seen, : projected.shape[1]] = (projected - lo) / (hi - lo).clamp_min(1e-12)
+    return (out.reshape(h, w, 3).cpu().numpy() * 255.0 + 0.5).astype(np.uint8)
+
+
+class VideoWriter:
+    """An mp4 written by OpenCV (fourcc mp4v) under a temporary name, renamed into place on `close`."""
+
+    def __init__(self, path: Path, fps: float, width: int, height: int):
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise ExportError(f"{self.path}: the video file name must end in .mp4")
+        if not self.path.parent.is_dir():
+            raise ExportError(f"{self.path}: cannot write, folder {self.path.parent} does not exist")
+        self._tmp = self.path.with_name(f".{self.path.stem}.{os.getpid()}.tmp.mp4")
+        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (width, height))
+        if not self._writer.isOpened():
+            self.abort()
+            raise ExportError(f"{self.path}: OpenCV cannot encode mp4 (codec 'mp4v' unavailable in this build); "
+                              "omit --video or install an OpenCV build with FFmpeg")
+
+    def write(self, bgr: np.ndarray) -> None:
+        """Append one [H, W, 3] uint8 BGR frame."""
+        self._writer.write(np.ascontiguousarray(bgr))
+
+    def close(self) -> None:
+        """Finish the file and move it into place."""
+        self._writer.release()
+        if not self._tmp.is_file() or self._tmp.stat().st_size == 0:
+            self.abort()
+            raise ExportError(f"{self.path}: OpenCV wrote no video data")
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Drop the partial file."""
+        self._writer.release()
+        self._tmp.unlink(missing_ok=True)
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    ok, encoded = cv2.imencode(".png", np.ascontiguousarray(image))
+    if not ok:
+        raise ExportError(f"{path}: OpenCV could not encode the PNG")
+    write_bytes_atomic(path, encoded.tobytes())
