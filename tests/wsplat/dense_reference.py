@@ -148,3 +148,35 @@ def render_dense(means, opacities, colors, camera_from_world, K, width, height, 
         out = DenseOutput(out.color[0], out.depth[0], out.alpha[0], None if out.features is None else out.features[0],
                           out.visibility[0], out.radii_px[0])
     return out
+
+
+def count_touched_tiles(means, opacities, colors, camera_from_world, K, width, height, *, radii=None, scales=None,
+                        quats=None, features=None, background=None, near=0.01, far=1e4) -> int:
+    """Brute-force number of (Gaussian, tile) pairs whose 3-sigma, alpha >= 1/255 ellipse touches the tile.
+
+    Samples each tile's pixel-centre rectangle densely instead of solving for the closest point.
+    """
+    if radii is not None:
+        cov_world = (radii ** 2)[:, None, None] * torch.eye(3)
+    else:
+        rq = rotation_from_wxyz(quats) @ torch.diag_embed(scales)
+        cov_world = rq @ rq.transpose(-1, -2)
+    mean2d, cov2d, p = _project_one_camera(means, cov_world, camera_from_world, K, width, height)
+    conic = torch.linalg.inv(cov2d)
+    cutoff = torch.clamp(torch.log(opacities / ALPHA_MIN), max=S_CUTOFF)
+    valid = (p[:, 2] > near) & (p[:, 2] < far) & (cutoff > 0)
+    total = 0
+    for y0 in range(0, height, TILE):
+        for x0 in range(0, width, TILE):
+            x1, y1 = min(x0 + TILE - 1, width - 1), min(y0 + TILE - 1, height - 1)
+            ys, xs = torch.meshgrid(torch.linspace(y0, y1, 64), torch.linspace(x0, x1, 64), indexing="ij")
+            dx = xs.reshape(1, -1) - mean2d[:, :1]
+            dy = ys.reshape(1, -1) - mean2d[:, 1:]
+            s = 0.5 * (conic[:, 0, 0, None] * dx ** 2 + conic[:, 1, 1, None] * dy ** 2) + conic[:, 0, 1, None] * dx * dy
+            # Dense sampling can miss a sliver: also count the mean's clamp into the rectangle.
+            cx = torch.clamp(mean2d[:, 0], x0, x1) - mean2d[:, 0]
+            cy = torch.clamp(mean2d[:, 1], y0, y1) - mean2d[:, 1]
+            s_clamp = 0.5 * (conic[:, 0, 0] * cx ** 2 + conic[:, 1, 1] * cy ** 2) + conic[:, 0, 1] * cx * cy
+            best = torch.minimum(s.min(dim=1).values, s_clamp)
+            total += int(((best <= cutoff) & valid).sum())
+    return total

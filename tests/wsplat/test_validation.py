@@ -1,0 +1,153 @@
+"""Bad input gets a ValueError naming the argument; degenerate scenes give a correct empty render."""
+
+import pytest
+import torch
+
+import wsplat
+from tests.wsplat.scenes import make_scene
+
+
+def _render(scene, **overrides):
+    args = dict(means=scene.means, opacities=scene.opacities, colors=scene.colors,
+                camera_from_world=scene.camera_from_world, K=scene.K, width=scene.width, height=scene.height)
+    kwargs = dict(scene.kwargs)
+    for key, value in overrides.items():
+        (args if key in args else kwargs)[key] = value
+    kwargs = {k: v for k, v in kwargs.items() if v is not None}
+    return wsplat.render(*args.values(), **kwargs)
+
+
+@pytest.mark.parametrize("name, value, message", [
+    ("means", torch.zeros(60, 2), "means"),
+    ("means", torch.zeros(60, 3, dtype=torch.float64), "means"),
+    ("opacities", torch.zeros(59), "opacities"),
+    ("colors", torch.zeros(60, 4), "colors"),
+    ("camera_from_world", torch.eye(3), "camera_from_world"),
+    ("K", torch.eye(4), "K"),
+    ("radii", torch.zeros(60, 1), "radii"),
+    ("features", torch.zeros(60), "features"),
+    ("features", torch.zeros(60, 0), "features"),
+    ("background", torch.zeros(4), "background"),
+    ("width", 0, "width"),
+    ("height", 2.5, "height"),
+    ("near", -1.0, "near"),
+    ("colors", [[0.0, 0.0, 0.0]] * 60, "colors"),
+])
+def test_bad_argument_is_named(name, value, message):
+    """A wrong shape, dtype, type or value raises ValueError mentioning the argument."""
+    with pytest.raises(ValueError, match=message):
+        _render(make_scene(), **{name: value})
+
+
+def test_both_or_neither_of_radii_and_scales():
+    """Exactly one of radii or (scales, quats) must be given."""
+    scene = make_scene()
+    with pytest.raises(ValueError, match="radii"):
+        _render(scene, scales=torch.ones(60, 3), quats=torch.ones(60, 4))
+    with pytest.raises(ValueError, match="radii"):
+        _render(scene, radii=None)
+    with pytest.raises(ValueError, match="scales"):
+        _render(make_scene(isotropic=False), quats=None)
+
+
+def test_mismatched_camera_counts():
+    """K batched with another camera count than camera_from_world is rejected."""
+    scene = make_scene(cameras=3)
+    with pytest.raises(ValueError, match="K"):
+        _render(scene, K=scene.K.expand(2, 3, 3).contiguous())
+
+
+def test_skewed_intrinsics_rejected():
+    """A skewed K is rejected rather than silently rendered without skew."""
+    scene = make_scene()
+    K = scene.K.clone()
+    K[0, 1] = 0.5
+    with pytest.raises(ValueError, match="skew"):
+        _render(scene, K=K)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_mixed_devices_rejected():
+    """Inputs on two devices raise ValueError naming the odd one."""
+    scene = make_scene()
+    with pytest.raises(ValueError, match="opacities"):
+        _render(scene, means=scene.means.cuda())
+
+
+def _assert_empty(out, background, n):
+    assert torch.allclose(out.color, background.expand_as(out.color))
+    assert torch.all(out.alpha == 0) and torch.all(out.depth == 0)
+    assert out.visibility.shape == (n,) and torch.all(out.visibility == 0)
+    assert torch.all(out.radii_px == 0)
+
+
+def test_no_gaussians_gives_background(device):
+    """N = 0 renders the background with zero alpha and depth, and its backward works."""
+    scene = make_scene(n=0, background=True).to(device)
+    view = scene.camera_from_world.clone().requires_grad_(True)
+    out = _render(scene, camera_from_world=view)
+    _assert_empty(out, scene.kwargs["background"], 0)
+    out.color.sum().backward()
+    assert torch.all(view.grad == 0)
+
+
+@pytest.mark.parametrize("where", ["behind", "outside", "beyond_far", "transparent"])
+def test_nothing_visible_gives_background(device, where):
+    """Everything behind the camera, outside the image, past far, or below alpha 1/255 renders empty."""
+    scene = make_scene(n=30, background=True)
+    if where == "behind":
+        scene.means[:, 2] = -scene.means[:, 2]
+    elif where == "outside":
+        scene.means[:, 0] += 50.0
+    elif where == "beyond_far":
+        scene.means[:, 2] += 100.0
+    else:
+        scene.opacities[:] = 1.0 / 300.0
+    scene = scene.to(device)
+    means = scene.means.clone().requires_grad_(True)
+    out = _render(scene, means=means, far=50.0)
+    _assert_empty(out, scene.kwargs["background"], 30)
+    (out.color.sum() + out.depth.sum()).backward()
+    assert torch.all(means.grad == 0)
+
+
+@pytest.mark.parametrize("field", ["means", "opacities", "colors", "radii", "features"])
+def test_non_finite_gaussian_reaches_nothing(device, field):
+    """A Gaussian with a NaN or inf parameter is dropped: the image equals the render without it."""
+    scene = make_scene(n=20, feature_dim=2).to(device)
+    bad = {"means": scene.means, "opacities": scene.opacities, "colors": scene.colors,
+           "radii": scene.kwargs["radii"], "features": scene.kwargs["features"]}[field].clone()
+    bad[3] = float("nan") if field != "radii" else float("inf")
+    out = _render(scene, **{field: bad})
+    keep = torch.arange(20, device=device) != 3
+    ref = wsplat.render(scene.means[keep], scene.opacities[keep], scene.colors[keep], scene.camera_from_world, scene.K,
+                        scene.width, scene.height, radii=scene.kwargs["radii"][keep],
+                        features=scene.kwargs["features"][keep])
+    assert torch.isfinite(out.color).all() and torch.isfinite(out.features).all()
+    assert torch.allclose(out.color, ref.color, atol=1e-6)
+    assert torch.allclose(out.features, ref.features, atol=1e-6)
+    assert out.radii_px[3] == 0
+
+
+def test_repeated_renders_are_identical(device):
+    """Rendering the same scene twice (buffers reused) gives bit-identical images."""
+    scene = make_scene(feature_dim=3).to(device)
+    a = _render(scene)
+    b = _render(scene)
+    assert torch.equal(a.color, b.color) and torch.equal(a.depth, b.depth) and torch.equal(a.features, b.features)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_cpu_and_cuda_agree():
+    """The same scene rendered on CPU and CUDA agrees to 1e-5, gradients to 1e-4 relative."""
+    scene = make_scene(n=200, width=64, height=48, isotropic=False, feature_dim=3, cameras=2)
+    results = []
+    for device in ("cpu", "cuda:0"):
+        s = scene.to(device)
+        means = s.means.clone().requires_grad_(True)
+        out = _render(s, means=means)
+        (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
+        results.append((out.color.cpu(), out.depth.cpu(), out.features.cpu(), means.grad.cpu()))
+    for a, b in zip(results[0][:3], results[1][:3]):
+        assert (a - b).abs().max() < 1e-5
+    assert float((results[0][3] - results[1][3]).norm() / results[0][3].norm()) < 1e-4
