@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, UsdMode, WorldUp, read_ply, write_ply, write_usd
+from neds_slam.export import (CameraIntrinsics, ExportError, GaussianSplats, UsdMode, WorldUp, read_ply, write_ply,
+                              write_usd)
 from neds_slam.export.usd import DEFAULT_SIGMA_K
 
 MAP_FILE = "map.pt"
@@ -29,9 +30,9 @@ def register(subparsers) -> None:
     parser.add_argument("--map", type=Path, help="export this map (.pt or .ply) instead of RUN_DIR/map.pt")
     parser.add_argument("--trajectory", choices=["est", "gt", "none"], default="est",
                         help="which camera trajectory the USD stage animates (default est)")
-    parser.add_argument("--world-up", choices=[w.value for w in WorldUp], default=WorldUp.NEG_Y.value,
-                        help="up direction of the map's world frame (default -y, OpenCV-style); "
-                             "write as --world-up=-y")
+    parser.add_argument("--world-up", choices=["auto"] + [w.value for w in WorldUp], default="auto",
+                        help="up direction of the map's world frame: auto (guessed from the camera trajectory, "
+                             "else -y) or an axis, written as --world-up=-y")
     parser.add_argument("--sigma-k", type=float, default=DEFAULT_SIGMA_K,
                         help="instancer sphere radius in standard deviations (default %(default)s)")
     parser.set_defaults(func=run)
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
                 timestamps, trajectory = load_trajectory(args.run_dir, args.trajectory)
                 intrinsics = CameraIntrinsics.from_json(args.run_dir / INTRINSICS_FILE)
             write_usd(splats, args.usd, trajectory=trajectory, intrinsics=intrinsics, timestamps=timestamps,
-                      mode=UsdMode(args.usd_mode), world_up=WorldUp(args.world_up), sigma_k=args.sigma_k)
+                      mode=UsdMode(args.usd_mode), world_up=resolve_world_up(args.world_up, args.run_dir, trajectory),
+                      sigma_k=args.sigma_k)
             frames = 0 if trajectory is None else len(trajectory)
             print(f"wrote {args.usd} ({splats.num_gaussians} Gaussians, {args.usd_mode}, {frames} camera frames)")
     except (ExportError, FileNotFoundError) as error:
@@ -81,6 +83,18 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
     except Exception as error:  # torch.load raises many kinds; name the file either way
         raise ExportError(f"{map_path}: cannot load the map: {error}") from error
     return GaussianSplats.from_map(gaussian_map)
+
+
+def resolve_world_up(choice: str, run_dir: Path | None, trajectory: np.ndarray | None) -> WorldUp:
+    """`choice` as a WorldUp; "auto" guesses it from `trajectory`, else from RUN_DIR's estimated trajectory,
+    else takes -y (an OpenCV-style world such as the first camera's frame)."""
+    if choice != "auto":
+        return WorldUp(choice)
+    if trajectory is None and run_dir is not None and (run_dir / TRAJECTORY_FILES["est"]).is_file():
+        trajectory = load_trajectory(run_dir, "est")[1]
+    if trajectory is None or len(trajectory) == 0:
+        return WorldUp.NEG_Y
+    return WorldUp.from_trajectory(trajectory)
 
 
 def load_trajectory(run_dir: Path, which: str) -> tuple[np.ndarray, np.ndarray]:

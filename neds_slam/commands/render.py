@@ -22,13 +22,12 @@ import cv2
 import numpy as np
 import torch
 
-from neds_slam.commands.export import INTRINSICS_FILE, load_splats, load_trajectory
+from neds_slam.commands.export import INTRINSICS_FILE, load_splats, load_trajectory, resolve_world_up
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
 
 _ALPHA_EPS = 1e-6
 _SILHOUETTE = 0.5
-_UP = {WorldUp.NEG_Y: (0.0, -1.0, 0.0), WorldUp.POS_Y: (0.0, 1.0, 0.0), WorldUp.POS_Z: (0.0, 0.0, 1.0)}
 
 
 def register(subparsers) -> None:
@@ -49,8 +48,9 @@ def register(subparsers) -> None:
     parser.add_argument("--orbit-radius", type=float, help="metres (default: median distance of the Gaussians "
                                                             "from the scene centre)")
     parser.add_argument("--orbit-elevation", type=float, default=20.0, help="degrees above the horizontal")
-    parser.add_argument("--world-up", choices=[w.value for w in WorldUp], default=WorldUp.NEG_Y.value,
-                        help="up direction of the world frame, for the orbit (write as --world-up=-y)")
+    parser.add_argument("--world-up", choices=["auto"] + [w.value for w in WorldUp], default="auto",
+                        help="up direction of the world frame, for the orbit: auto (guessed from the run's "
+                             "estimated trajectory, else -y) or an axis, written as --world-up=-y")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.set_defaults(func=run)
 
@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         if args.trajectory == "orbit":
             world_from_camera = orbit_poses(scene_centre(splats), args.orbit_radius or default_orbit_radius(splats),
                                             frames=args.orbit_frames, elevation_deg=args.orbit_elevation,
-                                            world_up=WorldUp(args.world_up))
+                                            world_up=resolve_world_up(args.world_up, args.run_dir, None))
         else:
             world_from_camera = load_trajectory(args.run_dir, args.trajectory)[1][:: args.every]
         written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps)
@@ -123,7 +123,7 @@ def orbit_poses(centre: np.ndarray, radius: float, *, frames: int = 120, elevati
     Returns:
         [frames, 4, 4] world_from_camera, OpenCV camera axes (x right, y down, z towards `centre`).
     """
-    up = np.asarray(_UP[WorldUp(world_up)])
+    up = WorldUp(world_up).vector
     # Two horizontal directions spanning the plane perpendicular to `up`.
     a = np.array([1.0, 0.0, 0.0])
     b = np.cross(up, a)

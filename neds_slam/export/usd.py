@@ -48,7 +48,8 @@ class WorldUp(enum.Enum):
 
     NEG_Y = "-y"  # OpenCV-style world (e.g. the first camera's frame): y points down
     POS_Y = "+y"
-    POS_Z = "+z"
+    POS_Z = "+z"  # e.g. the synthetic room and Replica's mesh frame
+    NEG_Z = "-z"
 
     def stage_from_world(self) -> np.ndarray:
         """[4, 4] rotation (column vectors) taking this world frame to the Y-up stage frame."""
@@ -56,7 +57,31 @@ class WorldUp(enum.Enum):
             return np.diag([1.0, -1.0, -1.0, 1.0])
         if self is WorldUp.POS_Z:  # quarter turn about x: z -> y, y -> -z
             return np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])
+        if self is WorldUp.NEG_Z:  # quarter turn about x the other way: -z -> y, y -> z
+            return np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
         return np.eye(4)
+
+    @property
+    def vector(self) -> np.ndarray:
+        """[3] the up direction in world coordinates."""
+        return {WorldUp.NEG_Y: np.array([0.0, -1.0, 0.0]), WorldUp.POS_Y: np.array([0.0, 1.0, 0.0]),
+                WorldUp.POS_Z: np.array([0.0, 0.0, 1.0]), WorldUp.NEG_Z: np.array([0.0, 0.0, -1.0])}[self]
+
+    @classmethod
+    def from_trajectory(cls, world_from_camera: np.ndarray) -> "WorldUp":
+        """Guess the world's up axis from camera poses, assuming they are held roughly upright.
+
+        An upright OpenCV camera's -y axis points up, so the mean of the cameras' -y axes in the world frame,
+        snapped to the nearest of the candidate axes, is the guess.
+
+        Args:
+            world_from_camera: [F, 4, 4] poses, OpenCV camera axes; F >= 1.
+        """
+        world_from_camera = np.asarray(world_from_camera, dtype=np.float64)
+        if world_from_camera.ndim != 3 or world_from_camera.shape[1:] != (4, 4) or len(world_from_camera) == 0:
+            raise ValueError(f"world_from_camera: expected shape [F >= 1, 4, 4], got {list(world_from_camera.shape)}")
+        camera_up = -world_from_camera[:, :3, 1].mean(axis=0)
+        return max(cls, key=lambda up: float(up.vector @ camera_up))
 
 
 def write_usd(map_or_splats, path: str | os.PathLike, *, trajectory: np.ndarray | None = None,

@@ -46,6 +46,9 @@ def test_export_usd_and_ply(tmp_path, run_dir, small_map):
     np.testing.assert_array_equal(positions, small_map.means.numpy())
     splats = read_ply(ply)
     assert torch.equal(splats.means, small_map.means) and torch.equal(splats.labels, small_map.labels)
+    # --world-up auto: the fixture's cameras are upright in an OpenCV-style world, so -y becomes the stage's +y.
+    root = np.asarray(UsdGeom.Xformable(stage.GetPrimAtPath("/World")).ComputeLocalToWorldTransform(0)).T
+    np.testing.assert_allclose(root, np.diag([1.0, -1.0, -1.0, 1.0]))
 
 
 def test_export_modes_and_no_trajectory(tmp_path, run_dir):

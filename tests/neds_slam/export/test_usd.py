@@ -164,3 +164,21 @@ def test_failed_export_keeps_the_previous_file(tmp_path, monkeypatch):
     with pytest.raises(ExportError, match="could not write"):
         write_usd(make_map(5), path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["m.usdc"]
+
+
+def test_world_up_guessed_from_upright_cameras():
+    """Upright cameras give the world's up axis: identity poses -> -y; cameras levelled in a z-up world -> +z."""
+    assert WorldUp.from_trajectory(small_trajectory(3)) is WorldUp.NEG_Y
+    # OpenCV camera looking along world +x in a z-up world: x_cam = -y_world, y_cam = -z_world, z_cam = +x_world.
+    level = np.eye(4)
+    level[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    assert WorldUp.from_trajectory(level[None]) is WorldUp.POS_Z
+    flipped = level.copy()
+    flipped[:3, :3] = level[:3, :3] @ np.diag([-1.0, -1.0, 1.0])  # the same camera upside down
+    assert WorldUp.from_trajectory(flipped[None]) is WorldUp.NEG_Z
+    for up in WorldUp:
+        rotation = up.stage_from_world()[:3, :3]
+        np.testing.assert_allclose(rotation @ up.vector, [0.0, 1.0, 0.0], atol=1e-15)
+        assert np.linalg.det(rotation) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="world_from_camera"):
+        WorldUp.from_trajectory(np.zeros((0, 4, 4)))
