@@ -140,6 +140,8 @@ class RunConfig:
     #: Frames shown in the render grid.
     grid_frames: int = 4
     progress: bool = True
+    #: A local LPIPS (AlexNet) weights file; LPIPS is reported as null without one (nothing is downloaded).
+    lpips_weights: str | None = None
     #: Random seed for the window's frame draws.
     seed: int = 0
 

@@ -1,0 +1,59 @@
+"""Run neds_slam end to end.
+
+With no arguments: make (once, cached under data/synthetic_default/) the built-in synthetic room and run
+the whole pipeline on it with the `synthetic` preset, on the CPU or the GPU:
+
+    python examples/run_replica.py
+
+With `--data PATH`: a real Replica scene (NICE-SLAM layout) at full resolution with the `replica` preset:
+
+    python examples/run_replica.py --data data/Replica/room0 --out runs/room0
+
+Either writes the run folder (trajectories, metrics.json, plots, render grid, map.pt) to --out
+(default runs/<scene name>) and prints the metrics table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from neds_slam.commands.run import add_run_arguments, pick_device, resolve_config, run_sequence
+
+DEFAULT_SCENE = Path("data/synthetic_default")
+DEFAULT_SCENE_ARGS = {"frames": 60, "width": 320, "height": 240, "seed": 0}
+
+
+def synthetic_scene(path: Path = DEFAULT_SCENE) -> Path:
+    """The default synthetic scene's folder, written on first use (into a temporary folder, then renamed)."""
+    if (path / "camera.yaml").is_file():
+        return path
+    from neds_slam.datasets.synthetic import write_synthetic_scene
+
+    tmp = path.with_name(path.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    print(f"writing the synthetic scene to {path} ({DEFAULT_SCENE_ARGS}) ...")
+    write_synthetic_scene(tmp, **DEFAULT_SCENE_ARGS)
+    tmp.rename(path)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(parser, data_required=False)
+    args = parser.parse_args(argv)
+    data = args.data if args.data is not None else synthetic_scene()
+    if args.data is not None and args.config is None:
+        args.config = "replica"
+    elif args.config is None:
+        args.config = "synthetic"
+    config = resolve_config(args, data)
+    out = args.out or Path("runs") / ("synthetic_default" if args.data is None else data.name)
+    run_sequence(data, config, out, pick_device(args.device), args.resume)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Checkpoints of a running SLAM session: written atomically, read back by `--resume`.
+
+A checkpoint holds everything the run loop needs to continue as if it had never stopped: the map with its
+Adam state, the trajectory so far (which is also the motion model's state), the keyframes' indices and
+poses (their images are re-read from the dataset), the random streams, the timers, the divergence log and
+the resolved config it was written under.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from neds_slam import run_folder
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be resumed from (wrong version, or written under another config)."""
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
+    """Write `state` (CPU tensors and plain values) to `path` atomically."""
+    return run_folder.torch_save(path, {"format_version": FORMAT_VERSION, **state})
+
+
+def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None = None) -> dict[str, Any] | None:
+    """The state saved at `path`, or None when there is no checkpoint.
+
+    Args:
+        path: the checkpoint file.
+        expected_config_yaml: when given, the resolved config the run is resumed under; a checkpoint written
+            under a different one is refused (continuing it would mix two experiments).
+
+    Raises:
+        CheckpointError: unknown format version or a different config.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return None
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    if state.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{path}: unsupported checkpoint format {state.get('format_version')!r}")
+    if expected_config_yaml is not None and state.get("config_yaml") != expected_config_yaml:
+        raise CheckpointError(f"{path}: written under a different config than this run's; resume with the same "
+                              "--config/--frames/--downscale, or start a new --out folder")
+    return state

@@ -1,0 +1,91 @@
+"""`neds-slam run`: SLAM over an RGB-D sequence, writing a run folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from neds_slam import datasets
+from neds_slam.configs import SlamConfig, load_config
+
+#: The preset used when --config is not given, by detected dataset layout.
+DEFAULT_PRESETS = {"synthetic": "synthetic", "replica": "replica", "tum": "tum", "scannet": "scannet", "own": "replica"}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `run` sub-command."""
+    parser = subparsers.add_parser("run", help="run SLAM on an RGB-D sequence", description=__doc__)
+    add_run_arguments(parser, data_required=True)
+    parser.set_defaults(func=main)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -> None:
+    """The flags shared by `neds-slam run` and examples/run_replica.py."""
+    parser.add_argument("--data", type=Path, required=data_required, help="dataset folder (layout auto-detected)")
+    parser.add_argument("--config", default=None,
+                        help="preset name (synthetic, replica, tum, scannet, ci) or a YAML file; default by layout")
+    parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<dataset name>)")
+    parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
+    parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B:S",
+                        help="frame range start:stop:stride (any part may be empty)")
+    parser.add_argument("--downscale", type=float, default=None, help="divide the image size by this factor")
+    parser.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def parse_frames(text: str) -> tuple[int | None, int | None, int | None]:
+    """'A:B:S' -> (start, stop, stride), each None when empty; 'A:B' and 'A' work too."""
+    parts = text.split(":")
+    if len(parts) > 3:
+        raise argparse.ArgumentTypeError(f"--frames: expected A:B:S, got {text!r}")
+    try:
+        values = [int(p) if p.strip() else None for p in parts] + [None] * (3 - len(parts))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames: expected integers in A:B:S, got {text!r}") from None
+    if values[2] is not None and values[2] < 1:
+        raise argparse.ArgumentTypeError(f"--frames: stride must be >= 1, got {values[2]}")
+    return values[0], values[1], values[2]
+
+
+def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
+    """The run's config: the preset or file, with --frames, --downscale and --no-progress applied on top."""
+    name = args.config or DEFAULT_PRESETS.get(datasets.detect_layout(data), "replica")
+    overrides: dict = {"dataset": {}}
+    if args.frames is not None:
+        start, stop, stride = args.frames
+        overrides["dataset"].update({k: v for k, v in (("start", start), ("stop", stop), ("stride", stride)) if v is not None})
+    if args.downscale is not None:
+        overrides["dataset"]["downscale"] = args.downscale
+    if args.no_progress:
+        overrides["run"] = {"progress": False}
+    return load_config(name, overrides=overrides)
+
+
+def pick_device(name: str | None) -> torch.device:
+    """The requested device, or CUDA when available, else the CPU."""
+    if name:
+        return torch.device(name)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch.device, resume: bool) -> dict:
+    """Open the dataset with the config's dataset section and run the pipeline into `out`."""
+    from neds_slam import pipeline  # the renderer is only imported when a run starts
+
+    dataset = datasets.open(data, config.dataset)
+    out = out or Path("runs") / dataset.name
+    print(f"neds-slam: {dataset.name} ({len(dataset)} frames, {dataset.width}x{dataset.height}), config "
+          f"{config.name!r}, device {device}, run folder {out}")
+    return pipeline.run(dataset, config, out, device=device, resume=resume)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Entry point of `neds-slam run`."""
+    config = resolve_config(args, args.data)
+    run_sequence(args.data, config, args.out, pick_device(args.device), args.resume)
+    return 0
+
+
+__all__ = ["add_run_arguments", "main", "parse_frames", "pick_device", "register", "resolve_config", "run_sequence"]

@@ -1,0 +1,62 @@
+"""The photometric and geometric losses of tracking (the paper's Eq. 10) and mapping.
+
+Rendered depth is wsplat's un-normalised sum z_i w_i (Eq. 3); it is compared with the measured depth only
+where the silhouette says the map covers the pixel (tracking) or where the sensor has a depth (mapping).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from neds_slam.evaluation.image import ssim
+
+
+def tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, rendered_alpha: torch.Tensor,
+                  color: torch.Tensor, depth: torch.Tensor, *, silhouette_threshold: float,
+                  color_weight: float, depth_weight: float) -> torch.Tensor:
+    """Sum over masked pixels of color_weight |C - C_gt|_1 + depth_weight |D - D_gt|.
+
+    The mask M holds pixels with a measured depth (> 0) and a silhouette above `silhouette_threshold`
+    (the map is trusted there); it carries no gradient.
+
+    Args:
+        rendered_color: [H, W, 3] rendered RGB.
+        rendered_depth: [H, W] rendered depth (sum z w, metres).
+        rendered_alpha: [H, W] rendered silhouette.
+        color: [H, W, 3] measured RGB in [0, 1].
+        depth: [H, W] measured depth in metres, 0 where invalid.
+
+    Returns:
+        A scalar tensor.
+    """
+    mask = (depth > 0) & (rendered_alpha.detach() > silhouette_threshold)
+    zero = torch.zeros((), dtype=rendered_depth.dtype, device=rendered_depth.device)
+    # where(), not a product with the mask: an excluded pixel must not leak a NaN into the sum.
+    depth_term = torch.where(mask, (rendered_depth - depth).abs(), zero)
+    color_term = torch.where(mask, (rendered_color - color).abs().sum(dim=-1), zero)
+    return color_weight * color_term.sum() + depth_weight * depth_term.sum()
+
+
+def mapping_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, color: torch.Tensor,
+                 depth: torch.Tensor, *, color_weight: float, depth_weight: float, ssim_lambda: float) -> torch.Tensor:
+    """lambda_c [lambda L1(C) + (1 - lambda)(1 - SSIM(C))] + lambda_d L1(D), means over pixels.
+
+    The color terms cover the whole image; the depth term covers the pixels with a measured depth.
+
+    Args:
+        rendered_color: [H, W, 3] rendered RGB.
+        rendered_depth: [H, W] rendered depth (sum z w, metres).
+        color: [H, W, 3] measured RGB in [0, 1].
+        depth: [H, W] measured depth in metres, 0 where invalid.
+
+    Returns:
+        A scalar tensor.
+    """
+    valid = depth > 0
+    zero = torch.zeros((), dtype=rendered_depth.dtype, device=rendered_depth.device)
+    depth_l1 = torch.where(valid, (rendered_depth - depth).abs(), zero).sum() / valid.sum().clamp_min(1)
+    color_l1 = (rendered_color - color).abs().mean()
+    color_term = ssim_lambda * color_l1
+    if ssim_lambda < 1.0:
+        color_term = color_term + (1.0 - ssim_lambda) * (1.0 - ssim(rendered_color, color))
+    return color_weight * color_term + depth_weight * depth_l1

@@ -1,0 +1,125 @@
+"""Mapping: grow the map where the current frame shows something new, optimise it over the keyframe window
+with the poses fixed, then prune it through the pruning rules (the hook where VCVP slots in).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import torch
+
+import wsplat
+from neds_slam.configs import DensifyConfig, MapConfig, MappingConfig
+from neds_slam.densify import densify_frame
+from neds_slam.gaussian_map import GaussianMap
+from neds_slam.keyframes import View
+from neds_slam.losses import mapping_loss
+from neds_slam.pruning import PruningContext, PruningRule, prune
+
+
+@dataclass(frozen=True)
+class MappingStats:
+    """What one mapping call did.
+
+    Attributes:
+        added: Gaussians added by densification.
+        pruned: Gaussians removed by the pruning rules.
+        iterations: optimisation iterations run.
+        loss: the last iteration's loss (Python float; NaN when no iteration ran).
+    """
+
+    added: int
+    pruned: int
+    iterations: int
+    loss: float
+
+
+def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, config: MappingConfig, *,
+                 generator: torch.Generator, rules: Sequence[PruningRule] = (),
+                 context: PruningContext | None = None) -> tuple[torch.Tensor, int]:
+    """`config.iterations` Adam steps on the map against views drawn from the window (poses fixed).
+
+    The first iteration uses the window's first view (the current frame); later ones draw uniformly. With
+    `config.prune_every > 0` the rules also run every that many iterations.
+
+    Args:
+        gmap: the map, optimised in place.
+        window: the views to fit, current frame first.
+        K: [3, 3] intrinsics in pixels.
+        config: iterations, learning rates and loss weights.
+        generator: CPU generator for the view draws.
+        rules, context: pruning applied mid-optimisation (see `prune_every`).
+
+    Returns:
+        (the last loss as a 0-d tensor on the map's device, Gaussians pruned mid-optimisation).
+    """
+    lrs = config.lr.as_dict()
+    last_loss = torch.full((), float("nan"), device=gmap.device)
+    pruned = 0
+    params = gmap.leaf_parameters()
+    for iteration in range(config.iterations):
+        if gmap.num_gaussians == 0:
+            break
+        view = window[0] if iteration == 0 else window[int(torch.randint(len(window), (1,), generator=generator))]
+        height, width = view.depth.shape
+        g = gmap.render_from_parameters(params)
+        out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
+                            features=g.features)
+        loss = mapping_loss(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
+                            depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
+        loss.backward()
+        gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
+        last_loss = loss.detach()
+        if config.prune_every and context is not None and (iteration + 1) % config.prune_every == 0 \
+                and iteration + 1 < config.iterations:
+            pruned += prune(gmap, rules, context)
+            params = gmap.leaf_parameters()
+        else:
+            for p in params.values():
+                p.grad = None
+    return last_loss, pruned
+
+
+@dataclass
+class Mapper:
+    """Densify, optimise and prune the map for one mapped frame.
+
+    Args:
+        mapping: the optimisation settings.
+        densify: Eq. 5's thresholds.
+        map_config: new Gaussians' opacity and radius.
+        rules: pruning rules run on the window after the optimisation (and every `mapping.prune_every`).
+        seed: seed of the window draws.
+    """
+
+    mapping: MappingConfig
+    densify: DensifyConfig
+    map_config: MapConfig
+    rules: Sequence[PruningRule] = ()
+    seed: int = 0
+    generator: torch.Generator = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.generator = torch.Generator().manual_seed(self.seed)
+
+    def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float) -> MappingStats:
+        """Densify from the window's first view (the current frame), optimise over the window, prune.
+
+        Args:
+            gmap: the map, changed in place.
+            window: views with their estimated poses, current frame first.
+            K: [3, 3] intrinsics in pixels.
+            scene_radius_m: the scene's scale for size-based pruning, metres.
+        """
+        if not window:
+            raise ValueError("window: needs at least the current view")
+        current = window[0]
+        added = densify_frame(gmap, current.color, current.depth, K, current.camera_from_world, self.densify,
+                              self.map_config, current.semantics)
+        height, width = current.depth.shape
+        context = PruningContext(window, K, width, height, scene_radius_m)
+        loss, pruned = optimise_map(gmap, window, K, self.mapping, generator=self.generator, rules=self.rules,
+                                    context=context)
+        pruned += prune(gmap, self.rules, context)
+        return MappingStats(added, pruned, self.mapping.iterations, float(loss))

@@ -1,0 +1,199 @@
+"""The SLAM run loop: for each frame, track (motion-model start), then map on mapping frames, keep
+keyframes, checkpoint every few keyframes; at the end, evaluate and write the run folder.
+
+`Slam` is the per-frame system (tracking and mapping stay in their own modules); `run` is the loop around
+it with the progress bar, checkpoints and the final report.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from neds_slam import checkpoint, report, run_folder
+from neds_slam.configs import SlamConfig, dump_yaml
+from neds_slam.densify import initialise_map
+from neds_slam.gaussian_map import GaussianMap
+from neds_slam.keyframes import KeyframeStore, View
+from neds_slam.mapping import Mapper
+from neds_slam.poses import invert_rigid, predict_constant_velocity
+from neds_slam.pruning import default_rules
+from neds_slam.tracking import track_frame
+
+
+@dataclass
+class Timers:
+    """Accumulated wall-clock seconds and iteration counts (device-synchronised per frame)."""
+
+    tracking_s: float = 0.0
+    tracking_iterations: int = 0
+    mapping_s: float = 0.0
+    mapping_iterations: int = 0
+    loop_s: float = 0.0
+    frames: int = 0
+
+
+@dataclass(frozen=True)
+class FrameReport:
+    """What happened on one frame (for the progress bar and the log)."""
+
+    position: int
+    tracking_loss: float
+    num_gaussians: int
+    diverged: str | None = None
+
+
+@dataclass
+class Slam:
+    """The per-frame SLAM system over one sequence.
+
+    Args:
+        config: the resolved configuration.
+        K: [3, 3] intrinsics in pixels, on the device the system runs on.
+    """
+
+    config: SlamConfig
+    K: torch.Tensor
+    gmap: GaussianMap = field(init=False)
+    poses: list[torch.Tensor] = field(init=False, default_factory=list)
+    timestamps: list[float] = field(init=False, default_factory=list)
+    divergences: list[tuple[int, str]] = field(init=False, default_factory=list)
+    timers: Timers = field(init=False, default_factory=Timers)
+    scene_radius_m: float = field(init=False, default=1.0)
+
+    def __post_init__(self) -> None:
+        cfg = self.config
+        self.gmap = GaussianMap(cfg.map.feature_dim, with_labels=cfg.map.with_labels, device=self.K.device)
+        self.keyframes = KeyframeStore(cfg.keyframes, seed=cfg.run.seed)
+        self.mapper = Mapper(cfg.mapping, cfg.densify, cfg.map, default_rules(cfg.pruning), seed=cfg.run.seed)
+
+    @property
+    def device(self) -> torch.device:
+        return self.K.device
+
+    def view_of(self, position: int, frame, camera_from_world: torch.Tensor) -> View:
+        """A dataset Frame as a View on this system's device."""
+        def to(a: np.ndarray | None, dtype=torch.float32):
+            return None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(self.device, dtype)
+        return View(position, to(frame.color), to(frame.depth), camera_from_world,
+                    to(frame.semantics, torch.int64) if self.config.map.with_labels else None)
+
+    def first_pose(self, frame) -> torch.Tensor:
+        """The first camera's pose: its ground truth when known (so the map lives in the GT world), else identity."""
+        if frame.world_from_camera is not None and frame.pose_valid:
+            return invert_rigid(torch.as_tensor(frame.world_from_camera, dtype=torch.float32, device=self.device))
+        return torch.eye(4, device=self.device)
+
+    def predicted_pose(self) -> torch.Tensor:
+        """The motion model's guess for the next frame's camera_from_world."""
+        before = self.poses[-2] if len(self.poses) > 1 and self.config.tracking.constant_velocity else None
+        return predict_constant_velocity(self.poses[-1], before)
+
+    def process(self, position: int, frame) -> FrameReport:
+        """Track (after the first frame), then map when due and store keyframes; returns the frame's report."""
+        number = len(self.poses)
+        loss, diverged = float("nan"), None
+        if number == 0:
+            pose = self.first_pose(frame)
+            view = self.view_of(position, frame, pose)
+            self.scene_radius_m = max(float(view.depth.max()) / 2.0, 1e-3)
+            initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics)
+        else:
+            view = self.view_of(position, frame, torch.eye(4, device=self.device))
+            start = _now(self.device)
+            result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
+                                 self.config.tracking)
+            self.timers.tracking_s += _now(self.device) - start
+            self.timers.tracking_iterations += result.iterations
+            pose, loss, diverged = result.camera_from_world, result.loss, result.reason
+            if result.diverged:
+                self.divergences.append((position, result.reason or "diverged"))
+            view = View(view.frame_index, view.color, view.depth, pose, view.semantics)
+        self.poses.append(pose.detach())
+        self.timestamps.append(float(frame.timestamp))
+        if number % self.config.mapping.every == 0:
+            start = _now(self.device)
+            window = self.keyframes.select_window(view, self.K)
+            stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m)
+            self.timers.mapping_s += _now(self.device) - start
+            self.timers.mapping_iterations += stats.iterations
+        if self.keyframes.is_keyframe(number):
+            self.keyframes.add(view)
+        self.timers.frames += 1
+        return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
+
+    # ------------------------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        """Everything needed to continue the run (CPU tensors and plain values)."""
+        return {"map": self.gmap.state_dict(include_optimizer=True),
+                "poses": torch.stack(self.poses).cpu() if self.poses else torch.zeros(0, 4, 4),
+                "timestamps": list(self.timestamps), "keyframes": self.keyframes.state(),
+                "mapper_generator": self.mapper.generator.get_state(), "divergences": list(self.divergences),
+                "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m}
+
+    def load_state_dict(self, state: dict, dataset) -> None:
+        """Restore from `state_dict()` output; keyframe images are re-read from `dataset`."""
+        self.gmap = GaussianMap.from_state_dict(state["map"], self.device)
+        self.poses = [p.to(self.device) for p in state["poses"]]
+        self.timestamps = list(state["timestamps"])
+        self.divergences = [tuple(d) for d in state["divergences"]]
+        self.timers = Timers(**state["timers"])
+        self.scene_radius_m = float(state["scene_radius_m"])
+        self.mapper.generator.set_state(state["mapper_generator"])
+        kf = state["keyframes"]
+        for position, pose in zip(kf["frame_indices"], kf["poses"]):
+            self.keyframes.add(self.view_of(position, dataset[position], pose.to(self.device)))
+        self.keyframes.restore_generator(kf["generator"])
+
+
+def _now(device: torch.device) -> float:
+    """Wall-clock seconds after the device has finished its queued work (one sync per timed block)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+    return time.perf_counter()
+
+
+def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
+        resume: bool = False) -> dict:
+    """Run SLAM over `dataset`, writing the run folder `out_dir`; returns the metrics dict.
+
+    Args:
+        dataset: an opened `neds_slam.datasets.RGBDDataset` (already ranged/strided/downscaled by config.dataset).
+        config: the resolved configuration (saved as config.yaml).
+        out_dir: the run folder.
+        device: where the map and the optimisation live.
+        resume: continue from out_dir's checkpoint when there is one.
+    """
+    folder = run_folder.RunFolder(Path(out_dir)).create()
+    config_yaml = dump_yaml(config)
+    device = torch.device(device)
+    slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device))
+    start_position = 0
+    if resume:
+        state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml)
+        if state is not None:
+            slam.load_state_dict(state["slam"], dataset)
+            start_position = int(state["next_position"])
+    run_folder.write_text(folder.config, config_yaml)
+    run_folder.write_intrinsics(folder.intrinsics, dataset.K, dataset.width, dataset.height)
+    progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
+    keyframes_at_last_save = len(slam.keyframes)
+    for position in range(start_position, len(dataset)):
+        tick = time.perf_counter()
+        frame_report = slam.process(position, dataset[position])
+        slam.timers.loop_s += time.perf_counter() - tick
+        progress.update(frame_report, slam.timers)
+        every = config.run.checkpoint_every_keyframes
+        if every and len(slam.keyframes) - keyframes_at_last_save >= every and position + 1 < len(dataset):
+            checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": position + 1,
+                                                           "config_yaml": config_yaml})
+            keyframes_at_last_save = len(slam.keyframes)
+    progress.close()
+    metrics = report.finish_run(slam, dataset, folder, config.run)
+    folder.checkpoint.unlink(missing_ok=True)
+    report.print_metrics(metrics)
+    return metrics

@@ -1,0 +1,132 @@
+"""Camera poses: unit quaternion (wxyz) + translation <-> camera_from_world, rigid inverses, motion model.
+
+`camera_from_world` is [..., 4, 4] with column vectors: p_camera = camera_from_world @ p_world, OpenCV axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def _check_last(name: str, tensor: torch.Tensor, shape: tuple[int, ...]) -> None:
+    if tuple(tensor.shape[tensor.dim() - len(shape):]) != shape or tensor.dim() < len(shape):
+        raise ValueError(f"{name}: expected shape [..., {', '.join(map(str, shape))}], got {list(tensor.shape)}")
+
+
+def quat_to_rotmat(quat_wxyz: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (wxyz; normalised here, so any non-zero q works)."""
+    _check_last("quat_wxyz", quat_wxyz, (4,))
+    q = quat_wxyz / quat_wxyz.norm(dim=-1, keepdim=True)
+    w, x, y, z = q.unbind(-1)
+    rows = (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )
+    return torch.stack(rows, dim=-1).reshape(*q.shape[:-1], 3, 3)
+
+
+def rotmat_to_quat(rotation: torch.Tensor) -> torch.Tensor:
+    """Unit quaternions [..., 4] (wxyz, w >= 0) of rotation matrices [..., 3, 3]."""
+    _check_last("rotation", rotation, (3, 3))
+    m = rotation
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    # Four candidate formulas, each well conditioned where its pivot is large; take the best per matrix.
+    candidates = torch.stack([
+        torch.stack([1 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+        torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], m[..., 1, 2] + m[..., 2, 1]], -1),
+        torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1),
+    ], dim=-2)
+    pivots = torch.stack([1 + trace, 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
+                          1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1)
+    best = pivots.argmax(dim=-1)
+    q = torch.gather(candidates, -2, best[..., None, None].expand(*best.shape, 1, 4)).squeeze(-2)
+    q = q / q.norm(dim=-1, keepdim=True)
+    return torch.where(q[..., :1] < 0, -q, q)
+
+
+def pose_from_quat_translation(quat_wxyz: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """camera_from_world [..., 4, 4] from a rotation quaternion [..., 4] (wxyz) and a translation [..., 3] (m).
+
+    Differentiable in both; the quaternion is normalised inside.
+    """
+    _check_last("translation", translation, (3,))
+    rotation = quat_to_rotmat(quat_wxyz)
+    top = torch.cat([rotation, translation[..., :, None]], dim=-1)
+    bottom = torch.zeros((*top.shape[:-2], 1, 4), dtype=top.dtype, device=top.device)
+    bottom[..., 0, 3] = 1.0
+    return torch.cat([top, bottom], dim=-2)
+
+
+def quat_translation_from_pose(camera_from_world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(quaternion [..., 4] wxyz, translation [..., 3]) of camera_from_world [..., 4, 4]."""
+    _check_last("camera_from_world", camera_from_world, (4, 4))
+    return rotmat_to_quat(camera_from_world[..., :3, :3]), camera_from_world[..., :3, 3]
+
+
+def invert_rigid(transform: torch.Tensor) -> torch.Tensor:
+    """Inverse of rigid transforms [..., 4, 4] (e.g. world_from_camera from camera_from_world)."""
+    _check_last("transform", transform, (4, 4))
+    rotation_t = transform[..., :3, :3].transpose(-1, -2)
+    inverse = torch.zeros_like(transform)
+    inverse[..., :3, :3] = rotation_t
+    inverse[..., :3, 3] = -(rotation_t @ transform[..., :3, 3:4])[..., 0]
+    inverse[..., 3, 3] = 1.0
+    return inverse
+
+
+def rotation_angle_deg(a_from_b: torch.Tensor, c_from_b: torch.Tensor) -> torch.Tensor:
+    """Angle in degrees [...] of the relative rotation between two poses [..., 4, 4] with the same source frame."""
+    relative = a_from_b[..., :3, :3] @ c_from_b[..., :3, :3].transpose(-1, -2)
+    cos = ((relative[..., 0, 0] + relative[..., 1, 1] + relative[..., 2, 2] - 1) / 2).clamp(-1.0, 1.0)
+    return torch.rad2deg(torch.acos(cos))
+
+
+def camera_distance_m(a_from_world: torch.Tensor, b_from_world: torch.Tensor) -> torch.Tensor:
+    """Distance in metres [...] between the camera centres of two camera_from_world poses [..., 4, 4]."""
+    centre_a = invert_rigid(a_from_world)[..., :3, 3]
+    centre_b = invert_rigid(b_from_world)[..., :3, 3]
+    return (centre_a - centre_b).norm(dim=-1)
+
+
+def predict_constant_velocity(previous: torch.Tensor, before_previous: torch.Tensor | None) -> torch.Tensor:
+    """Constant linear and angular velocity: the next camera_from_world [4, 4] from the last two.
+
+    With delta = previous @ before_previous^-1 (the last frame-to-frame motion, in the camera frame), the
+    prediction is delta @ previous; with no earlier pose it is `previous` itself.
+    """
+    _check_last("previous", previous, (4, 4))
+    if before_previous is None:
+        return previous.clone()
+    delta = previous @ invert_rigid(before_previous)
+    return _orthonormalise(delta @ previous)
+
+
+def _orthonormalise(transform: torch.Tensor) -> torch.Tensor:
+    """The same transform with its rotation block projected back onto SO(3) (float drift over many products)."""
+    u, _, vh = torch.linalg.svd(transform[..., :3, :3])
+    out = transform.clone()
+    out[..., :3, :3] = u @ vh
+    return out
+
+
+def look_at(eye_world: torch.Tensor, target_world: torch.Tensor, up_world: torch.Tensor | None = None) -> torch.Tensor:
+    """camera_from_world [4, 4] of an OpenCV camera at `eye_world` [3] looking at `target_world` [3] (metres).
+
+    `up_world` [3] is the world direction that appears upwards in the image (default -y, OpenCV-style).
+    """
+    up = up_world if up_world is not None else torch.tensor([0.0, -1.0, 0.0], dtype=eye_world.dtype, device=eye_world.device)
+    forward = target_world - eye_world
+    forward = forward / forward.norm()
+    right = torch.linalg.cross(forward, up)
+    if float(right.norm()) < 1e-8 * max(1.0, math.fabs(float(forward.norm()))):
+        raise ValueError("up_world: parallel to the viewing direction")
+    right = right / right.norm()
+    down = torch.linalg.cross(forward, right)
+    world_from_camera = torch.eye(4, dtype=eye_world.dtype, device=eye_world.device)
+    world_from_camera[:3, 0], world_from_camera[:3, 1], world_from_camera[:3, 2] = right, down, forward
+    world_from_camera[:3, 3] = eye_world
+    return invert_rigid(world_from_camera)

@@ -1,0 +1,167 @@
+"""Progress display during a run, and the end-of-run report: trajectories, metrics, figures, map, table."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+import wsplat
+from neds_slam import plots, run_folder
+from neds_slam.configs import RunConfig
+from neds_slam.evaluation import image as image_metrics
+from neds_slam.evaluation import trajectory as trajectory_metrics
+from neds_slam.evaluation import trajectory_io
+from neds_slam.poses import invert_rigid
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from neds_slam.pipeline import FrameReport, Slam, Timers
+
+METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
+               "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "frames")
+
+
+class Progress:
+    """A tqdm bar showing frame, tracking loss, Gaussians and FPS; divergences are printed above it."""
+
+    def __init__(self, total: int, initial: int = 0, *, enabled: bool = True):
+        self._bar = tqdm(total=total, initial=initial, unit="frame", disable=not enabled, dynamic_ncols=True)
+
+    def update(self, frame: "FrameReport", timers: "Timers") -> None:
+        if frame.diverged:
+            tqdm.write(f"frame {frame.position}: tracking diverged ({frame.diverged}); using the motion-model pose")
+        fps = timers.frames / timers.loop_s if timers.loop_s > 0 else 0.0
+        loss = "-" if math.isnan(frame.tracking_loss) else f"{frame.tracking_loss:.4g}"
+        self._bar.set_postfix_str(f"frame {frame.position} loss {loss} gaussians {frame.num_gaussians} fps {fps:.2f}")
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def estimated_world_from_camera(slam: "Slam") -> np.ndarray:
+    """[N, 4, 4] float64 estimated world_from_camera of every processed frame."""
+    return invert_rigid(torch.stack(slam.poses).double()).cpu().numpy()
+
+
+def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None) -> dict:
+    """ATE metrics (cm) of the estimate against the ground truth over frames with a valid GT pose."""
+    if gt is None:
+        return {"ate_rmse_cm": None, "ate_mean_cm": None, "per_frame_cm": None, "ate_frames": 0}
+    valid = np.isfinite(gt).all(axis=(1, 2))
+    if valid.sum() < 3:
+        return {"ate_rmse_cm": None, "ate_mean_cm": None, "per_frame_cm": None, "ate_frames": int(valid.sum())}
+    result = trajectory_metrics.ate(estimated[valid], gt[valid])
+    per_frame = np.full(len(gt), np.nan)
+    per_frame[valid] = np.asarray(result.per_frame_cm)
+    return {"ate_rmse_cm": float(result.rmse_cm), "ate_mean_cm": float(result.mean_cm), "per_frame_cm": per_frame,
+            "ate_frames": int(valid.sum())}
+
+
+@torch.no_grad()
+def render_view(slam: "Slam", camera_from_world: torch.Tensor, width: int, height: int):
+    """The final map rendered at one pose (color [H, W, 3], depth [H, W] un-normalised)."""
+    g = slam.gmap.render_tensors()
+    return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, slam.K, width, height, radii=g.radii)
+
+
+def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict]:
+    """PSNR, SSIM, depth L1 (cm) and LPIPS of the final map at the estimated poses, every `eval_stride` frames.
+
+    Returns:
+        (metrics, grid) where grid holds the images of `config.grid_frames` evenly spaced frames.
+    """
+    positions = list(range(0, len(slam.poses), max(1, config.eval_stride)))
+    grid_positions = set(np.linspace(0, len(slam.poses) - 1, min(config.grid_frames, len(slam.poses))).round().astype(int).tolist())
+    scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": []}
+    grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
+                             "rendered_depths": []}
+    for position in sorted(set(positions) | grid_positions):
+        frame = dataset[position]
+        color = torch.from_numpy(frame.color).to(slam.device)
+        depth = torch.from_numpy(frame.depth).to(slam.device)
+        out = render_view(slam, slam.poses[position], dataset.width, dataset.height)
+        rendered = out.color.clamp(0.0, 1.0)
+        if position in positions:
+            scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
+            scores["ssim"].append(float(image_metrics.ssim(rendered, color)))
+            scores["depth_l1_cm"].append(float(image_metrics.depth_l1_cm(out.depth, depth)))
+            lpips = image_metrics.lpips(rendered, color, weights_path=config.lpips_weights)
+            if lpips is not None:
+                scores["lpips"].append(float(lpips))
+        if position in grid_positions:
+            grid["frames"].append(position)
+            grid["measured_colors"].append(frame.color)
+            grid["rendered_colors"].append(rendered.cpu().numpy())
+            grid["measured_depths"].append(frame.depth)
+            grid["rendered_depths"].append(out.depth.cpu().numpy())
+    metrics = {key: (float(np.mean(values)) if values else None) for key, values in scores.items()}
+    metrics["eval_frames"] = len(positions)
+    return metrics, grid
+
+
+def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
+    """Write trajectories, map, metrics.json and figures into the run folder; returns the metrics."""
+    estimated = estimated_world_from_camera(slam)
+    timestamps = np.asarray(slam.timestamps, dtype=np.float64)
+    gt = dataset.gt_world_from_camera() if dataset.has_poses else None
+    _write_tum(folder.trajectory_est, timestamps, estimated)
+    if gt is not None:
+        valid = np.isfinite(gt).all(axis=(1, 2))
+        _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
+    slam.gmap.save(folder.map)
+    trajectory = trajectory_summary(estimated, gt)
+    renders, grid = render_summary(slam, dataset, config)
+    timers = slam.timers
+    metrics = {
+        "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
+        **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips")},
+        "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
+        "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
+        "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
+        "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(), "frames": len(slam.poses),
+        "eval_frames": renders["eval_frames"], "ate_frames": trajectory["ate_frames"],
+        "loop_seconds": timers.loop_s, "device": str(slam.device),
+        "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
+    }
+    run_folder.write_json(folder.metrics, metrics)
+    centres = estimated[:, :3, 3]
+    plots.plot_trajectory(folder.trajectory_plot, centres, gt[:, :3, 3] if gt is not None else None)
+    if trajectory["per_frame_cm"] is not None:
+        plots.plot_errors(folder.error_plot, trajectory["per_frame_cm"])
+    if grid["frames"]:
+        plots.plot_render_grid(folder.render_grid, grid["frames"], grid["measured_colors"], grid["rendered_colors"],
+                               grid["measured_depths"], grid["rendered_depths"])
+    return metrics
+
+
+def _write_tum(path, timestamps: np.ndarray, world_from_camera: np.ndarray) -> None:
+    """TUM-format trajectory, written to a temporary name first so the file is never half-written."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    trajectory_io.write_tum(tmp, timestamps, world_from_camera)
+    tmp.replace(path)
+
+
+def format_metrics(metrics: dict) -> str:
+    """The headline metrics as an aligned two-column table."""
+    units = {"ate_rmse_cm": "cm", "ate_mean_cm": "cm", "psnr": "dB", "depth_l1_cm": "cm", "tracking_ms_per_iter": "ms",
+             "mapping_ms_per_iter": "ms", "map_mb": "MB"}
+    rows = []
+    for key in METRIC_KEYS:
+        value = metrics.get(key)
+        text = "n/a" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+        rows.append((key, f"{text} {units.get(key, '')}".rstrip()))
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{'metric'.ljust(width)}  value", f"{'-' * width}  {'-' * 12}"]
+    lines += [f"{k.ljust(width)}  {v}" for k, v in rows]
+    if metrics.get("divergences"):
+        lines.append(f"tracking divergences at frames {[d['frame'] for d in metrics['divergences']]}")
+    return "\n".join(lines)
+
+
+def print_metrics(metrics: dict) -> None:
+    """Print the metrics table to stdout."""
+    print(format_metrics(metrics))

@@ -1,0 +1,117 @@
+"""Tracking: one frame's camera pose optimised against the fixed map (the map receives no gradient).
+
+The pose is a unit quaternion (wxyz, optimised unnormalised and normalised in the forward) and a
+translation of camera_from_world, optimised with Adam from an initial guess (the motion model's). The loss
+is the paper's Eq. 10; the lowest-loss pose seen is kept on the device (no host reads inside the loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+import wsplat
+from neds_slam.configs import TrackingConfig
+from neds_slam.gaussian_map import RenderTensors
+from neds_slam.losses import tracking_loss
+from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
+                             rotation_angle_deg)
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """The outcome of tracking one frame.
+
+    Attributes:
+        camera_from_world: [4, 4] the accepted pose (the motion-model pose when tracking diverged).
+        loss: the best loss reached (a Python float; NaN when every iteration was non-finite).
+        iterations: optimisation iterations run.
+        diverged: whether the optimised pose was rejected.
+        reason: why it was rejected, or None.
+        loss_history: losses read back every `log_every` iterations (empty when log_every == 0).
+    """
+
+    camera_from_world: torch.Tensor
+    loss: float
+    iterations: int
+    diverged: bool = False
+    reason: str | None = None
+    loss_history: tuple[float, ...] = ()
+
+
+def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                initial_camera_from_world: torch.Tensor, config: TrackingConfig) -> TrackingResult:
+    """Optimise camera_from_world for one RGB-D frame against the (fixed) map.
+
+    Args:
+        gaussians: the map, detached (see `GaussianMap.render_tensors()`).
+        color: [H, W, 3] measured RGB in [0, 1].
+        depth: [H, W] measured depth in metres (0 = invalid).
+        K: [3, 3] pinhole intrinsics in pixels.
+        initial_camera_from_world: [4, 4] initial guess (the motion-model prediction), world -> camera.
+        config: the tracking settings.
+
+    Returns:
+        The accepted pose and diagnostics; divergence (non-finite loss, or a pose further from the initial
+        guess than the config allows) falls back to the initial guess.
+    """
+    _check_frame(color, depth, K, initial_camera_from_world)
+    height, width = depth.shape
+    initial = initial_camera_from_world.detach()
+    quat0, trans0 = quat_translation_from_pose(initial)
+    quat = quat0.clone().requires_grad_(True)
+    trans = trans0.clone().requires_grad_(True)
+    optimizer = torch.optim.Adam([{"params": [quat], "lr": config.lr_rotation},
+                                  {"params": [trans], "lr": config.lr_translation}])
+    best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)
+    best_quat, best_trans = quat0.clone(), trans0.clone()
+    history: list[float] = []
+    for iteration in range(config.iterations):
+        camera_from_world = pose_from_quat_translation(quat, trans)
+        out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
+                            radii=gaussians.radii)
+        loss = tracking_loss(out.color, out.depth, out.alpha, color, depth,
+                             silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
+                             depth_weight=config.depth_weight)
+        with torch.no_grad():
+            improved = torch.isfinite(loss) & (loss < best_loss)
+            best_loss = torch.where(improved, loss.detach(), best_loss)
+            best_quat = torch.where(improved, quat.detach(), best_quat)
+            best_trans = torch.where(improved, trans.detach(), best_trans)
+        if config.log_every and iteration % config.log_every == 0:
+            history.append(float(loss.detach()))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        best_pose = pose_from_quat_translation(best_quat, best_trans)
+    return _accept(best_pose, initial, float(best_loss), config, tuple(history))
+
+
+def _accept(pose: torch.Tensor, initial: torch.Tensor, loss: float, config: TrackingConfig,
+            history: tuple[float, ...]) -> TrackingResult:
+    """Reject a non-finite or implausibly far pose, falling back to the initial guess."""
+    iterations = config.iterations
+    if iterations == 0:
+        return TrackingResult(initial.clone(), loss if loss != float("inf") else float("nan"), 0, loss_history=history)
+    if not (loss < float("inf")) or not bool(torch.isfinite(pose).all()):
+        return TrackingResult(initial.clone(), float("nan"), iterations, True, "non-finite tracking loss", history)
+    jump_m = float(camera_distance_m(pose, initial))
+    turn_deg = float(rotation_angle_deg(pose, initial))
+    if jump_m > config.divergence_translation_m or turn_deg > config.divergence_rotation_deg:
+        reason = (f"pose jumped {jump_m * 100:.1f} cm / {turn_deg:.1f} deg from the motion model "
+                  f"(limits {config.divergence_translation_m * 100:.1f} cm / {config.divergence_rotation_deg:.1f} deg)")
+        return TrackingResult(initial.clone(), loss, iterations, True, reason, history)
+    return TrackingResult(pose, loss, iterations, loss_history=history)
+
+
+def _check_frame(color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor, camera_from_world: torch.Tensor) -> None:
+    if depth.dim() != 2:
+        raise ValueError(f"depth: expected shape [H, W], got {list(depth.shape)}")
+    if tuple(color.shape) != (*depth.shape, 3):
+        raise ValueError(f"color: expected shape {[*depth.shape, 3]}, got {list(color.shape)}")
+    if tuple(K.shape) != (3, 3):
+        raise ValueError(f"K: expected shape [3, 3], got {list(K.shape)}")
+    if tuple(camera_from_world.shape) != (4, 4):
+        raise ValueError(f"initial_camera_from_world: expected shape [4, 4], got {list(camera_from_world.shape)}")

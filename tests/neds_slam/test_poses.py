@@ -1,0 +1,58 @@
+"""Pose parametrisation (wxyz quaternion + translation -> camera_from_world) and the constant-velocity model."""
+
+import math
+
+import torch
+
+from neds_slam.poses import (camera_distance_m, invert_rigid, look_at, pose_from_quat_translation,
+                             predict_constant_velocity, quat_translation_from_pose, quat_to_rotmat, rotation_angle_deg,
+                             rotmat_to_quat)
+
+
+def _random_quats(n: int) -> torch.Tensor:
+    q = torch.randn(n, 4, generator=torch.Generator().manual_seed(0))
+    return q / q.norm(dim=-1, keepdim=True)
+
+
+def test_quaternion_round_trip():
+    """rotmat_to_quat inverts quat_to_rotmat up to the sign of q, for random rotations."""
+    q = _random_quats(64)
+    back = rotmat_to_quat(quat_to_rotmat(q))
+    sign = torch.where(q[:, :1] < 0, -1.0, 1.0)
+    torch.testing.assert_close(back, q * sign, atol=1e-5, rtol=0)
+
+
+def test_known_rotation_about_z():
+    """A 90 degree turn about z (wxyz = cos45, 0, 0, sin45) maps x to y."""
+    q = torch.tensor([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
+    torch.testing.assert_close(quat_to_rotmat(q) @ torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 0.0]),
+                               atol=1e-6, rtol=0)
+
+
+def test_pose_split_and_inverse():
+    """quat_translation_from_pose inverts pose_from_quat_translation; invert_rigid gives the identity product."""
+    q, t = _random_quats(5), torch.randn(5, 3)
+    pose = pose_from_quat_translation(q, t)
+    q2, t2 = quat_translation_from_pose(pose)
+    torch.testing.assert_close(pose_from_quat_translation(q2, t2), pose, atol=1e-5, rtol=0)
+    torch.testing.assert_close(pose @ invert_rigid(pose), torch.eye(4).expand(5, 4, 4), atol=1e-5, rtol=0)
+
+
+def test_constant_velocity_repeats_the_last_motion():
+    """Poses moving by a fixed rigid step are extrapolated exactly by the motion model."""
+    step = pose_from_quat_translation(torch.tensor([math.cos(0.05), 0.0, math.sin(0.05), 0.0]), torch.tensor([0.02, 0.0, 0.01]))
+    p0 = torch.eye(4)
+    p1 = step @ p0
+    p2 = step @ p1
+    torch.testing.assert_close(predict_constant_velocity(p1, p0), p2, atol=1e-6, rtol=0)
+    torch.testing.assert_close(predict_constant_velocity(p1, None), p1)
+
+
+def test_distances_between_poses():
+    """camera_distance_m and rotation_angle_deg measure a known offset between two cameras."""
+    a = look_at(torch.tensor([0.0, 0.0, 0.0]), torch.tensor([0.0, 0.0, 1.0]))
+    b = look_at(torch.tensor([0.3, 0.0, 0.4]), torch.tensor([0.3, 0.0, 1.4]))
+    assert abs(float(camera_distance_m(a, b)) - 0.5) < 1e-6
+    assert float(rotation_angle_deg(a, b)) < 1e-2
+    c = look_at(torch.tensor([0.0, 0.0, 0.0]), torch.tensor([1.0, 0.0, 1.0]))
+    assert abs(float(rotation_angle_deg(a, c)) - 45.0) < 1e-3

@@ -1,0 +1,76 @@
+"""Tracking recovers a known perturbed pose on a rendered frame, and rejects divergent results."""
+
+import math
+from dataclasses import replace
+
+import torch
+
+import wsplat
+from neds_slam.configs import TrackingConfig
+from neds_slam.poses import camera_distance_m, pose_from_quat_translation, rotation_angle_deg
+from neds_slam.tracking import track_frame
+
+from slam_scenes import intrinsics, room_map
+
+
+def _rendered_frame(gmap, pose, K, width, height):
+    g = gmap.render_tensors()
+    out = wsplat.render(g.means, g.opacities, g.colors, pose, K, width, height, radii=g.radii)
+    return out.color, out.depth
+
+
+def test_recovers_perturbed_pose(device):
+    """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
+                                      torch.tensor([0.05, -0.03, 0.1], device=device))
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.08, -0.01, 0.12], device=device))
+    assert float(camera_distance_m(start, true)) > 0.035 and float(rotation_angle_deg(start, true)) > 2.5
+    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003)
+    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+    assert not result.diverged
+    assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
+    assert float(rotation_angle_deg(result.camera_from_world, true)) < 0.5
+    assert gmap.means.grad is None
+
+
+def test_best_loss_pose_is_kept(device):
+    """With a learning rate that makes Adam overshoot, the returned loss is the lowest seen, not the last."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = torch.eye(4, device=device)
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.0, 0.0, 0.01], device=device))
+    config = TrackingConfig(iterations=6, lr_rotation=0.05, lr_translation=0.05, log_every=1)
+    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+    assert result.loss == min(result.loss_history)
+    assert result.loss_history[-1] > 2 * result.loss
+
+
+def test_divergence_falls_back_to_motion_model(device):
+    """A pose that ends further than the divergence limit from the guess is replaced by the guess."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                      torch.tensor([0.0, 0.0, 0.06], device=device))
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = torch.eye(4, device=device)
+    config = TrackingConfig(iterations=40, lr_rotation=0.003, lr_translation=0.003, divergence_translation_m=0.01)
+    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+    assert result.diverged and "jumped" in result.reason
+    assert torch.equal(result.camera_from_world, start)
+
+
+def test_non_finite_loss_is_divergence(device):
+    """A frame with NaN colors gives a non-finite loss on every iteration and falls back to the guess."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    color, depth = _rendered_frame(gmap, torch.eye(4, device=device), K, 64, 48)
+    color = torch.full_like(color, math.nan)
+    result = track_frame(gmap.render_tensors(), color, depth, K, torch.eye(4, device=device),
+                         replace(TrackingConfig(), iterations=3))
+    assert result.diverged and "non-finite" in result.reason
