@@ -1,0 +1,14 @@
+"""Fixtures of the dataset tests: small fixture folders written into tmp_path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from dataset_fixtures import make_replica
+
+
+@pytest.fixture
+def replica_dir(tmp_path: Path) -> Path:
+    """A 4-frame 16x12 Replica folder with SGS-SLAM style semantics."""
+    return make_replica(tmp_path / "room0", semantics="semantic_ids")

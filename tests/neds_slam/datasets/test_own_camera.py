@@ -1,0 +1,90 @@
+"""Own-camera loader: camera.yaml, matching names, optional TUM groundtruth and labels, bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dataset_fixtures import NAMES, color_image, depth_raw, label_image, make_own, pose, write_camera, write_gray, write_rgb
+
+import neds_slam.datasets as datasets
+from neds_slam.datasets import DatasetError, DatasetFileNotFoundError
+from neds_slam.evaluation.trajectory_io import write_tum
+
+def test_frames_and_camera(tmp_path: Path):
+    """Frames use camera.yaml's intrinsics and depth scale; timestamps come from numeric names."""
+    ds = datasets.open(make_own(tmp_path / "cam"))
+    assert ds.layout == "own" and len(ds) == 3 and not ds.has_poses and not ds.has_semantics
+    np.testing.assert_allclose(ds.K, [[20, 0, 7.5], [0, 20, 5.5], [0, 0, 1]])
+    frame = ds[1]
+    assert frame.timestamp == pytest.approx(1700000000.5)
+    np.testing.assert_allclose(frame.color, color_image(1, 16, 12) / 255.0, atol=1e-6)
+    np.testing.assert_allclose(frame.depth, depth_raw(1, 16, 12) / 1000.0, rtol=1e-6)
+    assert frame.world_from_camera is None and not frame.pose_valid
+
+
+def test_groundtruth_and_semantics(tmp_path: Path):
+    """groundtruth.txt gives one pose and timestamp per frame in order; semantic/ gives labels."""
+    ds = datasets.open(make_own(tmp_path / "cam", groundtruth=True, semantic=True))
+    frame = ds[2]
+    assert ds.has_poses and ds.has_semantics and frame.timestamp == 7.0
+    np.testing.assert_allclose(frame.world_from_camera, pose(2), atol=1e-8)
+    np.testing.assert_array_equal(frame.semantics, label_image(2, 16, 12))
+
+
+def test_missing_camera_yaml(tmp_path: Path):
+    """A missing camera.yaml is named."""
+    root = make_own(tmp_path / "cam")
+    (root / "camera.yaml").unlink()
+    with pytest.raises(DatasetFileNotFoundError, match="camera.yaml"):
+        datasets.open(root, datasets.DatasetConfig(type="own"))
+
+
+def test_camera_yaml_missing_keys(tmp_path: Path):
+    """camera.yaml without fy and depth_scale lists exactly the missing keys."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12, fy=None, depth_scale=None)
+    with pytest.raises(DatasetError, match="camera.yaml: missing keys: fy, depth_scale"):
+        datasets.open(root)
+
+
+def test_camera_yaml_bad_value(tmp_path: Path):
+    """A non-numeric intrinsic is rejected."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12, fx="wide")
+    with pytest.raises(DatasetError, match="must be a number"):
+        datasets.open(root)
+
+
+def test_mismatched_names(tmp_path: Path):
+    """A depth image whose name does not match the color image is reported."""
+    root = make_own(tmp_path / "cam")
+    (root / "depth" / f"{NAMES[1]}.png").rename(root / "depth" / "1700000000.600.png")
+    with pytest.raises(DatasetError, match="does not match color file"):
+        datasets.open(root)
+
+
+def test_groundtruth_count_mismatch(tmp_path: Path):
+    """groundtruth.txt must have one line per frame."""
+    root = make_own(tmp_path / "cam")
+    write_tum(root / "groundtruth.txt", np.array([5.0, 6.0]), np.stack([pose(0), pose(1)]))
+    with pytest.raises(DatasetError, match="2 poses for 3 frames"):
+        datasets.open(root)
+
+
+def test_size_differs_from_camera_yaml(tmp_path: Path):
+    """Images of another size than camera.yaml states fail when read."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 20, 12)
+    with pytest.raises(DatasetError, match="color is 16x12, expected 20x12"):
+        datasets.open(root)[0]
+
+
+def test_empty_rgb_folder(tmp_path: Path):
+    """An rgb/ folder without images is an empty sequence."""
+    (tmp_path / "cam" / "rgb").mkdir(parents=True)
+    (tmp_path / "cam" / "depth").mkdir()
+    write_camera(tmp_path / "cam" / "camera.yaml", 16, 12)
+    with pytest.raises(DatasetError, match="empty sequence"):
+        datasets.open(tmp_path / "cam")
