@@ -8,7 +8,9 @@ See docs/wsplat.md for the conventions and the exact rendering rules.
 
 import warp as _wp
 
-_wp.config.quiet = True
+# Keep Warp's start-up banner and per-module load lines out of users' logs; warnings still show.
+if _wp.config.log_level < _wp.LOG_WARNING:
+    _wp.config.log_level = _wp.LOG_WARNING
 _wp.init()
 
 from .render import render  # noqa: E402
