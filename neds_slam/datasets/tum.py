@@ -126,7 +126,7 @@ def interpolate_pose(times: np.ndarray, poses: np.ndarray, t: float, max_gap_s: 
     if times[right] == t:
         return poses[right].copy()
     left = right - 1
-    if times[right] - times[left] > max_gap_s:
+    if times[right] - times[left] > max_gap_s + 1e-9:  # timestamps carry ~1e-6 s of decimal rounding
         return None
     fraction = (t - times[left]) / (times[right] - times[left])
     q = slerp_xyzw(quat_xyzw_from_rotation(poses[left, :3, :3]), quat_xyzw_from_rotation(poses[right, :3, :3]), fraction)
