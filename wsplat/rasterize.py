@@ -9,6 +9,7 @@ The only host read is the intersection count that sizes the sort buffers.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import torch
@@ -18,11 +19,20 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
+from .kernels.composite_batched import composite_tiles_batched_backward_kernel, composite_tiles_batched_kernel
+from .kernels.splat_records import SplatRecord, gather_splat_records_kernel
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
 
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
+
+COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "batched")
+"""'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'simple': each
+thread reads Gaussians straight from global memory (composite.py). Both compute the same images."""
+
+CPU_BATCH = 64
+"""Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
 
 
 @dataclass
@@ -241,6 +251,22 @@ class Rasterization:
         wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
                   outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
+        if COMPOSITE_VARIANT == "batched":
+            self._gather_records(total)
+
+    def _gather_records(self, total: int) -> None:
+        s = self.scene
+        self.records = _empty(self.device, total, 8)
+        self.record_channels = _empty(self.device, total, s.num_channels)
+        wp.launch(
+            gather_splat_records_kernel(s.num_channels),
+            dim=total,
+            inputs=[_view(self.sorted_ids), _view(self.means2d, wp.vec2), _view(self.conics, wp.vec3),
+                    _view(self.depths), self.views["opacities"], self.views["channels"], s.num_gaussians],
+            outputs=[_view(self.records, SplatRecord), _view(self.record_channels, self._channel_type)],
+            device=self._wp_device,
+            record_tape=False,
+        )
 
     def _geometry_views(self) -> list:
         s = self.scene
@@ -252,8 +278,36 @@ class Rasterization:
             _view(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
         ]
 
+    def _batched_views(self) -> list:
+        if not hasattr(self, "records"):  # no intersections: empty record lists
+            self.records = _empty(self.device, 0, 8)
+            self.record_channels = _empty(self.device, 0, self.scene.num_channels)
+        return [_view(self.ranges), _view(self.sorted_ids), _view(self.records, SplatRecord),
+                _view(self.record_channels, self._channel_type), self.views["background"]]
+
+    def _tiled_launch(self, kernel, inputs: list, outputs: list) -> None:
+        """One 256-thread block per tile on CUDA; on the CPU, blocks of one thread, one per pixel."""
+        s = self.scene
+        cuda = self.device.type == "cuda"
+        blocks = s.num_cameras * s.tiles_per_camera * (1 if cuda else PIXELS_PER_TILE)
+        wp.launch_tiled(kernel, dim=(blocks,), inputs=inputs, outputs=outputs,
+                        block_dim=PIXELS_PER_TILE if cuda else 1, device=self._wp_device, record_tape=False)
+
+    def _batch_size(self) -> int:
+        return PIXELS_PER_TILE if self.device.type == "cuda" else CPU_BATCH
+
     def _composite(self, images: Images) -> None:
         s = self.scene
+        if not hasattr(self, "views"):
+            self.views = self._scene_views()
+        outputs = [
+            _view(images.channels, self._channel_type), _view(images.depth), _view(images.alpha),
+            _view(self.final_transmittance), _view(self.last_index), _view(images.visibility),
+        ]
+        if COMPOSITE_VARIANT == "batched":
+            self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
+                               [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
+            return
         wp.launch(
             composite_tiles_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
@@ -286,6 +340,20 @@ class Rasterization:
         self.adj_opacities = _zeros(dev, s.num_gaussians)
         self.adj_channels = _zeros(dev, s.num_gaussians, s.num_channels)
         adj_c, adj_d, adj_a = self.adj_images
+        outputs = [
+            _view(self.adj_means2d, wp.vec2), _view(self.adj_conics, wp.vec3), _view(self.adj_depths),
+            _view(self.adj_opacities), _view(self.adj_channels, self._channel_type),
+        ]
+        pixel_adjoints = [_view(self.final_transmittance), _view(self.last_index),
+                          _view(adj_c, self._channel_type), _view(adj_d), _view(adj_a)]
+        if COMPOSITE_VARIANT == "batched":
+            self._tiled_launch(
+                composite_tiles_batched_backward_kernel(s.num_channels, self._batch_size()),
+                [*self._batched_views(), *pixel_adjoints, s.num_gaussians, s.width, s.height, s.tiles_x,
+                 s.tiles_per_camera],
+                outputs,
+            )
+            return
         wp.launch(
             composite_tiles_backward_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),

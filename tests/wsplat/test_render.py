@@ -69,3 +69,19 @@ def test_depth_is_unnormalised_weighted_sum(device):
     out = wsplat.render(*scene.to(device).args(), **scene.to(device).kwargs)
     assert float(out.alpha.max()) > 0.1
     assert torch.allclose(out.depth, 3.0 * out.alpha, atol=1e-5)
+
+
+def test_composite_variants_agree(device, monkeypatch):
+    """The shared-memory batched compositing and the simple one give identical images and gradients."""
+    import wsplat.rasterize as rasterize
+
+    scene = make_scene(n=150, width=50, height=40, feature_dim=3, cameras=2).to(device)
+    results = {}
+    for variant in ("simple", "batched"):
+        monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+        means = scene.means.clone().requires_grad_(True)
+        out = wsplat.render(means, *scene.args()[1:], **scene.kwargs)
+        (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
+        results[variant] = (out.color, out.depth, out.features, out.visibility, means.grad)
+    for a, b in zip(results["simple"], results["batched"]):
+        assert torch.allclose(a, b, atol=1e-6, rtol=1e-5)

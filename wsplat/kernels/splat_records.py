@@ -1,0 +1,37 @@
+"""Per-intersection copies of what compositing reads, laid out in tile order for block-wide loads."""
+
+import functools
+
+import warp as wp
+
+from .channels import channel_vector
+
+SplatRecord = wp.types.vector(length=8, dtype=wp.float32)
+"""(mean x, mean y, conic a, conic b, conic c, opacity, depth, unused): 32 bytes, one aligned load."""
+
+
+@functools.cache
+def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
+    """Kernel copying each sorted intersection's record and channels next to its neighbours."""
+    Channels = channel_vector(num_channels)
+
+    def gather_splat_records(
+        sorted_ids: wp.array(dtype=wp.int32),
+        means2d: wp.array(dtype=wp.vec2),
+        conics: wp.array(dtype=wp.vec3),
+        depths: wp.array(dtype=float),
+        opacities: wp.array(dtype=float),
+        channels: wp.array(dtype=Channels),
+        num_gaussians: int,
+        out_records: wp.array(dtype=SplatRecord),
+        out_channels: wp.array(dtype=Channels),
+    ):
+        k = wp.tid()
+        ci = sorted_ids[k]
+        g = ci % num_gaussians
+        m = means2d[ci]
+        q = conics[ci]
+        out_records[k] = SplatRecord(m[0], m[1], q[0], q[1], q[2], opacities[g], depths[ci], 0.0)
+        out_channels[k] = channels[g]
+
+    return wp.kernel(gather_splat_records, enable_backward=False, module="unique")
