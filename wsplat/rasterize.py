@@ -115,9 +115,15 @@ class SceneGradients:
     camera_from_world: torch.Tensor
 
 
-def _view(t: torch.Tensor, dtype=None) -> wp.array:
-    """Zero-copy Warp view of a torch tensor. requires_grad=False: otherwise Warp would allocate and
-    attach a .grad to the caller's tensor on every call."""
+def _view(t: torch.Tensor, dtype=None):
+    """Zero-copy kernel-argument view of a torch tensor: a bare array descriptor, the cheapest thing
+    wp.launch takes (a render passes ~70 of them). requires_grad=False: otherwise Warp would allocate
+    and attach a .grad to the caller's tensor on every call."""
+    return wp.from_torch(t, dtype=dtype, requires_grad=False, return_ctype=True)
+
+
+def _array(t: torch.Tensor, dtype=None) -> wp.array:
+    """Zero-copy wp.array view of a torch tensor, for the wp.utils functions that need one."""
     return wp.from_torch(t, dtype=dtype, requires_grad=False)
 
 
@@ -223,13 +229,13 @@ class Rasterization:
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
         torch.arange(cn, out=self.sort_ids[:cn])
-        wp.utils.radix_sort_pairs(_view(self.sort_depths), _view(self.sort_ids), cn)
+        wp.utils.radix_sort_pairs(_array(self.sort_depths), _array(self.sort_ids), cn)
         depth_order = _view(self.sort_ids[:cn])
         sorted_counts = _empty(dev, cn, dtype=torch.int32)
         offsets = _empty(dev, cn, dtype=torch.int32)
         wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, _view(self.tile_counts)],
                   outputs=[_view(sorted_counts)], device=self._wp_device, record_tape=False)
-        wp.utils.array_scan(_view(sorted_counts), _view(offsets), inclusive=True)
+        wp.utils.array_scan(_array(sorted_counts), _array(offsets), inclusive=True)
         total = int(offsets[-1].item())  # the one host read: sizes the intersection buffers
         self.num_intersections = total
         if total == 0:
@@ -247,7 +253,7 @@ class Rasterization:
             record_tape=False,
         )
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera - 1).bit_length())
-        wp.utils.radix_sort_pairs(_view(keys), _view(values), total, 0, key_bits)
+        wp.utils.radix_sort_pairs(_array(keys), _array(values), total, 0, key_bits)
         wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
                   outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
