@@ -19,7 +19,11 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
-from .kernels.composite_batched import composite_tiles_batched_backward_kernel, composite_tiles_batched_kernel
+from .kernels.composite_batched import (
+    composite_tiles_batched_backward_kernel,
+    composite_tiles_batched_kernel,
+    composite_tiles_warp_backward_kernel,
+)
 from .kernels.splat_records import SplatRecord, gather_splat_records_kernel
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
@@ -28,8 +32,11 @@ CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
 
 COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "batched")
-"""'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'simple': each
-thread reads Gaussians straight from global memory (composite.py). Both compute the same images."""
+"""'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'warp': the same
+forward, and a backward whose gradient atomics are summed over each 32-lane warp first; 'simple': each
+thread reads Gaussians straight from global memory (composite.py). All compute the same images."""
+
+BATCHED_VARIANTS = ("batched", "warp")
 
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
@@ -257,7 +264,7 @@ class Rasterization:
         wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
                   outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
-        if COMPOSITE_VARIANT == "batched":
+        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
             self._gather_records(total)
 
     def _gather_records(self, total: int) -> None:
@@ -310,7 +317,7 @@ class Rasterization:
             _view(images.channels, self._channel_type), _view(images.depth), _view(images.alpha),
             _view(self.final_transmittance), _view(self.last_index), _view(images.visibility),
         ]
-        if COMPOSITE_VARIANT == "batched":
+        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
             self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
@@ -352,9 +359,11 @@ class Rasterization:
         ]
         pixel_adjoints = [_view(self.final_transmittance), _view(self.last_index),
                           _view(adj_c, self._channel_type), _view(adj_d), _view(adj_a)]
-        if COMPOSITE_VARIANT == "batched":
+        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
+            backward_kernel = (composite_tiles_warp_backward_kernel if COMPOSITE_VARIANT == "warp"
+                               else composite_tiles_batched_backward_kernel)
             self._tiled_launch(
-                composite_tiles_batched_backward_kernel(s.num_channels, self._batch_size()),
+                backward_kernel(s.num_channels, self._batch_size()),
                 [*self._batched_views(), *pixel_adjoints, s.num_gaussians, s.width, s.height, s.tiles_x,
                  s.tiles_per_camera],
                 outputs,

@@ -72,16 +72,17 @@ def test_depth_is_unnormalised_weighted_sum(device):
 
 
 def test_composite_variants_agree(device, monkeypatch):
-    """The shared-memory batched compositing and the simple one give identical images and gradients."""
+    """The simple, shared-memory batched and warp-reduced compositing give the same images and gradients."""
     import wsplat.rasterize as rasterize
 
     scene = make_scene(n=150, width=50, height=40, feature_dim=3, cameras=2).to(device)
     results = {}
-    for variant in ("simple", "batched"):
+    for variant in ("simple", "batched", "warp"):
         monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
         means = scene.means.clone().requires_grad_(True)
         out = wsplat.render(means, *scene.args()[1:], **scene.kwargs)
         (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
         results[variant] = (out.color, out.depth, out.features, out.visibility, means.grad)
-    for a, b in zip(results["simple"], results["batched"]):
-        assert torch.allclose(a, b, atol=1e-6, rtol=1e-5)
+    for variant in ("batched", "warp"):
+        for a, b in zip(results["simple"], results[variant]):
+            assert torch.allclose(a, b, atol=1e-6, rtol=1e-5), variant
