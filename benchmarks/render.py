@@ -108,6 +108,8 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--variants", default=None,
+                        help="comma-separated compositing variants to compare (simple,batched,warp); default: the library's")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
@@ -120,13 +122,18 @@ def main(argv=None) -> int:
         return 0
     name = torch.cuda.get_device_name(device) if cuda else "CPU"
     print(f"wsplat.render room scene, {width} x {height}, {name}, median of {args.repeats} after {args.warmup} warm-up")
-    print(f"{'N':>10} {'channels':>18} {'forward ms':>11} {'fwd+bwd ms':>11} {'coverage':>9}")
+    import wsplat.rasterize as rasterize
+    variants = args.variants.split(",") if args.variants else [rasterize.COMPOSITE_VARIANT]
+    print(f"{'N':>10} {'channels':>18} {'variant':>8} {'forward ms':>11} {'fwd+bwd ms':>11} {'coverage':>9}")
     rows = []
     for n in sizes:
         for feature_dim, label in ((0, "color+depth+alpha"), (3, "+3 features")):
-            r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats)
-            rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name, **r))
-            print(f"{n:>10} {label:>18} {r['forward']:>11.3f} {r['forward_backward']:>11.3f} {r['coverage']:>9.2f}", flush=True)
+            for variant in variants:
+                rasterize.COMPOSITE_VARIANT = variant
+                r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats)
+                rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name, variant=variant, **r))
+                print(f"{n:>10} {label:>18} {variant:>8} {r['forward']:>11.3f} {r['forward_backward']:>11.3f} "
+                      f"{r['coverage']:>9.2f}", flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     return 0
