@@ -13,11 +13,12 @@ from neds_slam.evaluation.image import ssim
 
 def tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, rendered_alpha: torch.Tensor,
                   color: torch.Tensor, depth: torch.Tensor, *, silhouette_threshold: float,
-                  color_weight: float, depth_weight: float) -> torch.Tensor:
+                  color_weight: float, depth_weight: float, normalise_depth: bool = False) -> torch.Tensor:
     """Sum over masked pixels of color_weight |C - C_gt|_1 + depth_weight |D - D_gt|.
 
     The mask M holds pixels with a measured depth (> 0) and a silhouette above `silhouette_threshold`
-    (the map is trusted there); it carries no gradient.
+    (the map is trusted there); it carries no gradient. With `normalise_depth`, D is the rendered depth
+    divided by the silhouette (the blend's mean depth) rather than the raw sum z w.
 
     Args:
         rendered_color: [H, W, 3] rendered RGB.
@@ -30,6 +31,8 @@ def tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, re
         A scalar tensor.
     """
     mask = (depth > 0) & (rendered_alpha.detach() > silhouette_threshold)
+    if normalise_depth:
+        rendered_depth = rendered_depth / rendered_alpha.clamp_min(1e-6)
     zero = torch.zeros((), dtype=rendered_depth.dtype, device=rendered_depth.device)
     # where(), not a product with the mask: an excluded pixel must not leak a NaN into the sum.
     depth_term = torch.where(mask, (rendered_depth - depth).abs(), zero)

@@ -57,8 +57,8 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None) -> dict:
     result = trajectory_metrics.ate(estimated[valid], gt[valid])
     per_frame = np.full(len(gt), np.nan)
     per_frame[valid] = np.asarray(result.per_frame_cm)
-    return {"ate_rmse_cm": float(result.rmse_cm), "ate_mean_cm": float(result.mean_cm), "per_frame_cm": per_frame,
-            "ate_frames": int(valid.sum())}
+    return {"ate_rmse_cm": float(result.rmse_cm), "ate_mean_cm": float(result.centre_mean_cm),
+            "ate_splatam_mean_cm": float(result.mean_cm), "per_frame_cm": per_frame, "ate_frames": int(valid.sum())}
 
 
 @torch.no_grad()
@@ -118,6 +118,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     timers = slam.timers
     metrics = {
         "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
+        "ate_splatam_mean_cm": trajectory.get("ate_splatam_mean_cm"),
         **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips")},
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),

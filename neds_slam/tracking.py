@@ -73,7 +73,7 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
                             radii=gaussians.radii)
         loss = tracking_loss(out.color, out.depth, out.alpha, color, depth,
                              silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
-                             depth_weight=config.depth_weight)
+                             depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
         with torch.no_grad():
             improved = torch.isfinite(loss) & (loss < best_loss)
             best_loss = torch.where(improved, loss.detach(), best_loss)

@@ -50,6 +50,10 @@ class TrackingConfig:
     silhouette_threshold: float = 0.99
     color_weight: float = 0.5
     depth_weight: float = 1.0
+    #: Compare depth / silhouette (the blend's mean depth) with the measured depth instead of the raw sum
+    #: z w (Eq. 3). Under the mask the two differ by < 1 - silhouette_threshold relative, but that bias is
+    #: systematic (the map looks nearer than it is) and pulls the camera forward by about (1 - alpha) z.
+    normalise_depth: bool = True
     #: Use the constant-velocity motion model for the initial pose (otherwise the previous pose).
     constant_velocity: bool = True
     #: A result further than this from the motion-model pose (metres) counts as divergence.

@@ -1,0 +1,80 @@
+"""Densification (Eq. 5): the mask picks exactly the uncovered or occluded-by-new-surface pixels, and one
+Gaussian is added per masked pixel, on its back-projected depth with a one-pixel radius."""
+
+import torch
+
+from neds_slam.configs import DensifyConfig, DepthErrorMode, MapConfig
+from neds_slam.densify import add_gaussians_from_pixels, backproject, densify_frame, densify_mask, initialise_map
+from neds_slam.gaussian_map import GaussianMap
+
+from slam_scenes import plane_frame
+
+
+def test_mask_follows_equation_5(device):
+    """Low silhouette or a render behind the surface by more than T_d is True; in front, or invalid, is not."""
+    depth = torch.full((6, 8), 2.0, device=device)
+    depth[5, :] = 0.0  # invalid row
+    rendered_depth = depth.clone()
+    alpha = torch.ones_like(depth)
+    alpha[0, :2] = 0.2                      # uncovered
+    rendered_depth[1, :2] = depth[1, :2] + 0.5  # render behind the measured surface: new geometry in front
+    rendered_depth[2, :2] = depth[2, :2] - 0.5  # render in front of the surface: not densified
+    rendered_depth[3, :2] = depth[3, :2] + 0.05  # behind, but under T_d
+    alpha[5, :] = 0.0                       # uncovered but no measured depth
+    config = DensifyConfig(silhouette_threshold=0.5, depth_error_threshold=0.1, depth_error_mode=DepthErrorMode.ABSOLUTE)
+    mask = densify_mask(rendered_depth, alpha, depth, config)
+    expected = torch.zeros_like(mask)
+    expected[0, :2] = expected[1, :2] = True
+    assert torch.equal(mask, expected)
+
+
+def test_median_multiple_threshold(device):
+    """In median mode T_d scales with the median error: a 3x outlier passes at factor 2, not at factor 4."""
+    depth = torch.full((4, 4), 2.0, device=device)
+    rendered = depth + 0.01
+    rendered[0, 0] = 2.03
+    alpha = torch.ones_like(depth)
+    at = lambda factor: densify_mask(rendered, alpha, depth, DensifyConfig(depth_error_threshold=factor))  # noqa: E731
+    assert at(2.0).sum() == 1 and bool(at(2.0)[0, 0])
+    assert at(4.0).sum() == 0
+
+
+def test_one_gaussian_per_masked_pixel(device):
+    """Each masked valid pixel gets one Gaussian at its back-projected point, radius depth/focal, set opacity."""
+    color, depth, K = plane_frame(device=device)
+    mask = torch.zeros_like(depth, dtype=torch.bool)
+    mask[10:14, 20:23] = True
+    depth = depth.clone()
+    depth[10, 20] = 0.0  # invalid: skipped even though masked
+    gmap = GaussianMap(device=device)
+    added = add_gaussians_from_pixels(gmap, color, depth, K, torch.eye(4, device=device), mask,
+                                      MapConfig(initial_opacity=0.5, radius_scale=1.0))
+    used = mask & (depth > 0)
+    assert added == gmap.num_gaussians == int(used.sum()) == 11
+    torch.testing.assert_close(gmap.means, backproject(depth, K, torch.eye(4, device=device), used))
+    torch.testing.assert_close(gmap.radii, depth[used] / 50.0)
+    torch.testing.assert_close(gmap.opacities, torch.full((11,), 0.5, device=device))
+    torch.testing.assert_close(gmap.colors, color[used])
+
+
+def test_densify_frame_fills_only_the_uncovered_half(device):
+    """A map of the plane's left half gains Gaussians only on the right half, exactly as many as the mask."""
+    color, depth, K = plane_frame(device=device)
+    left = torch.zeros_like(depth, dtype=torch.bool)
+    left[:, :32] = True
+    gmap = GaussianMap(device=device)
+    add_gaussians_from_pixels(gmap, color, depth, K, torch.eye(4, device=device), left, MapConfig(initial_opacity=0.9))
+    before = gmap.num_gaussians
+    config = DensifyConfig(silhouette_threshold=0.5)
+    added = densify_frame(gmap, color, depth, K, torch.eye(4, device=device), config, MapConfig())
+    assert 0 < added <= 32 * 48 and gmap.num_gaussians == before + added
+    new = gmap.means[before:]
+    u = new[:, 0] / new[:, 2] * 50.0 + K[0, 2]
+    assert float(u.min()) > 31.0
+
+
+def test_initialise_map_subsamples_pixels(device):
+    """Initialisation with stride 2 puts one Gaussian on every second row and column of valid depth."""
+    color, depth, K = plane_frame(device=device)
+    gmap = GaussianMap(device=device)
+    assert initialise_map(gmap, color, depth, K, torch.eye(4, device=device), MapConfig(init_pixel_stride=2)) == 24 * 32

@@ -1,0 +1,62 @@
+"""Mapping: from an empty map one frame is reproduced to high PSNR; the pruning hook runs on the window."""
+
+import torch
+
+import wsplat
+from neds_slam.configs import DensifyConfig, LearningRates, MapConfig, MappingConfig
+from neds_slam.evaluation.image import psnr
+from neds_slam.gaussian_map import GaussianMap
+from neds_slam.keyframes import View
+from neds_slam.mapping import Mapper
+
+from slam_scenes import plane_frame
+
+
+def _render(gmap, pose, K, width=64, height=48):
+    g = gmap.render_tensors()
+    return wsplat.render(g.means, g.opacities, g.colors, pose, K, width, height, radii=g.radii)
+
+
+def test_empty_map_reproduces_frame(device):
+    """Densify + 60 mapping iterations from nothing give PSNR > 32 dB and depth L1 < 1 cm on the frame."""
+    color, depth, K = plane_frame(device=device)
+    pose = torch.eye(4, device=device)
+    gmap = GaussianMap(device=device)
+    config = MappingConfig(iterations=60, lr=LearningRates(means=0.001, log_radii=0.005, colors=0.005))
+    mapper = Mapper(config, DensifyConfig(), MapConfig(radius_scale=0.5, initial_opacity=0.9))
+    stats = mapper.map(gmap, [View(0, color, depth, pose)], K, scene_radius_m=1.3)
+    assert stats.added == 64 * 48 and stats.iterations == 60
+    out = _render(gmap, pose, K)
+    assert psnr(out.color.clamp(0, 1), color) > 32.0
+    assert float((out.depth - depth).abs().mean()) < 0.01
+
+
+def test_mapping_improves_over_initialisation(device):
+    """The optimisation lowers the frame's photometric error below that of the fresh Gaussians."""
+    color, depth, K = plane_frame(device=device)
+    pose = torch.eye(4, device=device)
+    errors = []
+    for iterations in (0, 20):
+        gmap = GaussianMap(device=device)
+        Mapper(MappingConfig(iterations=iterations), DensifyConfig(), MapConfig()).map(gmap, [View(0, color, depth, pose)], K, 1.3)
+        errors.append(float((_render(gmap, pose, K).color - color).abs().mean()))
+    assert errors[1] < 0.7 * errors[0]
+
+
+def test_pruning_hook_acts_on_the_window(device):
+    """Each pruning rule is called with the window's views, and what it marks is removed from the map."""
+    color, depth, K = plane_frame(device=device)
+    calls = []
+
+    def drop_left_column(gmap, context):
+        calls.append([view.frame_index for view in context.window])
+        u = gmap.means[:, 0] / gmap.means[:, 2] * 50.0 + K[0, 2]
+        return u < 0.5
+
+    window = [View(3, color, depth, torch.eye(4, device=device)), View(0, color, depth, torch.eye(4, device=device))]
+    gmap = GaussianMap(device=device)
+    stats = Mapper(MappingConfig(iterations=2, prune_every=1), DensifyConfig(), MapConfig(), rules=[drop_left_column]).map(
+        gmap, window, K, 1.3)
+    assert calls and all(c == [3, 0] for c in calls)
+    assert len(calls) == 2  # once mid-optimisation (prune_every=1, before the last iteration), once after
+    assert stats.pruned == 48 and gmap.num_gaussians == 64 * 48 - 48
