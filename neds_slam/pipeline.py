@@ -7,6 +7,7 @@ it with the progress bar, checkpoints and the final report.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,6 +179,11 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         if state is not None:
             slam.load_state_dict(state["slam"], dataset)
             start_position = int(state["next_position"])
+        elif folder.metrics.is_file() and folder.config.is_file() and folder.config.read_text() == config_yaml:
+            print(f"{folder.root}: run already complete; nothing to resume")
+            metrics = json.loads(folder.metrics.read_text())
+            report.print_metrics(metrics)
+            return metrics
     run_folder.write_text(folder.config, config_yaml)
     run_folder.write_intrinsics(folder.intrinsics, dataset.K, dataset.width, dataset.height)
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)

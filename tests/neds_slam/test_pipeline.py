@@ -1,0 +1,102 @@
+"""The whole pipeline on a tiny synthetic sequence: bounded ATE, a complete run folder, and resume."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from neds_slam import datasets, pipeline
+from neds_slam.configs import load_config
+from neds_slam.datasets.synthetic import write_synthetic_scene
+from neds_slam.evaluation.trajectory_io import read_tum
+from neds_slam.gaussian_map import GaussianMap
+
+FRAMES = 8
+RUN_FILES = ("config.yaml", "intrinsics.json", "trajectory_est.txt", "trajectory_gt.txt", "map.pt", "metrics.json",
+             "trajectory.png", "ate_per_frame.png", "renders.png")
+TINY = {"tracking": {"iterations": 12}, "mapping": {"iterations": 8}, "run": {"progress": False, "eval_stride": 2,
+        "checkpoint_every_keyframes": 1, "grid_frames": 2}, "keyframes": {"every": 2}}
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """An 8-frame 64x48 synthetic room, written once for the module."""
+    return write_synthetic_scene(tmp_path_factory.mktemp("scene"), frames=FRAMES, width=64, height=48, seed=0)
+
+
+def _run(scene, out, resume=False):
+    config = load_config("synthetic", overrides=TINY)
+    return pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu", resume=resume)
+
+
+def _assert_complete(out):
+    for name in RUN_FILES:
+        assert (out / name).is_file(), name
+    assert not (out / "checkpoint.pt").exists()
+    _, est = read_tum(out / "trajectory_est.txt")
+    assert est.shape == (FRAMES, 4, 4)
+    assert GaussianMap.load(out / "map.pt").num_gaussians > 0
+    intrinsics = json.loads((out / "intrinsics.json").read_text())
+    assert (intrinsics["width"], intrinsics["height"]) == (64, 48)
+
+
+def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
+    """Eight frames at 64x48 track to an ATE RMSE under 3 cm and write every run-folder file."""
+    metrics = _run(scene, tmp_path / "run")
+    _assert_complete(tmp_path / "run")
+    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    for key in ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
+                "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "frames"):
+        assert key in saved, key
+    assert saved["frames"] == FRAMES and saved["lpips"] is None
+    assert metrics["ate_rmse_cm"] < 3.0
+    assert metrics["psnr"] > 20.0
+
+
+class _Killed(Exception):
+    """Stands in for the process being killed."""
+
+
+def test_resume_after_interruption(scene, tmp_path, monkeypatch):
+    """A run killed after frame 5 resumes from its checkpoint, redoes at most the frames since, and completes."""
+    out = tmp_path / "run"
+    original = pipeline.Slam.process
+    processed = []
+
+    def killed_after_five(self, position, frame):
+        if position == 5:
+            raise _Killed
+        processed.append(position)
+        return original(self, position, frame)
+
+    monkeypatch.setattr(pipeline.Slam, "process", killed_after_five)
+    with pytest.raises(_Killed):
+        _run(scene, out)
+    assert (out / "checkpoint.pt").is_file() and not (out / "metrics.json").exists()
+    monkeypatch.setattr(pipeline.Slam, "process", lambda self, p, f: (processed.append(p), original(self, p, f))[1])
+    metrics = _run(scene, out, resume=True)
+    _assert_complete(out)
+    resumed_from = processed[5]
+    assert 0 < resumed_from <= 5 and processed[6:] == list(range(resumed_from + 1, FRAMES))
+    assert metrics["frames"] == FRAMES and np.isfinite(metrics["ate_rmse_cm"])
+
+
+def test_resume_refuses_a_different_config(scene, tmp_path, monkeypatch):
+    """Resuming a checkpoint under another config fails instead of mixing two experiments."""
+    from neds_slam.checkpoint import CheckpointError
+
+    out = tmp_path / "run"
+    original = pipeline.Slam.process
+
+    def killed_at_four(self, position, frame):
+        if position == 4:
+            raise _Killed
+        return original(self, position, frame)
+
+    monkeypatch.setattr(pipeline.Slam, "process", killed_at_four)
+    with pytest.raises(_Killed):
+        _run(scene, out)
+    config = load_config("synthetic", overrides={**TINY, "tracking": {"iterations": 13}})
+    with pytest.raises(CheckpointError, match="different config"):
+        pipeline.run(datasets.open(scene, config.dataset), config, out, resume=True)
