@@ -41,6 +41,14 @@ BATCHED_VARIANTS = ("batched", "warp")
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
 
+SHARED_BUDGET_BYTES = 40 * 1024
+"""Shared memory one tile's batch of records may take; beyond it (many feature channels) the batch
+shrinks, and below MIN_BATCH records per batch the simple kernel is used instead."""
+MIN_BATCH = 32
+
+MAX_INTERSECTIONS = 2**31 - 1
+"""Tile-Gaussian intersections are counted and indexed in int32."""
+
 
 @dataclass
 class Scene:
@@ -167,11 +175,14 @@ class Rasterization:
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
         pixels = s.num_cameras * s.height * s.width
-        self.means2d = _zeros(dev, cn, 2)
-        self.conics = _zeros(dev, cn, 3)
-        self.depths = _zeros(dev, cn)
-        self.radii_px = _zeros(dev, cn, dtype=torch.int32)
-        self.ranges = _zeros(dev, s.num_cameras * s.tiles_per_camera, 2, dtype=torch.int32)
+        # project_gaussians writes every element of these, so no zero-fill.
+        self.means2d = _empty(dev, cn, 2)
+        self.conics = _empty(dev, cn, 3)
+        self.depths = _empty(dev, cn)
+        self.radii_px = _empty(dev, cn, dtype=torch.int32)
+        self.tile_counts = _empty(dev, cn, dtype=torch.int32)
+        # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
+        self.ranges = _zeros(dev, s.num_cameras * s.tiles_per_camera + 1, 2, dtype=torch.int32)
         self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
         images = Images(
             channels=_empty(dev, pixels, s.num_channels),
@@ -187,6 +198,9 @@ class Rasterization:
             self._bin_and_sort()
         self._composite(images)
         self.images = images
+        # Only what the backward reads stays alive while it is pending (mapping keeps several renders).
+        for name in ("sort_depths", "sort_ids"):
+            self.__dict__.pop(name, None)
         # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])
@@ -210,7 +224,6 @@ class Rasterization:
         s = self.scene
         v = self.views = self._scene_views()
         cn = s.num_cameras * s.num_gaussians
-        self.tile_counts = _empty(self.device, cn, dtype=torch.int32)
         # The radix sort needs room for twice the count in keys and values.
         self.sort_depths = _empty(self.device, 2 * cn)
         self.sort_ids = _empty(self.device, 2 * cn, dtype=torch.int32)
@@ -242,11 +255,16 @@ class Rasterization:
         offsets = _empty(dev, cn, dtype=torch.int32)
         wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, _view(self.tile_counts)],
                   outputs=[_view(sorted_counts)], device=self._wp_device, record_tape=False)
-        wp.utils.array_scan(_array(sorted_counts), _array(offsets), inclusive=True)
-        total = int(offsets[-1].item())  # the one host read: sizes the intersection buffers
+        # The one host read of a render: the intersection count that sizes the sort buffers, summed in
+        # int64 so that an overflowing int32 scan is caught rather than wrapped.
+        total = int(self.tile_counts.sum(dtype=torch.int64).item())
+        if total >= MAX_INTERSECTIONS:
+            raise ValueError(f"{total} tile-Gaussian intersections exceed the renderer's limit of {MAX_INTERSECTIONS}; "
+                             "render fewer or smaller Gaussians, or a smaller image")
         self.num_intersections = total
         if total == 0:
             return
+        wp.utils.array_scan(_array(sorted_counts), _array(offsets), inclusive=True)
         keys = _empty(dev, 2 * total, dtype=torch.int32)
         values = _empty(dev, 2 * total, dtype=torch.int32)
         wp.launch(
@@ -254,17 +272,17 @@ class Rasterization:
             dim=cn,
             inputs=[depth_order, _view(offsets), _view(self.means2d, dtype=wp.vec2),
                     _view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
-                    s.width, s.height, s.tiles_x, s.tiles_per_camera],
+                    s.width, s.height, s.tiles_x, s.tiles_per_camera, s.num_cameras * s.tiles_per_camera],
             outputs=[_view(keys), _view(values)],
             device=self._wp_device,
             record_tape=False,
         )
-        key_bits = max(1, int(s.num_cameras * s.tiles_per_camera - 1).bit_length())
+        key_bits = max(1, int(s.num_cameras * s.tiles_per_camera).bit_length())  # spare key included
         wp.utils.radix_sort_pairs(_array(keys), _array(values), total, 0, key_bits)
         wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
                   outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
-        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
+        if self._variant() in BATCHED_VARIANTS:
             self._gather_records(total)
 
     def _gather_records(self, total: int) -> None:
@@ -307,7 +325,17 @@ class Rasterization:
                         block_dim=PIXELS_PER_TILE if cuda else 1, device=self._wp_device, record_tape=False)
 
     def _batch_size(self) -> int:
-        return PIXELS_PER_TILE if self.device.type == "cuda" else CPU_BATCH
+        """Records per shared-memory batch: a block's worth, or fewer when records are wide."""
+        record_bytes = 4 * (8 + self.scene.num_channels)
+        full = PIXELS_PER_TILE if self.device.type == "cuda" else CPU_BATCH
+        fitting = SHARED_BUDGET_BYTES // record_bytes // MIN_BATCH * MIN_BATCH
+        return min(full, fitting)
+
+    def _variant(self) -> str:
+        """The compositing variant for this render: the configured one, unless records are too wide."""
+        if COMPOSITE_VARIANT in BATCHED_VARIANTS and self._batch_size() < MIN_BATCH:
+            return "simple"
+        return COMPOSITE_VARIANT
 
     def _composite(self, images: Images) -> None:
         s = self.scene
@@ -317,7 +345,7 @@ class Rasterization:
             _view(images.channels, self._channel_type), _view(images.depth), _view(images.alpha),
             _view(self.final_transmittance), _view(self.last_index), _view(images.visibility),
         ]
-        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
+        if self._variant() in BATCHED_VARIANTS:
             self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
@@ -336,9 +364,15 @@ class Rasterization:
 
     # ----------------------------------------------------------------------------------------------
     # backward
-    def backward(self, adj_channels: torch.Tensor, adj_depth: torch.Tensor, adj_alpha: torch.Tensor) -> SceneGradients:
-        """Gradients of the inputs given those of the flattened images ([C*H*W, Ch], [C*H*W], [C*H*W])."""
+    def backward(self, adj_channels: torch.Tensor, adj_depth: torch.Tensor, adj_alpha: torch.Tensor, *,
+                 geometry: bool = True) -> SceneGradients:
+        """Gradients of the inputs given those of the flattened images ([C*H*W, Ch], [C*H*W], [C*H*W]).
+
+        With geometry=False (only opacities/colours/features need gradients) the projection backward is
+        skipped and the geometric gradients are returned as zeros.
+        """
         self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
+        self.need_geometry = geometry
         self.tape.backward()
         self.tape.reset()
         return self.gradients
@@ -359,8 +393,8 @@ class Rasterization:
         ]
         pixel_adjoints = [_view(self.final_transmittance), _view(self.last_index),
                           _view(adj_c, self._channel_type), _view(adj_d), _view(adj_a)]
-        if COMPOSITE_VARIANT in BATCHED_VARIANTS:
-            backward_kernel = (composite_tiles_warp_backward_kernel if COMPOSITE_VARIANT == "warp"
+        if self._variant() in BATCHED_VARIANTS:
+            backward_kernel = (composite_tiles_warp_backward_kernel if self._variant() == "warp"
                                else composite_tiles_batched_backward_kernel)
             self._tiled_launch(
                 backward_kernel(s.num_channels, self._batch_size()),
@@ -400,7 +434,7 @@ class Rasterization:
             camera_from_world=_zeros(dev, s.num_cameras, 4, 4),
         )
         self.gradients = grads
-        if n == 0:
+        if n == 0 or not self.need_geometry:
             return
         block = CUDA_REDUCTION_BLOCK if dev.type == "cuda" else 1
         v = self.views
@@ -409,7 +443,7 @@ class Rasterization:
             dim=(s.num_cameras, (n + block - 1) // block),
             inputs=[
                 v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],
-                _view(self.radii_px), _view(self.conics, dtype=wp.vec3),
+                _view(self.tile_counts), _view(self.conics, dtype=wp.vec3),
                 _view(self.adj_means2d, dtype=wp.vec2), _view(self.adj_conics, dtype=wp.vec3),
                 _view(self.adj_depths), n, int(s.isotropic), s.width, s.height,
             ],

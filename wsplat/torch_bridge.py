@@ -33,6 +33,8 @@ class RenderFunction(torch.autograd.Function):
         with warp_on_torch_stream(means.device):
             images: Images = raster.forward()
         ctx.raster = raster
+        # Saved so that autograd reports an in-place change of an input before backward.
+        ctx.save_for_backward(means, radii, scales, quats, opacities, channels, camera_from_world)
         ctx.mark_non_differentiable(images.visibility, images.radii_px)
         return images.channels, images.depth, images.alpha, images.visibility, images.radii_px
 
@@ -42,7 +44,10 @@ class RenderFunction(torch.autograd.Function):
         if raster is None:
             raise RuntimeError("wsplat.render: backward called twice on one render; render again instead")
         ctx.raster = None  # frees this render's buffers once the gradients are out
+        ctx.saved_tensors  # noqa: B018 -- raises if an input was modified in place since forward
+        needs = ctx.needs_input_grad
+        geometry = any(needs[i] for i in (0, 1, 2, 3, 6))  # means, radii, scales, quats, camera_from_world
         with warp_on_torch_stream(adj_channels.device):
-            g = raster.backward(adj_channels, adj_depth, adj_alpha)
+            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
                 None, None, None, None, None, None)

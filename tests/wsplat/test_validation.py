@@ -151,3 +151,40 @@ def test_cpu_and_cuda_agree():
     for a, b in zip(results[0][:3], results[1][:3]):
         assert (a - b).abs().max() < 1e-5
     assert float((results[0][3] - results[1][3]).norm() / results[0][3].norm()) < 1e-4
+
+
+def test_huge_gaussian_keeps_its_gradients(device):
+    """A diverged radius (1e8 m) gives a clamped positive radii_px and still gets geometry gradients."""
+    scene = make_scene(n=5).to(device)
+    radii = scene.kwargs["radii"].clone()
+    radii[1] = 1e8
+    means = scene.means.clone().requires_grad_(True)
+    out = _render(scene, means=means, radii=radii)
+    assert 0 < int(out.radii_px[1]) <= 10**7
+    (out.color.sum() + out.depth.sum()).backward()
+    assert torch.isfinite(means.grad).all()
+    assert float(means.grad[1].abs().sum()) > 0
+
+
+def test_many_feature_channels(device):
+    """D = 300 (records too wide for a shared-memory batch) still matches the dense reference."""
+    from tests.wsplat.dense_reference import render_dense
+
+    scene = make_scene(n=25, width=20, height=18, feature_dim=300)
+    ref = render_dense(*scene.args(), **scene.kwargs)
+    out = _render(scene.to(device))
+    assert out.features.shape == (18, 20, 300)
+    assert (out.features.cpu() - ref.features).abs().max() < 1e-4
+    assert (out.color.cpu() - ref.color).abs().max() < 1e-4
+
+
+def test_in_place_change_before_backward_is_reported(device):
+    """Editing an input in place between forward and backward raises instead of giving wrong gradients."""
+    scene = make_scene().to(device)
+    means = scene.means.clone().requires_grad_(True)
+    moved = means * 1.0
+    out = _render(scene, means=moved)
+    with torch.no_grad():
+        moved.add_(0.1)
+    with pytest.raises(RuntimeError, match="modified by an inplace operation"):
+        out.color.sum().backward()

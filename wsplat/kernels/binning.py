@@ -36,6 +36,7 @@ def emit_intersections(
     height: int,
     tiles_x: int,
     tiles_per_camera: int,
+    num_keys: int,
     out_keys: wp.array(dtype=wp.int32),
     out_values: wp.array(dtype=wp.int32),
 ):
@@ -61,6 +62,12 @@ def emit_intersections(
                 out_keys[slot] = c * tiles_per_camera + ty * tiles_x + tx
                 out_values[slot] = ci
                 slot += 1
+    # Should projection and emission ever disagree by a rounding, leftover slots get the spare key one
+    # past the last tile (sorted last, its range row unused) instead of uninitialised memory.
+    while slot < end:
+        out_keys[slot] = num_keys
+        out_values[slot] = ci
+        slot += 1
 
 
 @wp.kernel(enable_backward=False)

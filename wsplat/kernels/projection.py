@@ -149,7 +149,8 @@ def project_gaussians(
     if count == 0:
         return
     out_tile_counts[ci] = count
-    out_radii_px[ci] = int(wp.ceil(wp.max(extent[0], extent[1])))
+    # Clamped: a diverged scale must not overflow the int (undefined in C; CPU and CUDA differ).
+    out_radii_px[ci] = int(wp.ceil(wp.min(wp.max(extent[0], extent[1]), 1.0e7)))
     out_sort_depths[ci] = p[2]
     out_means2d[ci] = mean2d
     out_conics[ci] = conic
@@ -216,7 +217,7 @@ def project_gaussians_backward(
     quats: wp.array(dtype=wp.vec4),
     camera_from_world: wp.array(dtype=wp.mat44),
     intrinsics: wp.array(dtype=wp.vec4),
-    radii_px: wp.array(dtype=wp.int32),
+    tile_counts: wp.array(dtype=wp.int32),
     conics: wp.array(dtype=wp.vec3),
     adj_means2d: wp.array(dtype=wp.vec2),
     adj_conics: wp.array(dtype=wp.vec3),
@@ -242,7 +243,7 @@ def project_gaussians_backward(
     adj_view = wp.mat44()
     if g < num_gaussians:
         ci = c * num_gaussians + g
-        if radii_px[ci] > 0:
+        if tile_counts[ci] > 0:  # reached some tile; an internal buffer, not the user's radii_px
             view = camera_from_world[c]
             rot = rotation_part(view)
             mean = means[g]
