@@ -23,7 +23,8 @@ from pathlib import Path
 from neds_slam.commands.run import add_run_arguments, pick_device, resolve_config, run_sequence
 
 DEFAULT_SCENE = Path("data/synthetic_default")
-DEFAULT_SCENE_ARGS = {"frames": 60, "width": 320, "height": 240, "seed": 0}
+#: 160 x 120 keeps the CPU demo at a few minutes; the synthetic preset is tuned for it.
+DEFAULT_SCENE_ARGS = {"frames": 60, "width": 160, "height": 120, "seed": 0}
 
 
 def synthetic_scene(path: Path = DEFAULT_SCENE) -> Path:

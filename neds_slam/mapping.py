@@ -4,7 +4,7 @@ with the poses fixed, then prune it through the pruning rules (the hook where VC
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import torch
@@ -103,7 +103,8 @@ class Mapper:
     def __post_init__(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed)
 
-    def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float) -> MappingStats:
+    def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float, *,
+            iterations: int | None = None) -> MappingStats:
         """Densify from the window's first view (the current frame), optimise over the window, prune.
 
         Args:
@@ -111,6 +112,7 @@ class Mapper:
             window: views with their estimated poses, current frame first.
             K: [3, 3] intrinsics in pixels.
             scene_radius_m: the scene's scale for size-based pruning, metres.
+            iterations: overrides `mapping.iterations` for this call (the first frame's longer fit).
         """
         if not window:
             raise ValueError("window: needs at least the current view")
@@ -119,7 +121,20 @@ class Mapper:
                               self.map_config, current.semantics)
         height, width = current.depth.shape
         context = PruningContext(window, K, width, height, scene_radius_m)
-        loss, pruned = optimise_map(gmap, window, K, self.mapping, generator=self.generator, rules=self.rules,
+        config = self.mapping if iterations is None else replace(self.mapping, iterations=iterations)
+        loss, pruned = optimise_map(gmap, window, K, config, generator=self.generator, rules=self.rules,
                                     context=context)
         pruned += prune(gmap, self.rules, context)
-        return MappingStats(added, pruned, self.mapping.iterations, float(loss))
+        return MappingStats(added, pruned, config.iterations, float(loss))
+
+    def refine(self, gmap: GaussianMap, keyframes: Sequence[View], K: torch.Tensor, scene_radius_m: float) -> MappingStats:
+        """`mapping.final_iterations` more iterations over all keyframes (no densification), then prune."""
+        iterations = self.mapping.final_iterations
+        if iterations <= 0 or not keyframes:
+            return MappingStats(0, 0, 0, float("nan"))
+        height, width = keyframes[0].depth.shape
+        context = PruningContext(keyframes, K, width, height, scene_radius_m)
+        config = replace(self.mapping, iterations=iterations)
+        loss, pruned = optimise_map(gmap, keyframes, K, config, generator=self.generator, rules=self.rules, context=context)
+        pruned += prune(gmap, self.rules, context)
+        return MappingStats(0, pruned, iterations, float(loss))

@@ -36,6 +36,7 @@ class Timers:
     mapping_iterations: int = 0
     loop_s: float = 0.0
     frames: int = 0
+    refine_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -119,13 +120,21 @@ class Slam:
         if number % self.config.mapping.every == 0:
             start = _now(self.device)
             window = self.keyframes.select_window(view, self.K)
-            stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m)
+            first = self.config.mapping.first_frame_iterations
+            stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
+                                    iterations=first if number == 0 and first > 0 else None)
             self.timers.mapping_s += _now(self.device) - start
             self.timers.mapping_iterations += stats.iterations
         if self.keyframes.is_keyframe(number):
             self.keyframes.add(view)
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
+
+    def refine(self) -> None:
+        """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
+        start = _now(self.device)
+        self.mapper.refine(self.gmap, self.keyframes.keyframes, self.K, self.scene_radius_m)
+        self.timers.refine_s += _now(self.device) - start
 
     # ------------------------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:
@@ -199,6 +208,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
                                                            "config_yaml": config_yaml})
             keyframes_at_last_save = len(slam.keyframes)
     progress.close()
+    slam.refine()
     metrics = report.finish_run(slam, dataset, folder, config.run)
     folder.checkpoint.unlink(missing_ok=True)
     report.print_metrics(metrics)

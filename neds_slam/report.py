@@ -125,7 +125,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
         "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(), "frames": len(slam.poses),
         "eval_frames": renders["eval_frames"], "ate_frames": trajectory["ate_frames"],
-        "loop_seconds": timers.loop_s, "device": str(slam.device),
+        "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "device": str(slam.device),
         "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
     }
     run_folder.write_json(folder.metrics, metrics)

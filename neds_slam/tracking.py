@@ -64,6 +64,8 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     trans = trans0.clone().requires_grad_(True)
     optimizer = torch.optim.Adam([{"params": [quat], "lr": config.lr_rotation},
                                   {"params": [trans], "lr": config.lr_translation}])
+    decay = config.lr_final_fraction ** (1.0 / max(config.iterations - 1, 1))
+    schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay)
     best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)
     best_quat, best_trans = quat0.clone(), trans0.clone()
     history: list[float] = []
@@ -84,6 +86,7 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
+        schedule.step()
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
     return _accept(best_pose, initial, float(best_loss), config, tuple(history))

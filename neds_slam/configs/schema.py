@@ -46,6 +46,9 @@ class TrackingConfig:
     lr_rotation: float = 0.0004
     #: Adam learning rate of the translation of camera_from_world (metres).
     lr_translation: float = 0.002
+    #: The learning rates decay geometrically to this fraction of themselves over the iterations
+    #: (coarse steps to reach the pose, fine steps to settle on it); 1 keeps them constant.
+    lr_final_fraction: float = 1.0
     #: Pixels count in the loss where silhouette > this and depth is valid (the mask M of Eq. 10).
     silhouette_threshold: float = 0.99
     color_weight: float = 0.5
@@ -95,6 +98,11 @@ class MappingConfig:
     ssim_lambda: float = 0.8
     #: Prune (see PruningConfig) every this many mapping iterations and after the last one; 0 = only after.
     prune_every: int = 0
+    #: Iterations for the first frame's map (a better first map steadies the early tracking); 0 = `iterations`.
+    first_frame_iterations: int = 0
+    #: After the last frame, this many more iterations over all keyframes (poses fixed), as MonoGS's final
+    #: refinement; 0 (the paper's system) skips it.
+    final_iterations: int = 0
 
 
 @dataclass(frozen=True)

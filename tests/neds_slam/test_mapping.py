@@ -60,3 +60,17 @@ def test_pruning_hook_acts_on_the_window(device):
     assert calls and all(c == [3, 0] for c in calls)
     assert len(calls) == 2  # once mid-optimisation (prune_every=1, before the last iteration), once after
     assert stats.pruned == 48 and gmap.num_gaussians == 64 * 48 - 48
+
+
+def test_final_refinement_runs_over_the_keyframes(device):
+    """refine() runs mapping.final_iterations over the keyframes without adding Gaussians, lowering the error."""
+    color, depth, K = plane_frame(device=device)
+    pose = torch.eye(4, device=device)
+    gmap = GaussianMap(device=device)
+    mapper = Mapper(MappingConfig(iterations=0, final_iterations=30), DensifyConfig(), MapConfig())
+    mapper.map(gmap, [View(0, color, depth, pose)], K, 1.3)
+    before = float((_render(gmap, pose, K).color - color).abs().mean())
+    count = gmap.num_gaussians
+    stats = mapper.refine(gmap, [View(0, color, depth, pose)], K, 1.3)
+    assert stats.iterations == 30 and stats.added == 0 and gmap.num_gaussians <= count
+    assert float((_render(gmap, pose, K).color - color).abs().mean()) < 0.8 * before
