@@ -84,5 +84,8 @@ def test_composite_variants_agree(device, monkeypatch):
         (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
         results[variant] = (out.color, out.depth, out.features, out.visibility, means.grad)
     for variant in ("batched", "warp"):
-        for a, b in zip(results["simple"], results[variant]):
+        for a, b in zip(results["simple"][:4], results[variant][:4]):
             assert torch.allclose(a, b, atol=1e-6, rtol=1e-5), variant
+        # Gradients are sums of atomics whose order differs between variants (and runs) on CUDA.
+        grad, ref = results[variant][4], results["simple"][4]
+        assert float((grad - ref).norm() / ref.norm()) < 1e-5, variant

@@ -11,6 +11,7 @@ import warp as wp
 from .channels import channel_vector
 from .constants import ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN, TILE_SIZE
 from .geometry import gaussian_alpha, quadratic_form
+from .warp_reduce import atomic_max_nonnegative
 
 
 @functools.cache
@@ -75,7 +76,7 @@ def composite_tiles_kernel(num_channels: int) -> wp.Kernel:
             depth += weight * depths[ci]
             # Reading first skips almost all atomics: a Gaussian's weight rarely beats its running max.
             if weight > out_visibility[ci]:
-                wp.atomic_max(out_visibility, ci, weight)
+                atomic_max_nonnegative(out_visibility, ci, weight)
             transmittance = next_t
             last = k
         out_channels[pixel] = acc + transmittance * background[0]

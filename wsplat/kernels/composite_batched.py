@@ -14,7 +14,7 @@ from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN, TILE_SIZE
 from .geometry import gaussian_alpha, quadratic_form
 from .splat_records import SplatRecord
-from .warp_reduce import warp_any, warp_lane, warp_sum
+from .warp_reduce import atomic_max_nonnegative, warp_any, warp_lane, warp_sum
 
 
 @wp.func
@@ -92,7 +92,7 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
                     k = base + j
                     ci = sorted_ids[k]
                     if weight > out_visibility[ci]:
-                        wp.atomic_max(out_visibility, ci, weight)
+                        atomic_max_nonnegative(out_visibility, ci, weight)
                     transmittance = next_t
                     last = k
             # The whole block leaves together once every pixel is saturated (all must reach the sum).

@@ -1,4 +1,4 @@
-"""Warp-level (32-lane) reductions through native snippets, for the backward's gradient atomics.
+"""Warp-level (32-lane) reductions and a native float atomic max, through native snippets.
 
 On CUDA, lanes of a warp that touch the same Gaussian sum their gradients with shuffles and one lane
 adds the sum to global memory: one atomic per warp instead of one per pixel. On the CPU a block is a
@@ -54,4 +54,24 @@ def warp_any(flag: int) -> int:
 )
 def warp_lane() -> int:
     """This thread's lane within its warp (0 on the CPU)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    atomicMax(reinterpret_cast<int*>(wp::address(arr, i)), __float_as_int(value));
+#else
+    float* p = wp::address(arr, i);
+    if (value > *p) *p = value;
+#endif
+"""
+)
+def atomic_max_nonnegative(arr: wp.array(dtype=float), i: int, value: float):
+    """arr[i] = max(arr[i], value) for non-negative floats, as one native integer atomicMax.
+
+    Non-negative IEEE floats order like their bit patterns as signed ints, so the hardware's integer
+    atomicMax is exact here; Warp's float atomic_max is a compare-and-swap loop, which serialises
+    badly when the lanes of a warp hit the same Gaussian together.
+    """
     ...
