@@ -7,7 +7,7 @@ from neds_slam.configs import DensifyConfig, DepthErrorMode, MapConfig
 from neds_slam.densify import add_gaussians_from_pixels, backproject, densify_frame, densify_mask, initialise_map
 from neds_slam.gaussian_map import GaussianMap
 
-from slam_scenes import plane_frame
+from tests.neds_slam.slam_scenes import plane_frame
 
 
 def test_mask_follows_equation_5(device):

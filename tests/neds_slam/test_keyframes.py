@@ -6,7 +6,7 @@ from neds_slam.configs import KeyframeConfig
 from neds_slam.keyframes import KeyframeStore, View, overlap_counts
 from neds_slam.poses import look_at
 
-from slam_scenes import plane_frame
+from tests.neds_slam.slam_scenes import plane_frame
 
 
 def _camera(x: float, z_target: float = 2.0, device="cpu"):

@@ -9,7 +9,7 @@ from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
 from neds_slam.mapping import Mapper
 
-from slam_scenes import plane_frame
+from tests.neds_slam.slam_scenes import plane_frame
 
 
 def _render(gmap, pose, K, width=64, height=48):

@@ -10,7 +10,7 @@ from neds_slam.configs import TrackingConfig
 from neds_slam.poses import camera_distance_m, pose_from_quat_translation, rotation_angle_deg
 from neds_slam.tracking import track_frame
 
-from slam_scenes import intrinsics, room_map
+from tests.neds_slam.slam_scenes import intrinsics, room_map
 
 
 def _rendered_frame(gmap, pose, K, width, height):

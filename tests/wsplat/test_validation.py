@@ -140,6 +140,10 @@ def test_repeated_renders_are_identical(device):
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
 def test_cpu_and_cuda_agree():
     """The same scene rendered on CPU and CUDA agrees to 1e-5, gradients to 1e-4 relative."""
+    import warp as wp
+
+    if not wp.is_cpu_available():
+        pytest.skip("this Warp build has no CPU compiler")
     scene = make_scene(n=200, width=64, height=48, isotropic=False, feature_dim=3, cameras=2)
     results = []
     for device in ("cpu", "cuda:0"):

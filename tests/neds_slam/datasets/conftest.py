@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from dataset_fixtures import make_replica
+from tests.neds_slam.datasets.dataset_fixtures import make_replica
 
 
 @pytest.fixture

@@ -1,6 +1,6 @@
 """Writers of small fixture folders in each dataset layout, so loader tests need no downloaded data.
 
-Imported by the test modules beside it (pytest puts this folder on sys.path)."""
+Imported by the test modules beside it as tests.neds_slam.datasets.dataset_fixtures."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dataset_fixtures import color_image, write_gray, write_rgb
+from tests.neds_slam.datasets.dataset_fixtures import color_image, write_gray, write_rgb
 
 from neds_slam.datasets import DatasetError, DatasetFileNotFoundError
 from neds_slam.datasets.image_io import (

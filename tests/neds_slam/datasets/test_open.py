@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from dataset_fixtures import make_own, make_replica, make_scannet, make_tum
+from tests.neds_slam.datasets.dataset_fixtures import make_own, make_replica, make_scannet, make_tum
 
 import neds_slam.datasets as datasets
 from neds_slam.datasets import DatasetConfig, DatasetError, DatasetFileNotFoundError

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dataset_fixtures import NAMES, color_image, depth_raw, label_image, make_own, pose, write_camera
+from tests.neds_slam.datasets.dataset_fixtures import NAMES, color_image, depth_raw, label_image, make_own, pose, write_camera
 
 import neds_slam.datasets as datasets
 from neds_slam.datasets import DatasetError, DatasetFileNotFoundError

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dataset_fixtures import color_image, depth_raw, label_image, make_replica, pose, write_gray, write_rgb
+from tests.neds_slam.datasets.dataset_fixtures import color_image, depth_raw, label_image, make_replica, pose, write_gray, write_rgb
 
 import neds_slam.datasets as datasets
 from neds_slam.datasets import DatasetConfig, DatasetError, DatasetFileNotFoundError

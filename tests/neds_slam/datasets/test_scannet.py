@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dataset_fixtures import DEPTH_K, color_image, depth_raw, label_image, make_scannet, pose, write_matrix, write_rgb
+from tests.neds_slam.datasets.dataset_fixtures import DEPTH_K, color_image, depth_raw, label_image, make_scannet, pose, write_matrix, write_rgb
 
 import neds_slam.datasets as datasets
 from neds_slam.datasets import DatasetError, DatasetFileNotFoundError

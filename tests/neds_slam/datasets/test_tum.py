@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dataset_fixtures import color_image, depth_raw, make_tum
+from tests.neds_slam.datasets.dataset_fixtures import color_image, depth_raw, make_tum
 
 import neds_slam.datasets as datasets
 from neds_slam.datasets import DatasetConfig, DatasetError, DatasetFileNotFoundError

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from export_fixtures import INTRINSICS, make_map, small_trajectory, write_tum
+from tests.neds_slam.export.export_fixtures import INTRINSICS, make_map, small_trajectory, write_tum
 from neds_slam.gaussian_map import GaussianMap
 
 

@@ -11,7 +11,7 @@ import torch
 from neds_slam.export import ExportError, GaussianSplats, PlyError, read_ply, write_ply
 from neds_slam.export.splats import SH_C0
 
-from export_fixtures import make_map
+from tests.neds_slam.export.export_fixtures import make_map
 
 LAYOUT = ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2", "opacity",
           "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]

@@ -6,7 +6,7 @@ import torch
 from neds_slam.export import ExportError, GaussianSplats
 from neds_slam.export.splats import as_splats
 
-from export_fixtures import make_map
+from tests.neds_slam.export.export_fixtures import make_map
 
 
 def test_from_map_gives_equal_scales_and_identity_rotation():

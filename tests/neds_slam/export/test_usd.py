@@ -12,7 +12,7 @@ from neds_slam.export.camera_conventions import OPENCV_CAMERA_FROM_USD_CAMERA
 from neds_slam.export.splats import SH_C0
 from neds_slam.export.usd import CAMERA_PATH, INSTANCER_PATH, SPLATS_PATH
 
-from export_fixtures import INTRINSICS, make_map, small_trajectory
+from tests.neds_slam.export.export_fixtures import INTRINSICS, make_map, small_trajectory
 
 CAMERA = CameraIntrinsics(**INTRINSICS)
 
