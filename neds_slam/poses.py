@@ -15,17 +15,40 @@ def _check_last(name: str, tensor: torch.Tensor, shape: tuple[int, ...]) -> None
         raise ValueError(f"{name}: expected shape [..., {', '.join(map(str, shape))}], got {list(tensor.shape)}")
 
 
+def _quadratic_rotation_basis(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """C [9, 16] with R(q) = C @ vec(q q^T) / |q|^2 for wxyz quaternions: R is a quadratic form in q."""
+    key = (dtype, device)
+    if key not in _ROTATION_BASIS:
+        w, x, y, z = range(4)
+        terms = {  # entry of R -> ((a, b, coefficient), ...) over q_a q_b
+            0: ((w, w, 1), (x, x, 1), (y, y, -1), (z, z, -1)), 1: ((x, y, 2), (w, z, -2)), 2: ((x, z, 2), (w, y, 2)),
+            3: ((x, y, 2), (w, z, 2)), 4: ((w, w, 1), (x, x, -1), (y, y, 1), (z, z, -1)), 5: ((y, z, 2), (w, x, -2)),
+            6: ((x, z, 2), (w, y, -2)), 7: ((y, z, 2), (w, x, 2)), 8: ((w, w, 1), (x, x, -1), (y, y, -1), (z, z, 1)),
+        }
+        basis = torch.zeros(9, 4, 4, dtype=torch.float64)
+        for entry, products in terms.items():
+            for a, b, coefficient in products:
+                basis[entry, a, b] += coefficient / 2
+                basis[entry, b, a] += coefficient / 2
+        _ROTATION_BASIS[key] = basis.reshape(9, 16).to(dtype=dtype, device=device)
+    return _ROTATION_BASIS[key]
+
+
+_ROTATION_BASIS: dict = {}
+
+
 def quat_to_rotmat(quat_wxyz: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (wxyz; normalised here, so any non-zero q works)."""
+    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (wxyz; normalised here, so any non-zero q works).
+
+    Written as one constant quadratic form, R = C vec(q q^T) / |q|^2, rather than entry by entry: a handful
+    of kernels instead of dozens, which is what a tracking iteration on the GPU waits for.
+    """
     _check_last("quat_wxyz", quat_wxyz, (4,))
-    q = quat_wxyz / quat_wxyz.norm(dim=-1, keepdim=True)
-    w, x, y, z = q.unbind(-1)
-    rows = (
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    )
-    return torch.stack(rows, dim=-1).reshape(*q.shape[:-1], 3, 3)
+    q = quat_wxyz
+    outer = (q[..., :, None] * q[..., None, :]).reshape(*q.shape[:-1], 16)
+    basis = _quadratic_rotation_basis(q.dtype, q.device)
+    rotation = (outer @ basis.T) / (q * q).sum(dim=-1, keepdim=True)
+    return rotation.reshape(*q.shape[:-1], 3, 3)
 
 
 def rotmat_to_quat(rotation: torch.Tensor) -> torch.Tensor:

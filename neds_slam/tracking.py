@@ -62,8 +62,10 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     quat0, trans0 = quat_translation_from_pose(initial)
     quat = quat0.clone().requires_grad_(True)
     trans = trans0.clone().requires_grad_(True)
+    # Fused on CUDA: one kernel per step instead of a dozen, which matters at ~5 ms per iteration.
     optimizer = torch.optim.Adam([{"params": [quat], "lr": config.lr_rotation},
-                                  {"params": [trans], "lr": config.lr_translation}])
+                                  {"params": [trans], "lr": config.lr_translation}],
+                                 fused=quat.device.type == "cuda")
     decay = config.lr_final_fraction ** (1.0 / max(config.iterations - 1, 1))
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay)
     best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)

@@ -31,8 +31,8 @@ from .kernels.projection import project_gaussians, project_gaussians_backward
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
 
-COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "batched")
-"""'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'warp': the same
+COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "warp")
+"""The default, 'warp', was the fastest on an H200 (docs/benchmarks.md). 'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'warp': the same
 forward, and a backward whose gradient atomics are summed over each 32-lane warp first; 'simple': each
 thread reads Gaussians straight from global memory (composite.py). All compute the same images."""
 
@@ -45,6 +45,12 @@ SHARED_BUDGET_BYTES = 40 * 1024
 """Shared memory one tile's batch of records may take; beyond it (many feature channels) the batch
 shrinks, and below MIN_BATCH records per batch the simple kernel is used instead."""
 MIN_BATCH = 32
+
+MAX_BATCHED_FORWARD_CHANNELS = 4
+"""The batched forward is used up to this many channels. Measured on an H200 (2026-12-12, room scene,
+1M Gaussians, 1200 x 680): with colour only it beats the simple forward (2.5 vs 2.7 ms), with three
+features it is three times slower (8.7 vs 3.0 ms), so wider renders composite forward with the simple
+kernel (the batched backward is faster at every width)."""
 
 MAX_INTERSECTIONS = 2**31 - 1
 """Tile-Gaussian intersections are counted and indexed in int32."""
@@ -345,7 +351,7 @@ class Rasterization:
             _view(images.channels, self._channel_type), _view(images.depth), _view(images.alpha),
             _view(self.final_transmittance), _view(self.last_index), _view(images.visibility),
         ]
-        if self._variant() in BATCHED_VARIANTS:
+        if self._variant() in BATCHED_VARIANTS and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
             self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return

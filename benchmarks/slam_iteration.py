@@ -1,0 +1,110 @@
+"""Times one tracking iteration and one mapping iteration of neds_slam on the room scene.
+
+    python benchmarks/slam_iteration.py                  # CUDA: N = 1M at 1200 x 680, Replica preset
+    python benchmarks/slam_iteration.py --device cpu --n 20000 --width 160 --height 120
+    python benchmarks/slam_iteration.py --profile        # where the time of a tracking iteration goes
+
+The map is the render benchmark's room (isotropic Gaussians on the walls); the frame to track is its own
+render at the origin, and tracking starts 1 cm and 0.5 degrees off. Numbers are wall time per iteration
+(the whole optimisation call, synchronised, divided by its iterations), after a warm-up call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import wsplat  # noqa: E402
+from neds_slam.configs import load_config  # noqa: E402
+from neds_slam.gaussian_map import GaussianMap  # noqa: E402
+from neds_slam.keyframes import View  # noqa: E402
+from neds_slam.mapping import optimise_map  # noqa: E402
+from neds_slam.tracking import track_frame  # noqa: E402
+from room_scene import replica_camera, room_gaussians  # noqa: E402
+
+
+def perturbed_pose(device) -> torch.Tensor:
+    """camera_from_world 1 cm and 0.5 degrees away from the identity."""
+    a = math.radians(0.5)
+    pose = torch.eye(4, device=device)
+    pose[:3, :3] = torch.tensor([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]], device=device)
+    pose[0, 3] = 0.01
+    return pose
+
+
+def synchronise(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def timed(fn, device: torch.device) -> float:
+    synchronise(device)
+    start = time.perf_counter()
+    fn()
+    synchronise(device)
+    return time.perf_counter() - start
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.add_argument("--n", type=int, default=1_000_000)
+    parser.add_argument("--width", type=int, default=1200)
+    parser.add_argument("--height", type=int, default=680)
+    parser.add_argument("--config", default="replica")
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args(argv)
+    device = torch.device(args.device)
+    config = load_config(args.config)
+    K = replica_camera(args.width, args.height).to(device)
+    scene = room_gaussians(args.n, focal=float(K[0, 0]), device=device)
+    gmap = GaussianMap.from_tensors(scene["means"], scene["radii"], scene["opacities"], scene["colors"])
+    identity = torch.eye(4, device=device)
+    with torch.no_grad():
+        target = wsplat.render(scene["means"], scene["opacities"], scene["colors"], identity, K, args.width, args.height,
+                               radii=scene["radii"])
+    depth = target.depth / target.alpha.clamp(min=1e-6) * (target.alpha > 0.5)
+    start_pose = perturbed_pose(device)
+    rendered = gmap.render_tensors()
+
+    def track():
+        return track_frame(rendered, target.color, depth, K, start_pose, config.tracking)
+
+    view = View(0, target.color, depth, identity)
+    generator = torch.Generator().manual_seed(0)
+
+    def map_once():
+        optimise_map(gmap, [view], K, config.mapping, generator=generator)
+
+    if args.profile:
+        from torch.profiler import ProfilerActivity, profile
+        track()
+        with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA] if device.type == "cuda"
+                     else [ProfilerActivity.CPU]) as prof:
+            track()
+            synchronise(device)
+        print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
+        return 0
+    timed(track, device)  # warm-up: kernel compilation, allocator
+    seconds = timed(track, device)
+    result = track()
+    timed(map_once, device)
+    map_seconds = timed(map_once, device)
+    name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
+    print(f"neds_slam iterations, room scene N = {args.n}, {args.width} x {args.height}, preset {args.config}, {name}")
+    print(f"{'stage':>10} {'iterations':>10} {'ms/iter':>9}")
+    print(f"{'tracking':>10} {config.tracking.iterations:>10} {seconds / config.tracking.iterations * 1e3:>9.2f}")
+    print(f"{'mapping':>10} {config.mapping.iterations:>10} {map_seconds / config.mapping.iterations * 1e3:>9.2f}")
+    err_cm = float((result.camera_from_world[:3, 3] - identity[:3, 3]).norm()) * 100
+    print(f"tracking converged to {err_cm:.3f} cm from the true pose (started at 1 cm)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
