@@ -301,8 +301,13 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
                     dy = fy - r[1]
                     s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
                     opacity = r[5]
-                    alpha = gaussian_alpha(opacity, s)
-                    reaches = k <= last and s <= S_CUTOFF and alpha >= ALPHA_MIN
+                    # exp only where the record can reach this pixel: most of a tile's records don't.
+                    e = float(0.0)
+                    alpha = float(0.0)
+                    if k <= last and s <= S_CUTOFF:
+                        e = wp.exp(-s)
+                        alpha = wp.min(ALPHA_MAX, opacity * e)
+                    reaches = alpha >= ALPHA_MIN
                     adj_ch = Channels()
                     adj_z = float(0.0)
                     adj_op = float(0.0)
@@ -323,7 +328,6 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
                         prev_d = z
                         adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
                         adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
-                        e = wp.exp(-s)
                         if opacity * e < ALPHA_MAX:
                             adj_op = adj_alpha * e
                             adj_s = -adj_alpha * alpha
