@@ -18,7 +18,7 @@ if has tests; then
   fi
 fi
 if has variants; then
-  python benchmarks/render.py --sizes 1000000 --variants simple,batched,warp --repeats 20 2>&1 | tee "$OUT/variants.txt"
+  python benchmarks/render.py --sizes 1000000 --variants simple,warp --repeats 20 2>&1 | tee "$OUT/variants.txt"
 fi
 if has profile; then
   for n in 1000000 3000000; do

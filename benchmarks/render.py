@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--variants", default=None,
-                        help="comma-separated compositing variants to compare (simple,batched,warp); default: the library's")
+                        help="comma-separated compositing variants to compare (simple,warp); default: the library's")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     device = torch.device(args.device)

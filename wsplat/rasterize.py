@@ -19,11 +19,7 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
-from .kernels.composite_batched import (
-    composite_tiles_batched_backward_kernel,
-    composite_tiles_batched_kernel,
-    composite_tiles_warp_backward_kernel,
-)
+from .kernels.composite_batched import composite_tiles_batched_kernel, composite_tiles_warp_backward_kernel
 from .kernels.splat_records import SplatRecord, gather_splat_records_kernel
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
@@ -32,11 +28,13 @@ CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
 
 COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "warp")
-"""The default, 'warp', was the fastest on an H200 (docs/benchmarks.md). 'batched': shared-memory batches of tile-ordered records (composite_batched.py); 'warp': the same
-forward, and a backward whose gradient atomics are summed over each 32-lane warp first; 'simple': each
-thread reads Gaussians straight from global memory (composite.py). All compute the same images."""
+"""'warp' (the default, the fastest on an H200: docs/benchmarks.md): shared-memory batches of
+tile-ordered records (composite_batched.py), with a backward whose gradient atomics are summed over each
+32-lane warp first; 'simple': each thread reads Gaussians straight from global memory and adds its own
+gradients (composite.py, composite_backward.py). Both compute the same images. A backward with batches
+but per-thread atomics was measured too, and was slower than 'warp' on every size."""
 
-BATCHED_VARIANTS = ("batched", "warp")
+BATCHED_VARIANTS = ("warp",)
 
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
@@ -400,10 +398,8 @@ class Rasterization:
         pixel_adjoints = [_view(self.final_transmittance), _view(self.last_index),
                           _view(adj_c, self._channel_type), _view(adj_d), _view(adj_a)]
         if self._variant() in BATCHED_VARIANTS:
-            backward_kernel = (composite_tiles_warp_backward_kernel if self._variant() == "warp"
-                               else composite_tiles_batched_backward_kernel)
             self._tiled_launch(
-                backward_kernel(s.num_channels, self._batch_size()),
+                composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size()),
                 [*self._batched_views(), *pixel_adjoints, s.num_gaussians, s.width, s.height, s.tiles_x,
                  s.tiles_per_camera],
                 outputs,

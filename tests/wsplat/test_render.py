@@ -72,18 +72,18 @@ def test_depth_is_unnormalised_weighted_sum(device):
 
 
 def test_composite_variants_agree(device, monkeypatch):
-    """The simple, shared-memory batched and warp-reduced compositing give the same images and gradients."""
+    """The simple and the shared-memory, warp-reduced compositing give the same images and gradients."""
     import wsplat.rasterize as rasterize
 
     scene = make_scene(n=150, width=50, height=40, feature_dim=3, cameras=2).to(device)
     results = {}
-    for variant in ("simple", "batched", "warp"):
+    for variant in ("simple", "warp"):
         monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
         means = scene.means.clone().requires_grad_(True)
         out = wsplat.render(means, *scene.args()[1:], **scene.kwargs)
         (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
         results[variant] = (out.color, out.depth, out.features, out.visibility, means.grad)
-    for variant in ("batched", "warp"):
+    for variant in ("warp",):
         for a, b in zip(results["simple"][:4], results[variant][:4]):
             assert torch.allclose(a, b, atol=1e-6, rtol=1e-5), variant
         # Gradients are sums of atomics whose order differs between variants (and runs) on CUDA.

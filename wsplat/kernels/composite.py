@@ -9,8 +9,8 @@ import functools
 import warp as wp
 
 from .channels import channel_vector
-from .constants import ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN, TILE_SIZE
-from .geometry import gaussian_alpha, quadratic_form
+from .constants import ALPHA_MIN, S_CUTOFF, T_MIN
+from .geometry import gaussian_alpha, quadratic_form, tile_pixel
 from .warp_reduce import atomic_max_nonnegative
 
 
@@ -41,12 +41,10 @@ def composite_tiles_kernel(num_channels: int) -> wp.Kernel:
         out_visibility: wp.array(dtype=float),
     ):
         camera_tile, lane = wp.tid()
-        c = camera_tile / tiles_per_camera
-        tile = camera_tile - c * tiles_per_camera
-        ty = tile / tiles_x
-        tx = tile - ty * tiles_x
-        px = tx * TILE_SIZE + lane % TILE_SIZE
-        py = ty * TILE_SIZE + lane / TILE_SIZE
+        where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
+        c = where[0]
+        px = where[1]
+        py = where[2]
         if px >= width or py >= height:
             return
         pixel = (c * height + py) * width + px

@@ -10,8 +10,8 @@ import functools
 import warp as wp
 
 from .channels import channel_vector
-from .constants import ALPHA_MAX, ALPHA_MIN, S_CUTOFF, TILE_SIZE
-from .geometry import gaussian_alpha, quadratic_form
+from .constants import ALPHA_MAX, ALPHA_MIN, S_CUTOFF
+from .geometry import gaussian_alpha, quadratic_form, tile_pixel
 
 
 @functools.cache
@@ -45,12 +45,10 @@ def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
         adj_channels: wp.array(dtype=Channels),
     ):
         camera_tile, lane = wp.tid()
-        c = camera_tile / tiles_per_camera
-        tile = camera_tile - c * tiles_per_camera
-        ty = tile / tiles_x
-        tx = tile - ty * tiles_x
-        px = tx * TILE_SIZE + lane % TILE_SIZE
-        py = ty * TILE_SIZE + lane / TILE_SIZE
+        where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
+        c = where[0]
+        px = where[1]
+        py = where[2]
         if px >= width or py >= height:
             return
         pixel = (c * height + py) * width + px

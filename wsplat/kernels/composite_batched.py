@@ -11,8 +11,8 @@ import functools
 import warp as wp
 
 from .channels import channel_vector
-from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN, TILE_SIZE
-from .geometry import gaussian_alpha, quadratic_form
+from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
+from .geometry import gaussian_alpha, quadratic_form, tile_pixel
 from .splat_records import SplatRecord
 from .warp_reduce import atomic_max_nonnegative, warp_any, warp_lane, warp_sum
 
@@ -46,15 +46,12 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
         out_visibility: wp.array(dtype=float),
     ):
         block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane
+        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        in_tile = flat - camera_tile * PIXELS_PER_TILE
-        c = camera_tile / tiles_per_camera
-        tile = camera_tile - c * tiles_per_camera
-        ty = tile / tiles_x
-        tx = tile - ty * tiles_x
-        px = tx * TILE_SIZE + in_tile % TILE_SIZE
-        py = ty * TILE_SIZE + in_tile / TILE_SIZE
+        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        c = where[0]
+        px = where[1]
+        py = where[2]
         inside = px < width and py < height
         fx = float(px)
         fy = float(py)
@@ -110,121 +107,10 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
 
 
 @functools.cache
-def composite_tiles_batched_backward_kernel(num_channels: int, batch: int) -> wp.Kernel:
-    """Back-to-front backward over shared-memory batches, walking the tile's list from its end."""
-    Channels = channel_vector(num_channels)
-
-    def composite_tiles_batched_backward(
-        ranges: wp.array2d(dtype=wp.int32),
-        sorted_ids: wp.array(dtype=wp.int32),
-        records: wp.array(dtype=SplatRecord),
-        record_channels: wp.array(dtype=Channels),
-        background: wp.array(dtype=Channels),
-        final_transmittance: wp.array(dtype=float),
-        last_index: wp.array(dtype=wp.int32),
-        adj_out_channels: wp.array(dtype=Channels),
-        adj_out_depth: wp.array(dtype=float),
-        adj_out_alpha: wp.array(dtype=float),
-        num_gaussians: int,
-        width: int,
-        height: int,
-        tiles_x: int,
-        tiles_per_camera: int,
-        adj_means2d: wp.array(dtype=wp.vec2),
-        adj_conics: wp.array(dtype=wp.vec3),
-        adj_depths: wp.array(dtype=float),
-        adj_opacities: wp.array(dtype=float),
-        adj_channels: wp.array(dtype=Channels),
-    ):
-        block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane
-        camera_tile = flat / PIXELS_PER_TILE
-        in_tile = flat - camera_tile * PIXELS_PER_TILE
-        c = camera_tile / tiles_per_camera
-        tile = camera_tile - c * tiles_per_camera
-        ty = tile / tiles_x
-        tx = tile - ty * tiles_x
-        px = tx * TILE_SIZE + in_tile % TILE_SIZE
-        py = ty * TILE_SIZE + in_tile / TILE_SIZE
-        inside = px < width and py < height
-        fx = float(px)
-        fy = float(py)
-        start = ranges[camera_tile, 0]
-        end = ranges[camera_tile, 1]
-        pixel = int(0)
-        last = start - 1
-        t_final = float(1.0)
-        adj_c = Channels()
-        adj_d = float(0.0)
-        adj_a = float(0.0)
-        if inside:
-            pixel = (c * height + py) * width + px
-            last = last_index[pixel]
-            t_final = final_transmittance[pixel]
-            adj_c = adj_out_channels[pixel]
-            adj_d = adj_out_depth[pixel]
-            adj_a = adj_out_alpha[pixel]
-        adj_background = wp.dot(background[0], adj_c)
-        transmittance = t_final
-        behind_c = Channels()
-        behind_d = float(0.0)
-        prev_alpha = float(0.0)
-        prev_c = Channels()
-        prev_d = float(0.0)
-        # Batches past every pixel's last contributor hold nothing to differentiate.
-        block_last = wp.tile_extract(wp.tile_max(wp.tile(last)), 0)
-        num_batches = (end - start + batch - 1) / batch
-        for bb in range(num_batches):
-            base = start + (num_batches - 1 - bb) * batch
-            if base <= block_last:
-                recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
-                chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
-                count = wp.min(batch, end - base)
-                for jj in range(count):
-                    j = count - 1 - jj
-                    k = base + j
-                    if k > last:
-                        continue
-                    r = wp.tile_extract(recs, j)
-                    dx = fx - r[0]
-                    dy = fy - r[1]
-                    s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
-                    if s > S_CUTOFF:
-                        continue
-                    opacity = r[5]
-                    alpha = gaussian_alpha(opacity, s)
-                    if alpha < ALPHA_MIN:
-                        continue
-                    one_minus = 1.0 - alpha
-                    transmittance = transmittance / one_minus
-                    weight = alpha * transmittance
-                    color = wp.tile_extract(chans, j)
-                    z = r[6]
-                    ci = sorted_ids[k]
-                    g = ci - c * num_gaussians
-                    wp.atomic_add(adj_channels, g, weight * adj_c)
-                    wp.atomic_add(adj_depths, ci, weight * adj_d)
-                    behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
-                    behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
-                    prev_alpha = alpha
-                    prev_c = color
-                    prev_d = z
-                    adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
-                    adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
-                    e = wp.exp(-s)
-                    if opacity * e < ALPHA_MAX:
-                        wp.atomic_add(adj_opacities, g, adj_alpha * e)
-                        adj_s = -adj_alpha * alpha
-                        wp.atomic_add(adj_means2d, ci, wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy)))
-                        wp.atomic_add(adj_conics, ci, wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy))
-
-    return wp.kernel(composite_tiles_batched_backward, enable_backward=False, module="unique")
-
-
-@functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Kernel:
-    """The batched backward with warp-reduced gradient atomics: every lane walks every record of the
-    batch (skipping by flags, not branches), so the warp is converged where it sums and one lane adds."""
+    """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
+    warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
+    branches), so the warp is converged where it sums and one lane adds."""
     Channels = channel_vector(num_channels)
 
     def composite_tiles_warp_backward(
@@ -250,15 +136,12 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
         adj_channels: wp.array(dtype=Channels),
     ):
         block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane
+        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        in_tile = flat - camera_tile * PIXELS_PER_TILE
-        c = camera_tile / tiles_per_camera
-        tile = camera_tile - c * tiles_per_camera
-        ty = tile / tiles_x
-        tx = tile - ty * tiles_x
-        px = tx * TILE_SIZE + in_tile % TILE_SIZE
-        py = ty * TILE_SIZE + in_tile / TILE_SIZE
+        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        c = where[0]
+        px = where[1]
+        py = where[2]
         inside = px < width and py < height
         fx = float(px)
         fy = float(py)

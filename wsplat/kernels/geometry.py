@@ -2,7 +2,7 @@
 
 import warp as wp
 
-from .constants import ALPHA_MAX, ALPHA_MIN, BINNING_SLACK, FOV_MARGIN, S_CUTOFF
+from .constants import ALPHA_MAX, ALPHA_MIN, BINNING_SLACK, FOV_MARGIN, S_CUTOFF, TILE_SIZE
 
 
 @wp.func
@@ -130,3 +130,13 @@ def rect_minimum(conic: wp.vec3, mean: wp.vec2, x0: float, x1: float, y0: float,
 def is_finite3(v: wp.vec3) -> bool:
     """True if all three components are finite."""
     return wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+
+
+@wp.func
+def tile_pixel(camera_tile: int, in_tile: int, tiles_x: int, tiles_per_camera: int) -> wp.vec3i:
+    """(camera, x, y) of pixel `in_tile` (row-major in its 16 x 16 tile) of tile `camera_tile`."""
+    c = camera_tile / tiles_per_camera
+    tile = camera_tile - c * tiles_per_camera
+    ty = tile / tiles_x
+    tx = tile - ty * tiles_x
+    return wp.vec3i(c, tx * TILE_SIZE + in_tile % TILE_SIZE, ty * TILE_SIZE + in_tile / TILE_SIZE)

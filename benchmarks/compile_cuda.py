@@ -1,0 +1,57 @@
+"""Compiles every wsplat kernel for a CUDA architecture with NVRTC, on a machine without a GPU.
+
+    python benchmarks/compile_cuda.py [--arch 90] [--channels 3] [--out /tmp/wsplat_ptx]
+
+Catches CUDA-only compile errors (native snippets, tile code) before any device time is spent, and prints
+per-kernel facts read from the PTX that decide speed: local-memory traffic (spills), compare-and-swap loops,
+barriers and global atomics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+import warp as wp
+
+import wsplat  # noqa: F401  (initialises Warp quietly)
+from wsplat.kernels import binning, projection
+from wsplat.kernels.composite import composite_tiles_kernel
+from wsplat.kernels.composite_backward import composite_tiles_backward_kernel
+from wsplat.kernels.composite_batched import composite_tiles_batched_kernel, composite_tiles_warp_backward_kernel
+from wsplat.kernels.splat_records import gather_splat_records_kernel
+
+PATTERNS = {
+    "local ld/st": r"\b(ld|st)\.local",
+    "CAS": r"\batom\.[a-z.]*cas",
+    "barriers": r"\bbar(rier)?\.sync",
+    "global atomics": r"\b(red|atom)\.global",
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--arch", type=int, default=90)
+    parser.add_argument("--channels", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("/tmp/wsplat_ptx"))
+    args = parser.parse_args(argv)
+    ch = args.channels
+    modules = [projection, binning] + [k.module for k in (
+        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256),
+        composite_tiles_warp_backward_kernel(ch, 256), gather_splat_records_kernel(ch))]
+    print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))
+    for module in modules:
+        before = set(args.out.glob("*.ptx")) if args.out.exists() else set()
+        wp.compile_aot_module(module, arch=args.arch, module_dir=args.out, use_ptx=True)
+        name = getattr(module, "__name__", None) or getattr(module, "name", str(module))
+        ptx_files = sorted(set(args.out.glob("*.ptx")) - before) or sorted(args.out.glob(f"*{name.split('.')[-1][:40]}*.ptx"))
+        text = "".join(p.read_text(errors="replace") for p in ptx_files)
+        counts = [len(re.findall(pattern, text)) for pattern in PATTERNS.values()]
+        print(f"{name[:60]:<60} " + " ".join(f"{c:>14}" for c in counts))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
