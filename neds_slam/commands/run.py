@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from neds_slam import datasets
+from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
 
 #: The preset used when --config is not given, by detected dataset layout.
@@ -28,6 +29,8 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
                         help="preset name (synthetic, replica, tum, scannet, ci) or a YAML file; default by layout")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<dataset name>)")
     parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
+    parser.add_argument("--dataset-type", choices=DATASET_TYPES, default=None,
+                        help="force the folder's layout instead of recognising it (default auto)")
     parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B:S",
                         help="frame range start:stop:stride (any part may be empty)")
     parser.add_argument("--downscale", type=float, default=None, help="divide the image size by this factor")
@@ -51,8 +54,14 @@ def parse_frames(text: str) -> tuple[int | None, int | None, int | None]:
 
 def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
     """The run's config: the preset or file, with --frames, --downscale and --no-progress applied on top."""
-    name = args.config or DEFAULT_PRESETS.get(datasets.detect_layout(data), "replica")
+    dataset_type = getattr(args, "dataset_type", None)
+    name = args.config
+    if name is None:
+        layout = dataset_type if dataset_type not in (None, "auto") else datasets.detect_layout(data)
+        name = DEFAULT_PRESETS.get(layout, "replica")
     overrides: dict = {"dataset": {}}
+    if dataset_type is not None:
+        overrides["dataset"]["type"] = dataset_type
     if args.frames is not None:
         start, stop, stride = args.frames
         overrides["dataset"].update({k: v for k, v in (("start", start), ("stop", stop), ("stride", stride)) if v is not None})

@@ -42,3 +42,19 @@ def test_cli_runs_a_tiny_scene(tmp_path, capsys):
     assert code.func(code) == 0
     assert (tmp_path / "run" / "metrics.json").is_file()
     assert "ate_rmse_cm" in capsys.readouterr().out
+
+
+def test_dataset_type_flag_forces_the_layout(tmp_path):
+    """--dataset-type sets dataset.type in the resolved config and picks that layout's preset."""
+    import argparse as _argparse
+
+    from neds_slam.commands.run import add_run_arguments, resolve_config
+
+    parser = _argparse.ArgumentParser()
+    add_run_arguments(parser, data_required=True)
+    args = parser.parse_args(["--data", str(tmp_path), "--dataset-type", "tum"])
+    config = resolve_config(args, tmp_path)
+    assert config.dataset.type == "tum"
+    assert config.name == "tum"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--data", str(tmp_path), "--dataset-type", "kitti"])
