@@ -9,6 +9,7 @@ The only host read is the intersection count that sizes the sort buffers.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -154,6 +155,15 @@ def _zeros(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
     return torch.zeros(shape, dtype=dtype, device=device)
 
 
+def _zeros_parts(device: torch.device, shapes: dict[str, tuple[int, ...] | None]) -> dict[str, torch.Tensor | None]:
+    """Zeroed float32 tensors of the given shapes (None stays None), carved out of one allocation: one
+    fill instead of one per buffer, since a backward's host time is mostly such small launches."""
+    sizes = {k: math.prod(v) for k, v in shapes.items() if v is not None}
+    flat = torch.zeros(sum(sizes.values()), dtype=torch.float32, device=device)
+    parts = dict(zip(sizes, torch.split(flat, list(sizes.values()))))
+    return {k: None if v is None else parts[k].view(v) for k, v in shapes.items()}
+
+
 def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> wp.array:
     """A Warp view of an optional input, or an empty array of the kernel's type when absent."""
     if t is None:
@@ -170,6 +180,20 @@ class Rasterization:
         self.tape = wp.Tape()
         self._channel_type = channel_vector(scene.num_channels)
         self._wp_device = wp.device_from_torch(self.device)
+        self._views: dict = {}
+
+    def _view(self, t: torch.Tensor, dtype=None):
+        """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
+        views to its launches, many of the same buffers, and each from_torch costs microseconds."""
+        key = (t.data_ptr(), tuple(t.shape), dtype)
+        if key not in self._views:
+            self._views[key] = (_view(t, dtype), t)  # keeps t alive, so its address is not reused
+        return self._views[key][0]
+
+    def _optional(self, t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype):
+        if t is None:
+            return _optional(None, like, cols, dtype)
+        return self._view(t, dtype)
 
     # ----------------------------------------------------------------------------------------------
     # forward
@@ -213,15 +237,15 @@ class Rasterization:
     def _scene_views(self) -> dict[str, wp.array]:
         s = self.scene
         return dict(
-            means=_view(s.means, dtype=wp.vec3),
-            radii=_optional(s.radii, s.means, 1, wp.float32),
-            scales=_optional(s.scales, s.means, 3, wp.vec3),
-            quats=_optional(s.quats, s.means, 4, wp.vec4),
-            opacities=_view(s.opacities),
-            channels=_view(s.channels, dtype=self._channel_type),
-            camera_from_world=_view(s.camera_from_world, dtype=wp.mat44),
-            intrinsics=_view(s.intrinsics, dtype=wp.vec4),
-            background=_view(s.background.reshape(1, -1), dtype=self._channel_type),
+            means=self._view(s.means, dtype=wp.vec3),
+            radii=self._optional(s.radii, s.means, 1, wp.float32),
+            scales=self._optional(s.scales, s.means, 3, wp.vec3),
+            quats=self._optional(s.quats, s.means, 4, wp.vec4),
+            opacities=self._view(s.opacities),
+            channels=self._view(s.channels, dtype=self._channel_type),
+            camera_from_world=self._view(s.camera_from_world, dtype=wp.mat44),
+            intrinsics=self._view(s.intrinsics, dtype=wp.vec4),
+            background=self._view(s.background.reshape(1, -1), dtype=self._channel_type),
         )
 
     def _project(self) -> None:
@@ -236,13 +260,13 @@ class Rasterization:
             dim=(s.num_cameras, s.num_gaussians),
             inputs=[
                 v["means"], v["radii"], v["scales"], v["quats"], v["opacities"],
-                _view(s.channels), v["camera_from_world"], v["intrinsics"],
+                self._view(s.channels), v["camera_from_world"], v["intrinsics"],
                 s.num_gaussians, int(s.isotropic), s.width, s.height, s.near, s.far,
             ],
             outputs=[
-                _view(self.means2d, dtype=wp.vec2), _view(self.conics, dtype=wp.vec3),
-                _view(self.depths), _view(self.radii_px), _view(self.tile_counts),
-                _view(self.sort_depths),
+                self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
+                self._view(self.depths), self._view(self.radii_px), self._view(self.tile_counts),
+                self._view(self.sort_depths),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -254,11 +278,11 @@ class Rasterization:
         cn = s.num_cameras * s.num_gaussians
         torch.arange(cn, out=self.sort_ids[:cn])
         wp.utils.radix_sort_pairs(_array(self.sort_depths), _array(self.sort_ids), cn)
-        depth_order = _view(self.sort_ids[:cn])
+        depth_order = self._view(self.sort_ids[:cn])
         sorted_counts = _empty(dev, cn, dtype=torch.int32)
         offsets = _empty(dev, cn, dtype=torch.int32)
-        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, _view(self.tile_counts)],
-                  outputs=[_view(sorted_counts)], device=self._wp_device, record_tape=False)
+        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, self._view(self.tile_counts)],
+                  outputs=[self._view(sorted_counts)], device=self._wp_device, record_tape=False)
         # The one host read of a render: the intersection count that sizes the sort buffers, summed in
         # int64 so that an overflowing int32 scan is caught rather than wrapped.
         total = int(self.tile_counts.sum(dtype=torch.int64).item())
@@ -274,17 +298,17 @@ class Rasterization:
         wp.launch(
             emit_intersections,
             dim=cn,
-            inputs=[depth_order, _view(offsets), _view(self.means2d, dtype=wp.vec2),
-                    _view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
+            inputs=[depth_order, self._view(offsets), self._view(self.means2d, dtype=wp.vec2),
+                    self._view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
                     s.width, s.height, s.tiles_x, s.tiles_per_camera, s.num_cameras * s.tiles_per_camera],
-            outputs=[_view(keys), _view(values)],
+            outputs=[self._view(keys), self._view(values)],
             device=self._wp_device,
             record_tape=False,
         )
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera).bit_length())  # spare key included
         wp.utils.radix_sort_pairs(_array(keys), _array(values), total, 0, key_bits)
-        wp.launch(find_tile_ranges, dim=total, inputs=[_view(keys), total],
-                  outputs=[_view(self.ranges)], device=self._wp_device, record_tape=False)
+        wp.launch(find_tile_ranges, dim=total, inputs=[self._view(keys), total],
+                  outputs=[self._view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
         if self._variant() in BATCHED_VARIANTS:
             self._gather_records(total)
@@ -296,9 +320,9 @@ class Rasterization:
         wp.launch(
             gather_splat_records_kernel(s.num_channels),
             dim=total,
-            inputs=[_view(self.sorted_ids), _view(self.means2d, wp.vec2), _view(self.conics, wp.vec3),
-                    _view(self.depths), self.views["opacities"], self.views["channels"], s.num_gaussians],
-            outputs=[_view(self.records, SplatRecord), _view(self.record_channels, self._channel_type)],
+            inputs=[self._view(self.sorted_ids), self._view(self.means2d, wp.vec2), self._view(self.conics, wp.vec3),
+                    self._view(self.depths), self.views["opacities"], self.views["channels"], s.num_gaussians],
+            outputs=[self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type)],
             device=self._wp_device,
             record_tape=False,
         )
@@ -308,17 +332,17 @@ class Rasterization:
         if not hasattr(self, "views"):
             self.views = self._scene_views()
         return [
-            _view(self.ranges), _view(self.sorted_ids),
-            _view(self.means2d, dtype=wp.vec2), _view(self.conics, dtype=wp.vec3),
-            _view(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
+            self._view(self.ranges), self._view(self.sorted_ids),
+            self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
+            self._view(self.depths), self.views["opacities"], self.views["channels"], self.views["background"],
         ]
 
     def _batched_views(self) -> list:
         if not hasattr(self, "records"):  # no intersections: empty record lists
             self.records = _empty(self.device, 0, 8)
             self.record_channels = _empty(self.device, 0, self.scene.num_channels)
-        return [_view(self.ranges), _view(self.sorted_ids), _view(self.records, SplatRecord),
-                _view(self.record_channels, self._channel_type), self.views["background"]]
+        return [self._view(self.ranges), self._view(self.sorted_ids), self._view(self.records, SplatRecord),
+                self._view(self.record_channels, self._channel_type), self.views["background"]]
 
     def _tiled_launch(self, kernel, inputs: list, outputs: list) -> None:
         """One 256-thread block per tile on CUDA; on the CPU, blocks of one thread, one per pixel."""
@@ -346,8 +370,8 @@ class Rasterization:
         if not hasattr(self, "views"):
             self.views = self._scene_views()
         outputs = [
-            _view(images.channels, self._channel_type), _view(images.depth), _view(images.alpha),
-            _view(self.final_transmittance), _view(self.last_index), _view(images.visibility),
+            self._view(images.channels, self._channel_type), self._view(images.depth), self._view(images.alpha),
+            self._view(self.final_transmittance), self._view(self.last_index), self._view(images.visibility),
         ]
         if self._variant() in BATCHED_VARIANTS and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
             self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
@@ -358,9 +382,9 @@ class Rasterization:
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
             inputs=[*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
             outputs=[
-                _view(images.channels, dtype=self._channel_type), _view(images.depth),
-                _view(images.alpha), _view(self.final_transmittance),
-                _view(self.last_index), _view(images.visibility),
+                self._view(images.channels, dtype=self._channel_type), self._view(images.depth),
+                self._view(images.alpha), self._view(self.final_transmittance),
+                self._view(self.last_index), self._view(images.visibility),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -385,18 +409,18 @@ class Rasterization:
         s = self.scene
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
-        self.adj_means2d = _zeros(dev, cn, 2)
-        self.adj_conics = _zeros(dev, cn, 3)
-        self.adj_depths = _zeros(dev, cn)
-        self.adj_opacities = _zeros(dev, s.num_gaussians)
-        self.adj_channels = _zeros(dev, s.num_gaussians, s.num_channels)
+        n = s.num_gaussians
+        adj = _zeros_parts(dev, dict(means2d=(cn, 2), conics=(cn, 3), depths=(cn,), opacities=(n,),
+                                     channels=(n, s.num_channels)))
+        self.adj_means2d, self.adj_conics, self.adj_depths = adj["means2d"], adj["conics"], adj["depths"]
+        self.adj_opacities, self.adj_channels = adj["opacities"], adj["channels"]
         adj_c, adj_d, adj_a = self.adj_images
         outputs = [
-            _view(self.adj_means2d, wp.vec2), _view(self.adj_conics, wp.vec3), _view(self.adj_depths),
-            _view(self.adj_opacities), _view(self.adj_channels, self._channel_type),
+            self._view(self.adj_means2d, wp.vec2), self._view(self.adj_conics, wp.vec3), self._view(self.adj_depths),
+            self._view(self.adj_opacities), self._view(self.adj_channels, self._channel_type),
         ]
-        pixel_adjoints = [_view(self.final_transmittance), _view(self.last_index),
-                          _view(adj_c, self._channel_type), _view(adj_d), _view(adj_a)]
+        pixel_adjoints = [self._view(self.final_transmittance), self._view(self.last_index),
+                          self._view(adj_c, self._channel_type), self._view(adj_d), self._view(adj_a)]
         if self._variant() in BATCHED_VARIANTS:
             self._tiled_launch(
                 composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size()),
@@ -409,14 +433,14 @@ class Rasterization:
             composite_tiles_backward_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
             inputs=[
-                *self._geometry_views(), _view(self.final_transmittance), _view(self.last_index),
-                _view(adj_c, dtype=self._channel_type), _view(adj_d), _view(adj_a),
+                *self._geometry_views(), self._view(self.final_transmittance), self._view(self.last_index),
+                self._view(adj_c, dtype=self._channel_type), self._view(adj_d), self._view(adj_a),
                 s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera,
             ],
             outputs=[
-                _view(self.adj_means2d, dtype=wp.vec2), _view(self.adj_conics, dtype=wp.vec3),
-                _view(self.adj_depths), _view(self.adj_opacities),
-                _view(self.adj_channels, dtype=self._channel_type),
+                self._view(self.adj_means2d, dtype=wp.vec2), self._view(self.adj_conics, dtype=wp.vec3),
+                self._view(self.adj_depths), self._view(self.adj_opacities),
+                self._view(self.adj_channels, dtype=self._channel_type),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -426,15 +450,14 @@ class Rasterization:
         s = self.scene
         dev = self.device
         n = s.num_gaussians
-        grads = SceneGradients(
-            means=_zeros(dev, n, 3),
-            radii=_zeros(dev, n) if s.radii is not None else None,
-            scales=_zeros(dev, n, 3) if s.scales is not None else None,
-            quats=_zeros(dev, n, 4) if s.quats is not None else None,
-            opacities=self.adj_opacities,
-            channels=self.adj_channels,
-            camera_from_world=_zeros(dev, s.num_cameras, 4, 4),
-        )
+        geometry = _zeros_parts(dev, dict(
+            means=(n, 3),
+            radii=(n,) if s.radii is not None else None,
+            scales=(n, 3) if s.scales is not None else None,
+            quats=(n, 4) if s.quats is not None else None,
+            camera_from_world=(s.num_cameras, 4, 4),
+        ))
+        grads = SceneGradients(opacities=self.adj_opacities, channels=self.adj_channels, **geometry)
         self.gradients = grads
         if n == 0 or not self.need_geometry:
             return
@@ -445,14 +468,14 @@ class Rasterization:
             dim=(s.num_cameras, (n + block - 1) // block),
             inputs=[
                 v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],
-                _view(self.tile_counts), _view(self.conics, dtype=wp.vec3),
-                _view(self.adj_means2d, dtype=wp.vec2), _view(self.adj_conics, dtype=wp.vec3),
-                _view(self.adj_depths), n, int(s.isotropic), s.width, s.height,
+                self._view(self.tile_counts), self._view(self.conics, dtype=wp.vec3),
+                self._view(self.adj_means2d, dtype=wp.vec2), self._view(self.adj_conics, dtype=wp.vec3),
+                self._view(self.adj_depths), n, int(s.isotropic), s.width, s.height,
             ],
             outputs=[
-                _view(grads.means, dtype=wp.vec3), _optional(grads.radii, grads.means, 1, wp.float32),
-                _optional(grads.scales, grads.means, 3, wp.vec3), _optional(grads.quats, grads.means, 4, wp.vec4),
-                _view(grads.camera_from_world, dtype=wp.mat44),
+                self._view(grads.means, dtype=wp.vec3), self._optional(grads.radii, grads.means, 1, wp.float32),
+                self._optional(grads.scales, grads.means, 3, wp.vec3), self._optional(grads.quats, grads.means, 4, wp.vec4),
+                self._view(grads.camera_from_world, dtype=wp.mat44),
             ],
             block_dim=block,
             device=self._wp_device,
