@@ -66,6 +66,9 @@ class Slam:
     divergences: list[tuple[int, str]] = field(init=False, default_factory=list)
     timers: Timers = field(init=False, default_factory=Timers)
     scene_radius_m: float = field(init=False, default=1.0)
+    world_is_ground_truth: bool = field(init=False, default=False)
+    """Whether the map's world is the ground truth's (the first pose came from it): SplaTAM's ATE
+    variant and ground-truth renders are meaningful only then."""
 
     def __post_init__(self) -> None:
         cfg = self.config
@@ -99,8 +102,10 @@ class Slam:
         """Track (after the first frame), then map when due and store keyframes; returns the frame's report."""
         number = len(self.poses)
         loss, diverged = float("nan"), None
+        mapped = True
         if number == 0:
             pose = self.first_pose(frame)
+            self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
             view = self.view_of(position, frame, pose)
             self.scene_radius_m = max(float(view.depth.max()) / 2.0, 1e-3)
             initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics)
@@ -114,10 +119,13 @@ class Slam:
             pose, loss, diverged = result.camera_from_world, result.loss, result.reason
             if result.diverged:
                 self.divergences.append((position, result.reason or "diverged"))
+                # The fallback pose is a guess: mapping it would put Gaussians in the wrong place and a
+                # keyframe at a wrong pose into every later window. Track the next frame from it only.
+                mapped = False
             view = View(view.frame_index, view.color, view.depth, pose, view.semantics)
         self.poses.append(pose.detach())
         self.timestamps.append(float(frame.timestamp))
-        if number % self.config.mapping.every == 0:
+        if mapped and number % self.config.mapping.every == 0:
             start = _now(self.device)
             window = self.keyframes.select_window(view, self.K)
             first = self.config.mapping.first_frame_iterations
@@ -125,7 +133,7 @@ class Slam:
                                     iterations=first if number == 0 and first > 0 else None)
             self.timers.mapping_s += _now(self.device) - start
             self.timers.mapping_iterations += stats.iterations
-        if self.keyframes.is_keyframe(number):
+        if mapped and self.keyframes.is_keyframe(number):
             self.keyframes.add(view)
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
@@ -143,7 +151,8 @@ class Slam:
                 "poses": torch.stack(self.poses).cpu() if self.poses else torch.zeros(0, 4, 4),
                 "timestamps": list(self.timestamps), "keyframes": self.keyframes.state(),
                 "mapper_generator": self.mapper.generator.get_state(), "divergences": list(self.divergences),
-                "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m}
+                "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
+                "world_is_ground_truth": self.world_is_ground_truth}
 
     def load_state_dict(self, state: dict, dataset) -> None:
         """Restore from `state_dict()` output; keyframe images are re-read from `dataset`."""
@@ -153,6 +162,7 @@ class Slam:
         self.divergences = [tuple(d) for d in state["divergences"]]
         self.timers = Timers(**state["timers"])
         self.scene_radius_m = float(state["scene_radius_m"])
+        self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))
         self.mapper.generator.set_state(state["mapper_generator"])
         kf = state["keyframes"]
         for position, pose in zip(kf["frame_indices"], kf["poses"]):

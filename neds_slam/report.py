@@ -20,7 +20,7 @@ from neds_slam.poses import invert_rigid
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from neds_slam.pipeline import FrameReport, Slam, Timers
 
-METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
+METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
                "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "frames")
 
 
@@ -47,8 +47,13 @@ def estimated_world_from_camera(slam: "Slam") -> np.ndarray:
     return invert_rigid(torch.stack(slam.poses).double()).cpu().numpy()
 
 
-def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None) -> dict:
-    """ATE metrics (cm) of the estimate against the ground truth over frames with a valid GT pose."""
+def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_world: bool = True) -> dict:
+    """ATE metrics (cm) of the estimate against the ground truth over frames with a valid GT pose.
+
+    `ate_mean_cm` is the mean of the aligned camera-centre errors; `ate_splatam_mean_cm` is SplaTAM's
+    variant (see evaluation.trajectory), which depends on the world frame: it is None unless the estimate
+    lives in the ground truth's world (`same_world`, i.e. the first pose came from the ground truth).
+    """
     if gt is None:
         return {"ate_rmse_cm": None, "ate_mean_cm": None, "per_frame_cm": None, "ate_frames": 0}
     valid = np.isfinite(gt).all(axis=(1, 2))
@@ -58,7 +63,8 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None) -> dict:
     per_frame = np.full(len(gt), np.nan)
     per_frame[valid] = np.asarray(result.per_frame_cm)
     return {"ate_rmse_cm": float(result.rmse_cm), "ate_mean_cm": float(result.centre_mean_cm),
-            "ate_splatam_mean_cm": float(result.mean_cm), "per_frame_cm": per_frame, "ate_frames": int(valid.sum())}
+            "ate_splatam_mean_cm": float(result.mean_cm) if same_world else None, "per_frame_cm": per_frame,
+            "ate_frames": int(valid.sum()), "alignment": result.alignment}
 
 
 @torch.no_grad()
@@ -113,7 +119,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
     slam.gmap.save(folder.map)
-    trajectory = trajectory_summary(estimated, gt)
+    trajectory = trajectory_summary(estimated, gt, same_world=slam.world_is_ground_truth)
     renders, grid = render_summary(slam, dataset, config)
     timers = slam.timers
     metrics = {
@@ -130,6 +136,8 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     }
     run_folder.write_json(folder.metrics, metrics)
     centres = estimated[:, :3, 3]
+    if trajectory.get("alignment") is not None:  # plot the estimate in the ground truth's frame
+        centres = centres @ np.asarray(trajectory["alignment"].rotation).T + np.asarray(trajectory["alignment"].translation)
     plots.plot_trajectory(folder.trajectory_plot, centres, gt[:, :3, 3] if gt is not None else None)
     if trajectory["per_frame_cm"] is not None:
         plots.plot_errors(folder.error_plot, trajectory["per_frame_cm"])
@@ -148,7 +156,7 @@ def _write_tum(path, timestamps: np.ndarray, world_from_camera: np.ndarray) -> N
 
 def format_metrics(metrics: dict) -> str:
     """The headline metrics as an aligned two-column table."""
-    units = {"ate_rmse_cm": "cm", "ate_mean_cm": "cm", "psnr": "dB", "depth_l1_cm": "cm", "tracking_ms_per_iter": "ms",
+    units = {"ate_rmse_cm": "cm", "ate_mean_cm": "cm", "ate_splatam_mean_cm": "cm", "psnr": "dB", "depth_l1_cm": "cm", "tracking_ms_per_iter": "ms",
              "mapping_ms_per_iter": "ms", "map_mb": "MB"}
     rows = []
     for key in METRIC_KEYS:

@@ -182,9 +182,12 @@ def render_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrins
     else:
         shape = {"scales": splats.scales, "quats": splats.quats}
     features = None
+    present = None
     if splats.labels is not None:
-        num_classes = int(splats.labels.max()) + 1 if splats.num_gaussians else 1
-        features = torch.nn.functional.one_hot(splats.labels.clamp_min(0), num_classes).float()
+        # One-hot over the labels present, not over the largest id (ScanNet ids reach ~1400: a one-hot of
+        # that width over a million Gaussians would not fit in memory).
+        present, dense = torch.unique(splats.labels.clamp_min(0), return_inverse=True)
+        features = torch.nn.functional.one_hot(dense, max(len(present), 1)).float()
     elif splats.features is not None:
         features = splats.features
     with torch.no_grad():
@@ -195,7 +198,8 @@ def render_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrins
     depth = torch.where(seen, out.depth / out.alpha.clamp_min(_ALPHA_EPS), torch.zeros_like(out.depth))
     labels = None
     if splats.labels is not None:
-        labels = torch.where(seen, out.features.argmax(dim=-1), torch.full_like(seen, -1, dtype=torch.int64))
+        none = torch.full_like(seen, -1, dtype=torch.int64)
+        labels = torch.where(seen, present[out.features.argmax(dim=-1)], none) if len(present) else none
     return MapView(out.color.clamp(0.0, 1.0), depth, out.alpha, labels,
                    out.features if splats.labels is None else None)
 

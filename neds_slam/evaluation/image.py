@@ -203,8 +203,9 @@ def lpips(pred: ArrayLike, target: ArrayLike, *, weights_path: str | Path | None
     except (KeyError, RuntimeError, OSError, ValueError) as error:
         warnings.warn(f"LPIPS weights {path} unusable ({error}); LPIPS reported as unavailable", stacklevel=2)
         return None
-    x = _to_bchw("pred", pred).detach().to("cpu", torch.float32)
-    y = _to_bchw("target", target).detach().to("cpu", torch.float32)
+    x = _to_bchw("pred", pred).detach().float()
+    y = _to_bchw("target", target).detach().to(x.device, torch.float32)
+    model = model.to(x.device)  # on the images' device: a CUDA run must not evaluate AlexNet on the CPU
     if x.shape != y.shape or x.shape[1] != 3:
         raise ValueError(f"pred {tuple(x.shape)} and target {tuple(y.shape)} must be equal-shaped RGB images")
     with torch.no_grad():

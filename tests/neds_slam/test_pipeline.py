@@ -100,3 +100,29 @@ def test_resume_refuses_a_different_config(scene, tmp_path, monkeypatch):
     config = load_config("synthetic", overrides={**TINY, "tracking": {"iterations": 13}})
     with pytest.raises(CheckpointError, match="different config"):
         pipeline.run(datasets.open(scene, config.dataset), config, out, resume=True)
+
+
+def test_diverged_frame_is_not_mapped(scene):
+    """A frame whose tracking diverges adds no Gaussians and no keyframe; its fallback pose is kept."""
+    overrides = {**TINY, "tracking": {"iterations": 12, "divergence_translation_m": 1e-9}, "keyframes": {"every": 1}}
+    config = load_config("synthetic", overrides=overrides)
+    dataset = datasets.open(scene, config.dataset)
+    K = torch.as_tensor(dataset.K, dtype=torch.float32)
+    slam = pipeline.Slam(config, K)
+    slam.process(0, dataset[0])
+    gaussians, keyframes = slam.gmap.num_gaussians, len(slam.keyframes.keyframes)
+    report = slam.process(1, dataset[1])
+    assert report.diverged is not None and slam.divergences and slam.divergences[0][0] == 1
+    assert slam.gmap.num_gaussians == gaussians
+    assert len(slam.keyframes.keyframes) == keyframes
+    assert len(slam.poses) == 2 and slam.world_is_ground_truth
+
+
+def test_splatam_variant_is_null_outside_the_ground_truth_world():
+    """SplaTAM's ATE variant is reported only when the estimate starts in the ground truth's world."""
+    from neds_slam.report import trajectory_summary
+
+    gt = np.repeat(np.eye(4)[None], 5, axis=0)
+    gt[:, 0, 3] = np.linspace(0, 1, 5)
+    assert trajectory_summary(gt, gt, same_world=True)["ate_splatam_mean_cm"] == pytest.approx(0.0, abs=1e-9)
+    assert trajectory_summary(gt, gt, same_world=False)["ate_splatam_mean_cm"] is None

@@ -136,3 +136,20 @@ def test_features_without_labels_are_shown_by_principal_components(tmp_path):
     image = cv2.imread(str(tmp_path / "features" / "000000.png"))
     assert count == 1 and not (tmp_path / "semantic").exists()
     assert np.abs(image[:, :10].astype(int).mean((0, 1)) - image[:, 30:].astype(int).mean((0, 1))).max() > 100
+
+
+def test_semantic_render_uses_the_labels_present():
+    """Sparse large class ids (ScanNet-like) render as themselves, with a one-hot only as wide as the ids present."""
+    import torch
+
+    from neds_slam.commands.render import render_view
+    from neds_slam.export import CameraIntrinsics, GaussianSplats
+    from tests.neds_slam.export.export_fixtures import make_map
+
+    gmap = make_map(60, labels=True)
+    splats = GaussianSplats.from_map(gmap)
+    splats.labels[:] = torch.where(torch.arange(60) % 2 == 0, torch.tensor(1357), torch.tensor(7))
+    view = render_view(splats, torch.eye(4), CameraIntrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5))
+    seen = view.labels[view.labels >= 0]
+    assert seen.numel() > 0
+    assert set(seen.unique().tolist()) <= {7, 1357}
