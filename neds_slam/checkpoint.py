@@ -28,13 +28,16 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
     return run_folder.torch_save(path, {"format_version": FORMAT_VERSION, **state})
 
 
-def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None = None) -> dict[str, Any] | None:
+def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None = None,
+                    expected_dataset: dict | None = None) -> dict[str, Any] | None:
     """The state saved at `path`, or None when there is no checkpoint.
 
     Args:
         path: the checkpoint file.
         expected_config_yaml: when given, the resolved config the run is resumed under; a checkpoint written
             under a different one is refused (continuing it would mix two experiments).
+        expected_dataset: when given, the identity of the sequence being resumed (see `dataset_identity`);
+            a checkpoint of another sequence is refused.
 
     Raises:
         CheckpointError: unknown format version or a different config.
@@ -48,4 +51,14 @@ def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None
     if expected_config_yaml is not None and state.get("config_yaml") != expected_config_yaml:
         raise CheckpointError(f"{path}: written under a different config than this run's; resume with the same "
                               "--config/--frames/--downscale, or start a new --out folder")
+    saved = state.get("dataset")
+    if expected_dataset is not None and saved is not None and saved != expected_dataset:
+        raise CheckpointError(f"{path}: written for another sequence ({saved}) than this run's ({expected_dataset}); "
+                              "resume with the same --data, or start a new --out folder")
     return state
+
+
+def dataset_identity(dataset) -> dict[str, Any]:
+    """What names the sequence a checkpoint belongs to: its folder, frame count and image size."""
+    return {"root": str(Path(dataset.root).resolve()), "frames": len(dataset),
+            "size": [int(dataset.width), int(dataset.height)]}

@@ -194,7 +194,8 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device))
     start_position = 0
     if resume:
-        state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml)
+        state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml,
+                                           expected_dataset=checkpoint.dataset_identity(dataset))
         if state is not None:
             slam.load_state_dict(state["slam"], dataset)
             start_position = int(state["next_position"])
@@ -215,7 +216,8 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         every = config.run.checkpoint_every_keyframes
         if every and len(slam.keyframes) - keyframes_at_last_save >= every and position + 1 < len(dataset):
             checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": position + 1,
-                                                           "config_yaml": config_yaml})
+                                                           "config_yaml": config_yaml,
+                                                           "dataset": checkpoint.dataset_identity(dataset)})
             keyframes_at_last_save = len(slam.keyframes)
     progress.close()
     slam.refine()

@@ -44,3 +44,13 @@ def test_checkpoint_round_trip_and_config_guard(tmp_path):
     assert checkpoint.load_checkpoint(path, expected_config_yaml="a: 1\n")["next_position"] == 7
     with pytest.raises(checkpoint.CheckpointError):
         checkpoint.load_checkpoint(path, expected_config_yaml="a: 2\n")
+
+
+def test_checkpoint_of_another_sequence_is_refused(tmp_path):
+    """A checkpoint written for one dataset folder is not resumed on another."""
+    path = tmp_path / "checkpoint.pt"
+    room0 = {"root": "/data/room0", "frames": 2000, "size": [1200, 680]}
+    checkpoint.save_checkpoint(path, {"next_position": 3, "dataset": room0})
+    assert checkpoint.load_checkpoint(path, expected_dataset=room0)["next_position"] == 3
+    with pytest.raises(checkpoint.CheckpointError, match="another sequence"):
+        checkpoint.load_checkpoint(path, expected_dataset={**room0, "root": "/data/room1"})
