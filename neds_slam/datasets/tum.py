@@ -5,8 +5,8 @@
 <root>/depth.txt        "timestamp depth/<file>.png", 16-bit depth at 5000 units per metre
 <root>/groundtruth.txt  "timestamp tx ty tz qx qy qz qw": world_from_camera, optional
 ```
-Each color image is paired with the depth image nearest in time if within `max_time_difference_s`
-(0.08 s); unpaired colors are dropped. The pose of a frame is interpolated to its color timestamp (linear
+Color and depth images are paired one to one, closest in time first, within `max_time_difference_s`
+(0.08 s), as TUM's associate.py does; unpaired colors are dropped. The pose of a frame is interpolated to its color timestamp (linear
 translation, slerp rotation) between the two bracketing ground-truth samples; a frame outside the
 ground-truth time span, or whose bracketing samples are more than MAX_POSE_GAP_S apart, has no pose.
 The TUM camera frame is already x right, y down, z forward. Lens distortion is ignored, as usual.
@@ -92,7 +92,11 @@ def read_tum_groundtruth(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def associate(color_times: np.ndarray, depth_times: np.ndarray, max_difference_s: float) -> list[tuple[int, int]]:
-    """Pair each color timestamp with the nearest depth timestamp within max_difference_s.
+    """Pair color and depth timestamps one to one, closest pairs first, within max_difference_s.
+
+    The greedy matching of TUM's own associate.py: every (color, depth) pair within the threshold is a
+    candidate; candidates are taken in order of increasing time gap, each image at most once. So two
+    color frames never share a depth image (a plain nearest-neighbour match can do that).
 
     Args:
         color_times: float64 [Nc] seconds, increasing.
@@ -102,13 +106,24 @@ def associate(color_times: np.ndarray, depth_times: np.ndarray, max_difference_s
     Returns:
         (color index, depth index) pairs in color order.
     """
-    if len(depth_times) == 0:
+    if len(depth_times) == 0 or len(color_times) == 0:
         return []
-    right = np.clip(np.searchsorted(depth_times, color_times), 1, len(depth_times) - 1) if len(depth_times) > 1 else np.zeros(len(color_times), int)
-    left = np.maximum(right - 1, 0)
-    nearest = np.where(np.abs(depth_times[left] - color_times) <= np.abs(depth_times[right] - color_times), left, right)
-    keep = np.abs(depth_times[nearest] - color_times) <= max_difference_s
-    return [(int(c), int(d)) for c, d in zip(np.flatnonzero(keep), nearest[keep])]
+    lo = np.searchsorted(depth_times, color_times - max_difference_s, side="left")
+    hi = np.searchsorted(depth_times, color_times + max_difference_s, side="right")
+    counts = hi - lo
+    colors = np.repeat(np.arange(len(color_times)), counts)
+    depths = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)]) if counts.sum() else np.zeros(0, int)
+    gaps = np.abs(depth_times[depths] - color_times[colors])
+    keep = gaps <= max_difference_s
+    colors, depths, gaps = colors[keep], depths[keep], gaps[keep]
+    used_colors, used_depths, pairs = set(), set(), []
+    for k in np.lexsort((depths, colors, gaps)):  # by gap, ties by color then depth: deterministic
+        c, d = int(colors[k]), int(depths[k])
+        if c not in used_colors and d not in used_depths:
+            used_colors.add(c)
+            used_depths.add(d)
+            pairs.append((c, d))
+    return sorted(pairs)
 
 
 def interpolate_pose(times: np.ndarray, poses: np.ndarray, t: float, max_gap_s: float = MAX_POSE_GAP_S) -> np.ndarray | None:

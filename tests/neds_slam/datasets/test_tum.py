@@ -110,3 +110,10 @@ def test_no_pairs_is_empty(tum_dir: Path):
     """No color/depth pair within the threshold is an empty-sequence error."""
     with pytest.raises(DatasetError, match="empty sequence"):
         datasets.open(tum_dir, DatasetConfig(max_time_difference_s=1e-4))
+
+
+def test_association_is_one_to_one():
+    """Two color frames never share a depth image: the closer pair wins, the other takes its next best."""
+    pairs = associate(np.array([1.00, 1.03, 1.20]), np.array([1.01, 1.07]), 0.08)
+    assert pairs == [(0, 0), (1, 1)]
+    assert len({d for _, d in pairs}) == len(pairs)
