@@ -211,7 +211,11 @@ class Rasterization:
         self.tile_counts = _empty(dev, cn, dtype=torch.int32)
         # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
         self.ranges = _zeros(dev, s.num_cameras * s.tiles_per_camera + 1, 2, dtype=torch.int32)
+        # Empty until binning finds intersections (a scene that reaches nothing composites empty lists).
         self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
+        self.records = _empty(dev, 0, 8)
+        self.record_channels = _empty(dev, 0, s.num_channels)
+        self.views = self._scene_views()
         images = Images(
             channels=_empty(dev, pixels, s.num_channels),
             depth=_empty(dev, pixels),
@@ -250,7 +254,7 @@ class Rasterization:
 
     def _project(self) -> None:
         s = self.scene
-        v = self.views = self._scene_views()
+        v = self.views
         cn = s.num_cameras * s.num_gaussians
         # The radix sort needs room for twice the count in keys and values.
         self.sort_depths = _empty(self.device, 2 * cn)
@@ -328,9 +332,6 @@ class Rasterization:
         )
 
     def _geometry_views(self) -> list:
-        s = self.scene
-        if not hasattr(self, "views"):
-            self.views = self._scene_views()
         return [
             self._view(self.ranges), self._view(self.sorted_ids),
             self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
@@ -338,9 +339,6 @@ class Rasterization:
         ]
 
     def _batched_views(self) -> list:
-        if not hasattr(self, "records"):  # no intersections: empty record lists
-            self.records = _empty(self.device, 0, 8)
-            self.record_channels = _empty(self.device, 0, self.scene.num_channels)
         return [self._view(self.ranges), self._view(self.sorted_ids), self._view(self.records, SplatRecord),
                 self._view(self.record_channels, self._channel_type), self.views["background"]]
 
@@ -367,8 +365,6 @@ class Rasterization:
 
     def _composite(self, images: Images) -> None:
         s = self.scene
-        if not hasattr(self, "views"):
-            self.views = self._scene_views()
         outputs = [
             self._view(images.channels, self._channel_type), self._view(images.depth), self._view(images.alpha),
             self._view(self.final_transmittance), self._view(self.last_index), self._view(images.visibility),
@@ -381,11 +377,7 @@ class Rasterization:
             composite_tiles_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
             inputs=[*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
-            outputs=[
-                self._view(images.channels, dtype=self._channel_type), self._view(images.depth),
-                self._view(images.alpha), self._view(self.final_transmittance),
-                self._view(self.last_index), self._view(images.visibility),
-            ],
+            outputs=outputs,
             device=self._wp_device,
             record_tape=False,
         )
