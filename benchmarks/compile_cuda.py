@@ -28,6 +28,7 @@ PATTERNS = {
     "CAS": r"\batom\.[a-z.]*cas",
     "barriers": r"\bbar(rier)?\.sync",
     "global atomics": r"\b(red|atom)\.global",
+    "shuffles": r"\bshfl\.sync",
 }
 
 
@@ -40,7 +41,8 @@ def main(argv=None) -> int:
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256),
-        composite_tiles_warp_backward_kernel(ch, 256), gather_splat_records_kernel(ch))]
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed"), composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
+        gather_splat_records_kernel(ch))]
     print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))
     for module in modules:
         before = set(args.out.glob("*.ptx")) if args.out.exists() else set()

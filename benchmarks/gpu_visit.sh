@@ -1,41 +1,62 @@
 #!/usr/bin/env bash
-# One GPU visit: CUDA tests of wsplat, the render benchmark (all compositing variants at 1M first, then
-# every size), a kernel profile; prints the tables last. Run on the device machine after
-# `source .dev/warp_on_device.sh` (see DEVELOPERS.md). STAGES picks parts: tests,variants,profile,full.
+# One GPU visit: CUDA tests of wsplat, the compositing variants, the host-side cost and a timeline of one
+# render, the full render benchmark, the SLAM iteration benchmark and (if its scene was carried) a SLAM run.
+# Prints short tables; full outputs go to $OUT. Run on the device machine after
+# `source .dev/warp_on_device.sh` (see DEVELOPERS.md). STAGES picks parts (comma-separated):
+# tests,variants,wideforward,host,timeline,full,profile,slamiter,slam.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
-STAGES=${STAGES:-tests,variants,profile,full,slam}
+STAGES=${STAGES:-tests,variants,wideforward,host,timeline,full,slamiter}
 mkdir -p "$OUT"
-nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv,noheader
-python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__version__)"
+nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv,noheader | tee "$OUT/gpu.txt"
+python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__version__)" | tee -a "$OUT/gpu.txt"
+git log -1 --format='commit %h %s' 2>/dev/null | tee -a "$OUT/gpu.txt"
 has() { [[ ",$STAGES," == *",$1,"* ]]; }
+stage() { echo "=== $1 $(date +%T)"; }
 if has tests; then
-  if python -m pytest --version >/dev/null 2>&1; then
-    WSPLAT_COMPOSITE=${VARIANT:-warp} timeout 300 python -m pytest tests/wsplat -q -k "cuda" -p no:cacheprovider 2>&1 | tee "$OUT/pytest_cuda.log" | tail -15
-  else
-    echo "pytest missing on this machine"
-  fi
+  stage tests
+  timeout 420 python -m pytest tests/wsplat -q -x -k "cuda" -p no:cacheprovider 2>&1 | tee "$OUT/pytest_cuda.log" | tail -4
 fi
 if has variants; then
-  python benchmarks/render.py --sizes 1000000 --variants simple,warp --repeats 20 2>&1 | tee "$OUT/variants.txt"
+  stage variants
+  python benchmarks/render.py --sizes 1000000,3000000 --variants simple,warp_lane0,warp --repeats 20 2>&1 | tee "$OUT/variants.txt" | tail -13
 fi
-if has profile; then
-  for n in 1000000 3000000; do
-    WSPLAT_COMPOSITE=${VARIANT:-warp} python benchmarks/render.py --profile --sizes $n 2>&1 | tee "$OUT/profile_$n.txt" | grep -E "Self CUDA total|composite|project|emit|gather|cub|find_tile" | cut -c1-60,100-125
-  done
+if has wideforward; then
+  stage "wideforward (batched forward for 6 channels too)"
+  python benchmarks/render.py --sizes 1000000,3000000 --batched-forward-channels 8 --repeats 20 2>&1 | tee "$OUT/wideforward.txt" | tail -5
+fi
+if has host; then
+  stage host
+  python benchmarks/render.py --host 2>&1 | tee "$OUT/host.txt" | head -3
+fi
+if has timeline; then
+  stage timeline
+  python benchmarks/render.py --timeline --sizes 1000000 2>&1 | tee "$OUT/timeline.txt" | tail -30
 fi
 if has full; then
-  WSPLAT_COMPOSITE=${VARIANT:-warp} python benchmarks/render.py --json "$OUT/render.json" 2>&1 | tee "$OUT/render.txt"
+  stage full
+  python benchmarks/render.py --json "$OUT/render.json" 2>&1 | tee "$OUT/render.txt" | tail -8
+fi
+if has profile; then
+  stage profile
+  for n in 1000000 3000000; do
+    python benchmarks/render.py --profile --sizes $n 2>&1 | tee "$OUT/profile_$n.txt" | grep -E "Self CUDA total|composite|project|emit|gather|cub|find_tile" | cut -c1-60,100-125
+  done
+fi
+if has slamiter; then
+  stage slamiter
+  timeout 300 python benchmarks/slam_iteration.py 2>&1 | tee "$OUT/slam_iteration.txt" | tail -6
 fi
 if has slam; then
+  stage slam
   # The SLAM at Replica's resolution: a synthetic scene written on the CPU machine (carried as
   # data/synth_1200x680: neds-slam synth data/synth_1200x680 --frames 20 --width 1200 --height 680).
   if [ -d data/synth_1200x680 ]; then
-    WSPLAT_COMPOSITE=${VARIANT:-warp} timeout 400 python -m neds_slam.cli run --data data/synth_1200x680 --config replica \
+    timeout 400 python -m neds_slam.cli run --data data/synth_1200x680 --config replica \
       --out "$OUT/slam" --device cuda --no-progress 2>&1 | tail -25
-    python -c "import json; m = json.load(open('$OUT/slam/metrics.json')); print({k: m.get(k) for k in ('tracking_ms_per_iter', 'mapping_ms_per_iter', 'fps', 'ate_rmse_cm', 'psnr', 'depth_l1_cm', 'num_gaussians', 'frames')})"
   else
-    echo "no data/synth_1200x680 carried: SLAM timing skipped"
+    echo "no data/synth_1200x680 carried: SLAM run skipped"
   fi
 fi
+stage done

@@ -3,6 +3,8 @@
     python benchmarks/render.py                    # CUDA if present: N = 100k, 1M, 3M at 1200 x 680
     python benchmarks/render.py --device cpu       # CPU at 160 x 120
     python benchmarks/render.py --profile          # per-kernel CUDA times of one forward + backward
+    python benchmarks/render.py --host             # host-side cost per render (a tiny scene)
+    python benchmarks/render.py --timeline         # when each step of one render is issued and done (CUDA)
 
 Prints a table; --json PATH also writes the numbers.
 """
@@ -98,6 +100,96 @@ def profile_case(n, width, height, feature_dim, device):
     print(prof.key_averages().table(sort_by="cuda_time_total", row_limit=20))
 
 
+def host_overhead(device, iterations: int = 200):
+    """Per-call time of a render too small for the GPU to matter (20 Gaussians, 32 x 32): the host-side
+    cost of one forward and of one forward + backward, then the Python functions that take it."""
+    import cProfile
+    import pstats
+    params, view, K, cot = make_case(20, 32, 32, 0, device)
+
+    def forward_backward():
+        out = wsplat.render(params["means"], params["opacities"], params["colors"], view, K, 32, 32, radii=params["radii"])
+        ((out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()).backward()
+
+    def forward():
+        with torch.no_grad():
+            wsplat.render(params["means"], params["opacities"], params["colors"], view, K, 32, 32, radii=params["radii"])
+
+    for fn in (forward, forward_backward):
+        for _ in range(10):
+            fn()
+        torch.cuda.synchronize() if device.type == "cuda" else None
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            fn()
+        torch.cuda.synchronize() if device.type == "cuda" else None
+        print(f"host overhead, {fn.__name__}: {(time.perf_counter() - t0) / iterations * 1e6:.0f} us per call")
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for _ in range(iterations):
+        forward_backward()
+    profiler.disable()
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(18)
+
+
+def timeline(n, width, height, feature_dim, device):
+    """One forward + backward with every Warp launch, sort, scan and host read wrapped: for each, when
+    the host issued it, how long the host took, and when the GPU finished it (CUDA events), all in ms
+    from the start. Where the GPU finishes a step just after the host issued it, the GPU waits on the host."""
+    import warp as wp
+    params, view, K, cot = make_case(n, width, height, feature_dim, device)
+
+    def step():
+        out = wsplat.render(params["means"], params["opacities"], params["colors"], view, K, width, height,
+                            radii=params["radii"], features=params.get("features"))
+        loss = (out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()
+        loss.backward()
+
+    for _ in range(3):
+        step()
+    torch.cuda.synchronize()
+    log = []
+
+    def wrap(owner, name, label):
+        original = getattr(owner, name)
+
+        def wrapped(*args, **kwargs):
+            t0 = time.perf_counter()
+            result = original(*args, **kwargs)
+            t1 = time.perf_counter()
+            event = torch.cuda.Event(enable_timing=True)
+            event.record()
+            kernel = args[0] if args else kwargs.get("kernel")
+            log.append((label(kernel), t0, t1, event))
+            return result
+        setattr(owner, name, wrapped)
+        return original
+
+    originals = [
+        (wp, "launch", wrap(wp, "launch", lambda k: getattr(k, "key", "launch")[:40])),
+        (wp, "launch_tiled", wrap(wp, "launch_tiled", lambda k: getattr(k, "key", "launch_tiled")[:40])),
+        (wp.utils, "radix_sort_pairs", wrap(wp.utils, "radix_sort_pairs", lambda _: "radix_sort_pairs")),
+        (wp.utils, "array_scan", wrap(wp.utils, "array_scan", lambda _: "array_scan")),
+        (torch.Tensor, "item", wrap(torch.Tensor, "item", lambda _: "host read (.item)")),
+        (torch.Tensor, "backward", wrap(torch.Tensor, "backward", lambda _: "loss.backward() returns")),
+    ]
+    start = torch.cuda.Event(enable_timing=True)
+    start.record()
+    t_start = time.perf_counter()
+    step()
+    end = torch.cuda.Event(enable_timing=True)
+    end.record()
+    t_end = time.perf_counter()
+    torch.cuda.synchronize()
+    for owner, name, original in originals:
+        setattr(owner, name, original)
+    print(f"timeline of one forward + backward, N = {n}, {feature_dim} features (ms from the start)")
+    print(f"{'step':<42} {'host issued':>12} {'host took':>10} {'GPU done':>9}")
+    for label, t0, t1, event in log:
+        print(f"{label:<42} {(t0 - t_start) * 1e3:>12.3f} {(t1 - t0) * 1e3:>10.3f} {start.elapsed_time(event):>9.3f}")
+    print(f"{'end':<42} {(t_end - t_start) * 1e3:>12.3f} {'':>10} {start.elapsed_time(end):>9.3f}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -111,18 +203,31 @@ def main(argv=None) -> int:
     parser.add_argument("--variants", default=None,
                         help="comma-separated compositing variants to compare (simple,warp); default: the library's")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--host", action="store_true", help="measure the host-side cost per render instead")
+    parser.add_argument("--timeline", action="store_true", help="print when each step of one render is issued and done")
+    parser.add_argument("--batched-forward-channels", type=int, default=None,
+                        help="override rasterize.MAX_BATCHED_FORWARD_CHANNELS (widest render using the batched forward)")
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     cuda = device.type == "cuda"
     width = args.width or (1200 if cuda else 160)
     height = args.height or (680 if cuda else 120)
     sizes = args.sizes or ([100_000, 1_000_000, 3_000_000] if cuda else [10_000, 100_000])
+    if args.host:
+        host_overhead(device)
+        return 0
+    if args.timeline:
+        for n in sizes:
+            timeline(n, width, height, 0, device)
+        return 0
+    import wsplat.rasterize as rasterize
+    if args.batched_forward_channels is not None:
+        rasterize.MAX_BATCHED_FORWARD_CHANNELS = args.batched_forward_channels
     if args.profile:
         profile_case(sizes[-1], width, height, 0, device)
         return 0
     name = torch.cuda.get_device_name(device) if cuda else "CPU"
     print(f"wsplat.render room scene, {width} x {height}, {name}, median of {args.repeats} after {args.warmup} warm-up")
-    import wsplat.rasterize as rasterize
     variants = args.variants.split(",") if args.variants else [rasterize.COMPOSITE_VARIANT]
     print(f"{'N':>10} {'channels':>18} {'variant':>8} {'forward ms':>11} {'fwd+bwd ms':>11} {'coverage':>9}")
     rows = []

@@ -21,7 +21,8 @@ from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
 from .kernels.composite_batched import composite_tiles_batched_kernel, composite_tiles_warp_backward_kernel
-from .kernels.splat_records import SplatRecord, gather_splat_records_kernel
+from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord,
+                                    gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
 
@@ -35,7 +36,9 @@ tile-ordered records (composite_batched.py), with a backward whose gradient atom
 gradients (composite.py, composite_backward.py). Both compute the same images. A backward with batches
 but per-thread atomics was measured too, and was slower than 'warp' on every size."""
 
-BATCHED_VARIANTS = ("warp",)
+BATCHED_VARIANTS = {"warp": "transposed", "warp_lane0": "lane0"}
+"""The variants compositing from tile-ordered records, and the warp reduction of their backward
+(composite_batched.REDUCTIONS); 'warp_lane0' is the earlier reduction, kept for comparison."""
 
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
@@ -399,41 +402,34 @@ class Rasterization:
 
     def _backward_composite(self) -> None:
         s = self.scene
-        dev = self.device
-        cn = s.num_cameras * s.num_gaussians
-        n = s.num_gaussians
-        adj = _zeros_parts(dev, dict(means2d=(cn, 2), conics=(cn, 3), depths=(cn,), opacities=(n,),
-                                     channels=(n, s.num_channels)))
-        self.adj_means2d, self.adj_conics, self.adj_depths = adj["means2d"], adj["conics"], adj["depths"]
-        self.adj_opacities, self.adj_channels = adj["opacities"], adj["channels"]
+        # One gradient row per (camera, Gaussian), the adjoint of its record (splat_records.GRAD_*).
+        rows = _zeros(self.device, s.num_cameras * s.num_gaussians, GRAD_CHANNELS + s.num_channels)
+        self.adj_means2d = rows[:, GRAD_MEAN:GRAD_MEAN + 2]
+        self.adj_conics = rows[:, GRAD_CONIC:GRAD_CONIC + 3]
+        self.adj_depths = rows[:, GRAD_DEPTH]
+        self._launch_composite_backward(rows)
+        # Opacity and channels are shared by the cameras: their gradient is the sum over cameras.
+        per_camera = rows.view(s.num_cameras, s.num_gaussians, rows.shape[1])
+        self.adj_opacities = per_camera[0, :, GRAD_OPACITY] if s.num_cameras == 1 else per_camera[..., GRAD_OPACITY].sum(0)
+        self.adj_channels = (per_camera[0, :, GRAD_CHANNELS:] if s.num_cameras == 1
+                             else per_camera[..., GRAD_CHANNELS:].sum(0))
+
+    def _launch_composite_backward(self, rows: torch.Tensor) -> None:
+        s = self.scene
         adj_c, adj_d, adj_a = self.adj_images
-        outputs = [
-            self._view(self.adj_means2d, wp.vec2), self._view(self.adj_conics, wp.vec3), self._view(self.adj_depths),
-            self._view(self.adj_opacities), self._view(self.adj_channels, self._channel_type),
-        ]
         pixel_adjoints = [self._view(self.final_transmittance), self._view(self.last_index),
                           self._view(adj_c, self._channel_type), self._view(adj_d), self._view(adj_a)]
-        if self._variant() in BATCHED_VARIANTS:
-            self._tiled_launch(
-                composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size()),
-                [*self._batched_views(), *pixel_adjoints, s.num_gaussians, s.width, s.height, s.tiles_x,
-                 s.tiles_per_camera],
-                outputs,
-            )
+        tiling = [s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera]
+        variant = self._variant()
+        if variant in BATCHED_VARIANTS:
+            kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), BATCHED_VARIANTS[variant])
+            self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         wp.launch(
             composite_tiles_backward_kernel(s.num_channels),
             dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
-            inputs=[
-                *self._geometry_views(), self._view(self.final_transmittance), self._view(self.last_index),
-                self._view(adj_c, dtype=self._channel_type), self._view(adj_d), self._view(adj_a),
-                s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera,
-            ],
-            outputs=[
-                self._view(self.adj_means2d, dtype=wp.vec2), self._view(self.adj_conics, dtype=wp.vec3),
-                self._view(self.adj_depths), self._view(self.adj_opacities),
-                self._view(self.adj_channels, dtype=self._channel_type),
-            ],
+            inputs=[*self._geometry_views(), *pixel_adjoints, *tiling],
+            outputs=[self._view(rows)],
             device=self._wp_device,
             record_tape=False,
         )

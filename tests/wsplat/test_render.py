@@ -72,20 +72,62 @@ def test_depth_is_unnormalised_weighted_sum(device):
 
 
 def test_composite_variants_agree(device, monkeypatch):
-    """The simple and the shared-memory, warp-reduced compositing give the same images and gradients."""
+    """The simple and the shared-memory, warp-reduced compositing (either warp reduction) give the same
+    images and the same gradients of every input."""
     import wsplat.rasterize as rasterize
 
     scene = make_scene(n=150, width=50, height=40, feature_dim=3, cameras=2).to(device)
+    variants = ("simple", *rasterize.BATCHED_VARIANTS)
     results = {}
-    for variant in ("simple", "warp"):
+    for variant in variants:
         monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
-        means = scene.means.clone().requires_grad_(True)
-        out = wsplat.render(means, *scene.args()[1:], **scene.kwargs)
-        (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
-        results[variant] = (out.color, out.depth, out.features, out.visibility, means.grad)
-    for variant in ("warp",):
-        for a, b in zip(results["simple"][:4], results[variant][:4]):
+        leaves = dict(means=scene.means.clone(), opacities=scene.opacities.clone(), colors=scene.colors.clone(),
+                      features=scene.kwargs["features"].clone())
+        for t in leaves.values():
+            t.requires_grad_(True)
+        kwargs = {**scene.kwargs, "features": leaves["features"]}
+        out = wsplat.render(leaves["means"], leaves["opacities"], leaves["colors"], *scene.args()[3:], **kwargs)
+        (out.color.square().sum() + out.depth.sum() + out.features.sum() + out.alpha.sum()).backward()
+        results[variant] = ((out.color, out.depth, out.features, out.visibility),
+                            {name: t.grad for name, t in leaves.items()})
+    images_ref, grads_ref = results["simple"]
+    for variant in variants[1:]:
+        images, grads = results[variant]
+        for a, b in zip(images_ref, images):
             assert torch.allclose(a, b, atol=1e-6, rtol=1e-5), variant
         # Gradients are sums of atomics whose order differs between variants (and runs) on CUDA.
-        grad, ref = results[variant][4], results["simple"][4]
-        assert float((grad - ref).norm() / ref.norm()) < 1e-5, variant
+        for name, ref in grads_ref.items():
+            assert float(ref.norm()) > 0, name
+            assert float((grads[name] - ref).norm() / ref.norm()) < 1e-5, (variant, name)
+
+@pytest.mark.parametrize("num_values", [1, 2, 3, 7, 10, 13, 23, 32, 33, 42, 64, 71])
+def test_transposed_warp_sum_plan_adds_every_value_once(num_values):
+    """A lane-by-lane simulation of the transposed butterfly (warp_reduce.transposed_sum_snippet's plan):
+    every column receives exactly the sum of that value over the 32 lanes, from exactly one lane."""
+    from wsplat.kernels.warp_reduce import transposed_sum_column, transposed_sum_plan
+
+    halvings, pair_sums, held = transposed_sum_plan(num_values)
+    gen = torch.Generator().manual_seed(num_values)
+    values = torch.randn(32, num_values, dtype=torch.float64, generator=gen)
+    sums = [list(values[lane]) for lane in range(32)]
+    for offset, kept, count in halvings:
+        padded = [s + [0.0] * (2 * kept - count) for s in sums]
+        sums = [[padded[lane][i + (kept if lane & offset else 0)] + padded[lane ^ offset][i + (kept if lane & offset else 0)]
+                 for i in range(kept)] for lane in range(32)]
+    for offset in pair_sums:
+        sums = [[sums[lane][0] + sums[lane ^ offset][0]] for lane in range(32)]
+    added = torch.zeros(num_values, dtype=torch.float64)
+    times = torch.zeros(num_values, dtype=torch.int64)
+    for lane in range(32):
+        if any(lane & offset for offset in pair_sums):
+            continue  # the partner with the bit clear adds the pair's common total
+        for slot in range(held):
+            column = transposed_sum_column(lane, slot, halvings)
+            if column is not None:
+                added[column] += sums[lane][slot]
+                times[column] += 1
+    assert times.tolist() == [1] * num_values
+    assert torch.allclose(added, values.sum(0))
+    # The point of the transposition: far fewer shuffles than five per value.
+    shuffles = sum(kept for _, kept, _ in halvings) + len(pair_sums)
+    assert shuffles <= num_values + 5

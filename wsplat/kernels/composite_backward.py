@@ -12,11 +12,14 @@ import warp as wp
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, S_CUTOFF
 from .geometry import gaussian_alpha, quadratic_form, tile_pixel
+from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY
+from .warp_reduce import fast_exp
 
 
 @functools.cache
 def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
-    """The compositing backward kernel for `num_channels` channels."""
+    """The compositing backward kernel for `num_channels` channels, adding into gradient rows
+    [C*N, GRAD_CHANNELS + num_channels] (splat_records.py) indexed by (camera, Gaussian)."""
     Channels = channel_vector(num_channels)
 
     def composite_tiles_backward(
@@ -38,11 +41,7 @@ def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
         height: int,
         tiles_x: int,
         tiles_per_camera: int,
-        adj_means2d: wp.array(dtype=wp.vec2),
-        adj_conics: wp.array(dtype=wp.vec3),
-        adj_depths: wp.array(dtype=float),
-        adj_opacities: wp.array(dtype=float),
-        adj_channels: wp.array(dtype=Channels),
+        adj_rows: wp.array2d(dtype=float),
     ):
         camera_tile, lane = wp.tid()
         where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
@@ -86,8 +85,9 @@ def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
             weight = alpha * transmittance
             color = channels[g]
             z = depths[ci]
-            wp.atomic_add(adj_channels, g, weight * adj_c)
-            wp.atomic_add(adj_depths, ci, weight * adj_d)
+            for q in range(num_channels):
+                wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, weight * adj_c[q])
+            wp.atomic_add(adj_rows, ci, GRAD_DEPTH, weight * adj_d)
             # What lies behind Gaussian k, as seen through it (background excluded; handled below).
             behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
             behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
@@ -96,13 +96,14 @@ def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
             prev_d = z
             adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
             adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
-            raw = opacity * wp.exp(-s)
-            if raw < ALPHA_MAX:
-                wp.atomic_add(adj_opacities, g, adj_alpha * wp.exp(-s))
+            e = fast_exp(-s)
+            if opacity * e < ALPHA_MAX:
+                wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_alpha * e)
                 adj_s = -adj_alpha * alpha
-                wp.atomic_add(
-                    adj_means2d, ci, wp.vec2(-adj_s * (conic[0] * dx + conic[1] * dy), -adj_s * (conic[1] * dx + conic[2] * dy))
-                )
-                wp.atomic_add(adj_conics, ci, wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy))
+                wp.atomic_add(adj_rows, ci, GRAD_MEAN, -adj_s * (conic[0] * dx + conic[1] * dy))
+                wp.atomic_add(adj_rows, ci, GRAD_MEAN + 1, -adj_s * (conic[1] * dx + conic[2] * dy))
+                wp.atomic_add(adj_rows, ci, GRAD_CONIC, 0.5 * adj_s * dx * dx)
+                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_s * dx * dy)
+                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, 0.5 * adj_s * dy * dy)
 
     return wp.kernel(composite_tiles_backward, enable_backward=False, module="unique")

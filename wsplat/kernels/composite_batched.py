@@ -13,8 +13,9 @@ import warp as wp
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
 from .geometry import gaussian_alpha, quadratic_form, tile_pixel
-from .splat_records import SplatRecord
-from .warp_reduce import atomic_max_nonnegative, warp_any, warp_lane, warp_sum
+from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord
+from .warp_reduce import (atomic_max_nonnegative, fast_exp, transposed_sum_snippet, warp_any, warp_lane,
+                          warp_max_int, warp_sum)
 
 
 @wp.func
@@ -107,11 +108,45 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
 
 
 @functools.cache
-def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Kernel:
+def record_gradient_adder(num_channels: int) -> wp.Function:
+    """A native function adding one record's gradients, summed over the warp, to its gradient row
+    (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py."""
+    Channels = channel_vector(num_channels)
+    values = ["adj_mean[0]", "adj_mean[1]", "adj_conic[0]", "adj_conic[1]", "adj_conic[2]", "adj_opacity", "adj_depth"]
+    values += [f"adj_channels[{q}]" for q in range(num_channels)]
+    assert len(values) == GRAD_CHANNELS + num_channels
+
+    def add_record_gradients(
+        adj_mean: wp.vec2,
+        adj_conic: wp.vec3,
+        adj_opacity: float,
+        adj_depth: float,
+        adj_channels: Channels,
+        out: wp.array2d(dtype=float),
+        row: int,
+    ): ...
+
+    # One function per width: a distinct name keeps each native body apart.
+    add_record_gradients.__name__ = add_record_gradients.__qualname__ = f"add_record_gradients_{num_channels}"
+    return wp.func_native(transposed_sum_snippet(values, "out", "row"))(add_record_gradients)
+
+
+REDUCTIONS = ("transposed", "lane0")
+"""How the warp backward sums a record's gradients over the warp: 'transposed' (one butterfly for all
+values, one atomic instruction per row) or 'lane0' (five shuffles per value, lane 0 adds each)."""
+
+
+@functools.cache
+def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed") -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
-    branches), so the warp is converged where it sums and one lane adds."""
+    branches), so the warp is converged where it sums and adds. A warp starts at its own last
+    contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]."""
+    if reduction not in REDUCTIONS:
+        raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
+    add_row = record_gradient_adder(num_channels)
+    transposed = reduction == "transposed"
 
     def composite_tiles_warp_backward(
         ranges: wp.array2d(dtype=wp.int32),
@@ -129,11 +164,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
         height: int,
         tiles_x: int,
         tiles_per_camera: int,
-        adj_means2d: wp.array(dtype=wp.vec2),
-        adj_conics: wp.array(dtype=wp.vec3),
-        adj_depths: wp.array(dtype=float),
-        adj_opacities: wp.array(dtype=float),
-        adj_channels: wp.array(dtype=Channels),
+        adj_rows: wp.array2d(dtype=float),
     ):
         block, lane = wp.tid()
         flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
@@ -167,15 +198,17 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
         prev_alpha = float(0.0)
         prev_c = Channels()
         prev_d = float(0.0)
-        # Batches past every pixel's last contributor hold nothing to differentiate.
+        # Batches past every pixel's last contributor hold nothing to differentiate, nor do the records
+        # of a batch past this warp's last contributor.
         block_last = wp.tile_extract(wp.tile_max(wp.tile(last)), 0)
+        warp_last = warp_max_int(last)
         num_batches = (end - start + batch - 1) / batch
         for bb in range(num_batches):
             base = start + (num_batches - 1 - bb) * batch
             if base <= block_last:
                 recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
                 chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
-                count = wp.min(batch, end - base)
+                count = wp.max(0, wp.min(wp.min(batch, end - base), warp_last - base + 1))
                 for jj in range(count):
                     j = count - 1 - jj
                     k = base + j
@@ -188,7 +221,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
                     e = float(0.0)
                     alpha = float(0.0)
                     if k <= last and s <= S_CUTOFF:
-                        e = wp.exp(-s)
+                        e = fast_exp(-s)
                         alpha = wp.min(ALPHA_MAX, opacity * e)
                     reaches = alpha >= ALPHA_MIN
                     adj_ch = Channels()
@@ -217,19 +250,25 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int) -> wp.Ke
                             adj_mean = wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy))
                             adj_conic = wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy)
                     if warp_any(int(reaches)) != 0:
-                        for q in range(num_channels):
-                            adj_ch[q] = warp_sum(adj_ch[q])
-                        adj_z = warp_sum(adj_z)
-                        adj_op = warp_sum(adj_op)
-                        adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
-                        adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
-                        if warp_lane() == 0:
-                            ci = sorted_ids[k]
-                            g = ci - c * num_gaussians
-                            wp.atomic_add(adj_channels, g, adj_ch)
-                            wp.atomic_add(adj_depths, ci, adj_z)
-                            wp.atomic_add(adj_opacities, g, adj_op)
-                            wp.atomic_add(adj_means2d, ci, adj_mean)
-                            wp.atomic_add(adj_conics, ci, adj_conic)
+                        ci = sorted_ids[k]
+                        if wp.static(transposed):
+                            add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows, ci)
+                        else:
+                            for q in range(num_channels):
+                                adj_ch[q] = warp_sum(adj_ch[q])
+                            adj_z = warp_sum(adj_z)
+                            adj_op = warp_sum(adj_op)
+                            adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
+                            adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
+                            if warp_lane() == 0:
+                                wp.atomic_add(adj_rows, ci, GRAD_MEAN, adj_mean[0])
+                                wp.atomic_add(adj_rows, ci, GRAD_MEAN + 1, adj_mean[1])
+                                wp.atomic_add(adj_rows, ci, GRAD_CONIC, adj_conic[0])
+                                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_conic[1])
+                                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, adj_conic[2])
+                                wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
+                                wp.atomic_add(adj_rows, ci, GRAD_DEPTH, adj_z)
+                                for q in range(num_channels):
+                                    wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
     return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique")

@@ -3,6 +3,7 @@
 import warp as wp
 
 from .constants import ALPHA_MAX, ALPHA_MIN, BINNING_SLACK, FOV_MARGIN, S_CUTOFF, TILE_SIZE
+from .warp_reduce import fast_exp
 
 
 @wp.func
@@ -87,7 +88,7 @@ def quadratic_form(conic: wp.vec3, dx: float, dy: float) -> float:
 @wp.func
 def gaussian_alpha(opacity: float, s: float) -> float:
     """Alpha of a Gaussian at Mahalanobis half-square s (before the ALPHA_MIN test)."""
-    return wp.min(ALPHA_MAX, opacity * wp.exp(-s))
+    return wp.min(ALPHA_MAX, opacity * fast_exp(-s))
 
 
 @wp.func

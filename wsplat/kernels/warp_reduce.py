@@ -75,3 +75,106 @@ def atomic_max_nonnegative(arr: wp.array(dtype=float), i: int, value: float):
     badly when the lanes of a warp hit the same Gaussian together.
     """
     ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    int v = x;
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 16));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 8));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 4));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 2));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 1));
+    return v;
+#else
+    return x;
+#endif
+"""
+)
+def warp_max_int(x: int) -> int:
+    """Largest x over the 32 lanes of the warp, returned to every lane."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __expf(x);
+#else
+    return expf(x);
+#endif
+"""
+)
+def fast_exp(x: float) -> float:
+    """exp(x) through the GPU's special-function unit (a few ulp, as gsplat's __expf); exact expf on CPU."""
+    ...
+
+
+def transposed_sum_plan(num_values: int) -> tuple[list[tuple[int, int, int]], list[int], int]:
+    """The shuffle steps of a transposed warp sum of `num_values` values (see transposed_sum_snippet).
+
+    Returns (halvings, pair_sums, held): each halving is (lane offset, sums kept, sums before padding):
+    a lane whose offset bit is clear keeps the first `kept` of its running sums and sends the rest, a lane
+    whose bit is set keeps the rest (zero-padded to an even count) and sends the first; pair_sums are the
+    offsets of the steps left once a lane holds a single sum, added whole; held is how many sums each
+    lane ends with (1 up to 32 values).
+    """
+    held = num_values
+    halvings, pair_sums = [], []
+    for offset in (16, 8, 4, 2, 1):
+        if held == 1:
+            pair_sums.append(offset)
+            continue
+        kept = (held + 1) // 2
+        halvings.append((offset, kept, held))
+        held = kept
+    return halvings, pair_sums, held
+
+
+def transposed_sum_column(lane: int, slot: int, halvings: list[tuple[int, int, int]]) -> int | None:
+    """Which value's warp-wide sum `lane` holds in its `slot`-th sum after the halvings, or None for a
+    sum of padding. (Python mirror of the index arithmetic in the snippet, for tests.)"""
+    column = slot
+    for offset, kept, count in reversed(halvings):
+        column += kept if lane & offset else 0
+        if column >= count:
+            return None
+    return column
+
+
+def transposed_sum_snippet(values: list[str], out: str, row: str) -> str:
+    """CUDA/C++ that adds the warp-wide sums of `values` (C expressions, one per column) to row `row` of
+    the 2D float array `out`, for a native function whose arguments carry those names.
+
+    On CUDA this is a transposed butterfly: at each of the five shuffle steps a lane keeps half of its
+    running sums and trades the other half with its partner, so K values cost about K + 5 shuffles
+    instead of 5 K, and the K totals end on K different lanes, which add them with one atomic
+    instruction to K adjacent addresses (one row) instead of K atomics from lane 0. On the CPU a warp is
+    one lane: the values are added as they are. Every lane of the warp must call it, with the same row.
+    """
+    halvings, pair_sums, held = transposed_sum_plan(len(values))
+    lines = ["#if defined(__CUDA_ARCH__)", "const unsigned lane = threadIdx.x & 31u;"]
+    lines += [f"float v{i} = {expr};" for i, expr in enumerate(values)]
+    for offset, kept, count in halvings:
+        if count % 2:  # an odd count is padded with a zero sum (a fresh variable only past the inputs)
+            lines.append(f"{'float ' if count >= len(values) else ''}v{count} = 0.0f;")
+        lines.append(f"{{ const bool up = (lane & {offset}u) != 0u;")
+        lines += [f"  const float send{i} = up ? v{i} : v{i + kept}; const float keep{i} = up ? v{i + kept} : v{i};"
+                  for i in range(kept)]
+        lines += [f"  v{i} = keep{i} + __shfl_xor_sync(0xffffffffu, send{i}, {offset});" for i in range(kept)]
+        lines.append("}")
+    lines += [f"v0 += __shfl_xor_sync(0xffffffffu, v0, {offset});" for offset in pair_sums]
+    # Lanes that summed whole pairs hold the same total: the one with the offset bit clear adds it.
+    owner = " && ".join(f"(lane & {offset}u) == 0u" for offset in pair_sums) or "true"
+    lines.append(f"if ({owner}) {{")
+    for slot in range(held):
+        lines.append(f"  {{ int col = {slot}; bool real = true;")
+        for offset, kept, count in reversed(halvings):
+            lines.append(f"    col += (lane & {offset}u) ? {kept} : 0; real = real && col < {count};")
+        lines.append(f"    if (real) atomicAdd(wp::address({out}, {row}, col), v{slot}); }}")
+    lines.append("}")
+    lines.append("#else")
+    lines += [f"*wp::address({out}, {row}, {i}) += {expr};" for i, expr in enumerate(values)]
+    lines.append("#endif")
+    return "\n".join(lines) + "\n"  # Warp closes the function right after the snippet
