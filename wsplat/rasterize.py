@@ -388,14 +388,17 @@ class Rasterization:
     # ----------------------------------------------------------------------------------------------
     # backward
     def backward(self, adj_channels: torch.Tensor, adj_depth: torch.Tensor, adj_alpha: torch.Tensor, *,
-                 geometry: bool = True) -> SceneGradients:
+                 geometry: bool = True, appearance: bool = True) -> SceneGradients:
         """Gradients of the inputs given those of the flattened images ([C*H*W, Ch], [C*H*W], [C*H*W]).
 
         With geometry=False (only opacities/colours/features need gradients) the projection backward is
-        skipped and the geometric gradients are returned as zeros.
+        skipped and the geometric gradients are returned as zeros. With appearance=False (only the
+        geometry or the camera needs gradients, as in tracking) the opacity and channel gradients may be
+        left as zeros, which saves the compositing backward a third of its reductions.
         """
         self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
         self.need_geometry = geometry
+        self.need_appearance = appearance
         self.tape.backward()
         self.tape.reset()
         return self.gradients
@@ -422,7 +425,8 @@ class Rasterization:
         tiling = [s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera]
         variant = self._variant()
         if variant in BATCHED_VARIANTS:
-            kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), BATCHED_VARIANTS[variant])
+            kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), BATCHED_VARIANTS[variant],
+                                                          self.need_appearance)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         wp.launch(

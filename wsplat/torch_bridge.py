@@ -60,7 +60,8 @@ class RenderFunction(torch.autograd.Function):
         ctx.saved_tensors  # noqa: B018 -- raises if an input was modified in place since forward
         needs = ctx.needs_input_grad
         geometry = any(needs[i] for i in (0, 1, 2, 3, 6))  # means, radii, scales, quats, camera_from_world
+        appearance = needs[4] or needs[5]  # opacities, channels (colours and features)
         with warp_on_torch_stream(adj_channels.device):
-            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry)
+            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, appearance=appearance)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
                 None, None, None, None, None, None)

@@ -130,6 +130,29 @@ def test_gradients_flow_only_where_asked(device):
     assert scene.means.grad is None
 
 
+@pytest.mark.parametrize("variant", ["simple", "warp", "warp_lane0"])
+@pytest.mark.parametrize("only", ["camera_from_world", "means"])
+def test_geometry_only_backward_matches_full(device, monkeypatch, variant, only):
+    """With no opacity or colour requiring grad, the backward skips their reductions (tracking's case):
+    the camera or mean gradient must equal the one of a backward that computes everything."""
+    import wsplat.rasterize as rasterize
+
+    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+    scene = make_scene(n=60, feature_dim=3, cameras=2).to(device)
+    cot = _cotangents(scene, 3, 2)
+    cot = {k: v.to(device) for k, v in cot.items()}
+    _, full = _loss_and_grads(wsplat.render, scene, cot)
+    leaf = (scene.camera_from_world if only == "camera_from_world" else scene.means).detach().clone().requires_grad_(True)
+    args = [scene.means, scene.opacities, scene.colors, scene.camera_from_world, scene.K, scene.width, scene.height]
+    args[0 if only == "means" else 3] = leaf
+    out = wsplat.render(*args, **scene.kwargs)
+    loss = (out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum() + (out.alpha * cot["alpha"]).sum() \
+        + (out.features * cot["features"]).sum()
+    loss.backward()
+    assert float(full[only].norm()) > 0
+    assert float((leaf.grad - full[only]).norm() / full[only].norm()) < 1e-5
+
+
 def test_two_renders_then_one_backward(device):
     """Two renders summed into one loss (mapping over several frames) give the sum of separate gradients."""
     scene = make_scene(cameras=2).to(device)

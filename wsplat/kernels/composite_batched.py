@@ -13,7 +13,7 @@ import warp as wp
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
 from .geometry import gaussian_alpha, quadratic_form, tile_pixel
-from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord
+from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, SplatRecord
 from .warp_reduce import (atomic_max_nonnegative, fast_exp, transposed_sum_snippet, warp_any, warp_lane,
                           warp_max_int, warp_sum)
 
@@ -108,13 +108,16 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
 
 
 @functools.cache
-def record_gradient_adder(num_channels: int) -> wp.Function:
+def record_gradient_adder(num_channels: int, appearance: bool) -> wp.Function:
     """A native function adding one record's gradients, summed over the warp, to its gradient row
-    (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py."""
+    (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py. Without
+    `appearance` only the geometric columns (mean, conic, depth) are summed and added."""
     Channels = channel_vector(num_channels)
-    values = ["adj_mean[0]", "adj_mean[1]", "adj_conic[0]", "adj_conic[1]", "adj_conic[2]", "adj_opacity", "adj_depth"]
-    values += [f"adj_channels[{q}]" for q in range(num_channels)]
-    assert len(values) == GRAD_CHANNELS + num_channels
+    values = ["adj_mean[0]", "adj_mean[1]", "adj_conic[0]", "adj_conic[1]", "adj_conic[2]", "adj_depth"]
+    assert len(values) == GRAD_GEOMETRY == GRAD_DEPTH + 1
+    if appearance:
+        values += ["adj_opacity"] + [f"adj_channels[{q}]" for q in range(num_channels)]
+        assert len(values) == GRAD_CHANNELS + num_channels and values[GRAD_OPACITY] == "adj_opacity"
 
     def add_record_gradients(
         adj_mean: wp.vec2,
@@ -127,7 +130,8 @@ def record_gradient_adder(num_channels: int) -> wp.Function:
     ): ...
 
     # One function per width: a distinct name keeps each native body apart.
-    add_record_gradients.__name__ = add_record_gradients.__qualname__ = f"add_record_gradients_{num_channels}"
+    name = f"add_record_gradients_{num_channels}_{'all' if appearance else 'geometry'}"
+    add_record_gradients.__name__ = add_record_gradients.__qualname__ = name
     return wp.func_native(transposed_sum_snippet(values, "out", "row"))(add_record_gradients)
 
 
@@ -137,15 +141,17 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 
 
 @functools.cache
-def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed") -> wp.Kernel:
+def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
+                                        appearance: bool = True) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
-    contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]."""
+    contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]; without
+    `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
-    add_row = record_gradient_adder(num_channels)
+    add_row = record_gradient_adder(num_channels, appearance)
     transposed = reduction == "transposed"
 
     def composite_tiles_warp_backward(
@@ -235,7 +241,8 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         weight = alpha * transmittance
                         color = wp.tile_extract(chans, j)
                         z = r[6]
-                        adj_ch = weight * adj_c
+                        if wp.static(appearance):
+                            adj_ch = weight * adj_c
                         adj_z = weight * adj_d
                         behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
                         behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
@@ -245,7 +252,8 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
                         adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
                         if opacity * e < ALPHA_MAX:
-                            adj_op = adj_alpha * e
+                            if wp.static(appearance):
+                                adj_op = adj_alpha * e
                             adj_s = -adj_alpha * alpha
                             adj_mean = wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy))
                             adj_conic = wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy)
@@ -254,10 +262,11 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         if wp.static(transposed):
                             add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows, ci)
                         else:
-                            for q in range(num_channels):
-                                adj_ch[q] = warp_sum(adj_ch[q])
+                            if wp.static(appearance):
+                                for q in range(num_channels):
+                                    adj_ch[q] = warp_sum(adj_ch[q])
+                                adj_op = warp_sum(adj_op)
                             adj_z = warp_sum(adj_z)
-                            adj_op = warp_sum(adj_op)
                             adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
                             adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
                             if warp_lane() == 0:
@@ -266,9 +275,10 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                                 wp.atomic_add(adj_rows, ci, GRAD_CONIC, adj_conic[0])
                                 wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_conic[1])
                                 wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, adj_conic[2])
-                                wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
                                 wp.atomic_add(adj_rows, ci, GRAD_DEPTH, adj_z)
-                                for q in range(num_channels):
-                                    wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
+                                if wp.static(appearance):
+                                    wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
+                                    for q in range(num_channels):
+                                        wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
     return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique")

@@ -39,10 +39,12 @@ def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
 
 GRAD_MEAN = wp.constant(0)
 """Columns of a gradient row, the adjoint of one (camera, Gaussian)'s record: mean x, y (0, 1), conic
-a, b, c (2-4), opacity (5), depth (6), then the channels (7 on). The compositing backward adds into rows
+a, b, c (2-4), depth (5), opacity (6), then the channels (7 on). The compositing backward adds into rows
 [C*N, GRAD_CHANNELS + Ch]; one row's columns are adjacent, so a warp adds a whole row with one atomic
-instruction (warp_reduce.transposed_sum_snippet)."""
+instruction (warp_reduce.transposed_sum_snippet). The geometric columns come first, so a backward that
+needs no opacity or channel gradient (tracking) adds just the first GRAD_GEOMETRY columns."""
 GRAD_CONIC = wp.constant(2)
-GRAD_OPACITY = wp.constant(5)
-GRAD_DEPTH = wp.constant(6)
+GRAD_DEPTH = wp.constant(5)
+GRAD_GEOMETRY = 6
+GRAD_OPACITY = wp.constant(6)
 GRAD_CHANNELS = wp.constant(7)
