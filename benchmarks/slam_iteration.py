@@ -51,6 +51,29 @@ def timed(fn, device: torch.device) -> float:
     return time.perf_counter() - start
 
 
+class SyncWaitMeter:
+    """Accumulates the host time spent blocked in Tensor.item() (the renderer's one host read per render):
+    wall time minus this is the host's own work, so it tells whether an iteration is host- or GPU-bound."""
+
+    def __init__(self):
+        self.blocked = 0.0
+        self._original = None
+
+    def __enter__(self):
+        self._original = original = torch.Tensor.item
+
+        def item(tensor):
+            start = time.perf_counter()
+            value = original(tensor)
+            self.blocked += time.perf_counter() - start
+            return value
+        torch.Tensor.item = item
+        return self
+
+    def __exit__(self, *exc):
+        torch.Tensor.item = self._original
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -93,14 +116,22 @@ def main(argv=None) -> int:
         return 0
     timed(track, device)  # warm-up: kernel compilation, allocator
     seconds = timed(track, device)
+    with SyncWaitMeter() as track_wait:
+        track_seconds_metered = timed(track, device)
     result = track()
     timed(map_once, device)
     map_seconds = timed(map_once, device)
+    with SyncWaitMeter() as map_wait:
+        map_seconds_metered = timed(map_once, device)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
     print(f"neds_slam iterations, room scene N = {args.n}, {args.width} x {args.height}, preset {args.config}, {name}")
-    print(f"{'stage':>10} {'iterations':>10} {'ms/iter':>9}")
-    print(f"{'tracking':>10} {config.tracking.iterations:>10} {seconds / config.tracking.iterations * 1e3:>9.2f}")
-    print(f"{'mapping':>10} {config.mapping.iterations:>10} {map_seconds / config.mapping.iterations * 1e3:>9.2f}")
+    print(f"{'stage':>10} {'iterations':>10} {'ms/iter':>9} {'host busy ms/iter':>18}")
+    for stage, iterations, wall, metered, wait in (
+            ("tracking", config.tracking.iterations, seconds, track_seconds_metered, track_wait),
+            ("mapping", config.mapping.iterations, map_seconds, map_seconds_metered, map_wait)):
+        busy = (metered - wait.blocked) / iterations * 1e3
+        print(f"{stage:>10} {iterations:>10} {wall / iterations * 1e3:>9.2f} {busy:>18.2f}")
+    print("host busy: wall time of a second, metered run minus the time blocked in the renderer's host read")
     err_cm = float((result.camera_from_world[:3, 3] - identity[:3, 3]).norm()) * 100
     print(f"tracking converged to {err_cm:.3f} cm from the true pose (started at 1 cm)")
     return 0
