@@ -228,7 +228,7 @@ def main(argv=None) -> int:
         return 0
     name = torch.cuda.get_device_name(device) if cuda else "CPU"
     print(f"wsplat.render room scene, {width} x {height}, {name}, median of {args.repeats} after {args.warmup} warm-up")
-    variants = args.variants.split(",") if args.variants else [rasterize.COMPOSITE_VARIANT]
+    variants = args.variants.split(",") if args.variants else [None]  # None: the device's default
     print(f"{'N':>10} {'channels':>18} {'variant':>8} {'forward ms':>11} {'fwd+bwd ms':>11} {'coverage':>9}")
     rows = []
     for n in sizes:
@@ -237,7 +237,7 @@ def main(argv=None) -> int:
                 rasterize.COMPOSITE_VARIANT = variant
                 r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats)
                 rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name, variant=variant, **r))
-                print(f"{n:>10} {label:>18} {variant:>8} {r['forward']:>11.3f} {r['forward_backward']:>11.3f} "
+                print(f"{n:>10} {label:>18} {variant or 'default':>8} {r['forward']:>11.3f} {r['forward_backward']:>11.3f} "
                       f"{r['coverage']:>9.2f}", flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))

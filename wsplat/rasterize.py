@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import torch
@@ -29,12 +30,18 @@ from .kernels.projection import project_gaussians, project_gaussians_backward
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
 
-COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE", "warp")
-"""'warp' (the default, the fastest on an H200: docs/benchmarks.md): shared-memory batches of
-tile-ordered records (composite_batched.py), with a backward whose gradient atomics are summed over each
-32-lane warp first; 'simple': each thread reads Gaussians straight from global memory and adds its own
-gradients (composite.py, composite_backward.py). Both compute the same images. A backward with batches
-but per-thread atomics was measured too, and was slower than 'warp' on every size."""
+COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE") or None
+"""The compositing kernels, or None for each device's default ('warp' on CUDA, 'simple' on the CPU).
+'warp' (the fastest on an H200: docs/benchmarks.md): shared-memory batches of tile-ordered records
+(composite_batched.py), with a backward whose gradient atomics are summed over each 32-lane warp first;
+'warp_lane0': the same with the earlier warp reduction; 'simple': each thread reads Gaussians straight
+from global memory and adds its own gradients (composite.py, composite_backward.py). All compute the same
+images. On the CPU 'simple' is the default because it is the one that runs on several threads: Warp's CPU
+tile kernels share one static shared-memory arena, so two of them must never run at once."""
+
+CPU_THREADS = max(1, int(os.environ.get("WSPLAT_CPU_THREADS") or min(os.cpu_count() or 1, 8)))
+"""Threads that composite one CPU render together (Warp's CPU kernels run on one thread each): the tiles
+are dealt out to them, and each adds its gradients and visibility into its own buffer."""
 
 BATCHED_VARIANTS = {"warp": "transposed", "warp_lane0": "lane0"}
 """The variants compositing from tile-ordered records, and the warp reduction of their backward
@@ -56,6 +63,28 @@ kernel (the batched backward is faster at every width)."""
 
 MAX_INTERSECTIONS = 2**31 - 1
 """Tile-Gaussian intersections are counted and indexed in int32."""
+
+
+_launched_once: set = set()
+_cpu_pool: ThreadPoolExecutor | None = None
+
+
+def run_in_parts(kernel, parts: int, launch) -> None:
+    """launch(part) for part in range(parts), the parts past the first on worker threads (a Warp CPU
+    launch releases the GIL while its kernel runs). A kernel's first launch runs its parts one after the
+    other, so that its module is loaded by one thread only."""
+    global _cpu_pool
+    if parts == 1 or kernel not in _launched_once:
+        for part in range(parts):
+            launch(part)
+        _launched_once.add(kernel)
+        return
+    if _cpu_pool is None or _cpu_pool._max_workers < parts - 1:
+        _cpu_pool = ThreadPoolExecutor(max_workers=parts - 1, thread_name_prefix="wsplat-cpu")
+    futures = [_cpu_pool.submit(launch, part) for part in range(1, parts)]
+    launch(0)
+    for future in futures:
+        future.result()
 
 
 @dataclass
@@ -361,10 +390,33 @@ class Rasterization:
         return min(full, fitting)
 
     def _variant(self) -> str:
-        """The compositing variant for this render: the configured one, unless records are too wide."""
-        if COMPOSITE_VARIANT in BATCHED_VARIANTS and self._batch_size() < MIN_BATCH:
+        """The compositing variant for this render: the configured one (or the device's default), unless
+        records are too wide for the batched kernels."""
+        variant = COMPOSITE_VARIANT or ("warp" if self.device.type == "cuda" else "simple")
+        if variant in BATCHED_VARIANTS and self._batch_size() < MIN_BATCH:
             return "simple"
-        return COMPOSITE_VARIANT
+        return variant
+
+    def _tile_parts(self) -> int:
+        """How many launches (one per CPU thread) share the tiles of a simple-kernel composite."""
+        if self.device.type == "cuda":
+            return 1
+        return max(1, min(CPU_THREADS, self.scene.num_cameras * self.scene.tiles_per_camera))
+
+    def _simple_launch(self, kernel, inputs: list, outputs_of_part) -> None:
+        """Launches a simple compositing kernel over the tiles, split among CPU threads: part p takes
+        every parts-th tile from p, with outputs_of_part(p) (each part accumulates into its own buffers)."""
+        s = self.scene
+        tiles = s.num_cameras * s.tiles_per_camera
+        parts = self._tile_parts()
+        outputs = [outputs_of_part(part) for part in range(parts)]  # views made here, not on the workers
+
+        def launch(part: int) -> None:
+            wp.launch(kernel, dim=((tiles - part + parts - 1) // parts, PIXELS_PER_TILE),
+                      inputs=[*inputs, part, parts], outputs=outputs[part], device=self._wp_device,
+                      record_tape=False)
+
+        run_in_parts(kernel, parts, launch)
 
     def _composite(self, images: Images) -> None:
         s = self.scene
@@ -376,14 +428,15 @@ class Rasterization:
             self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
-        wp.launch(
+        # Parts past the first keep their own visibility (a max over parts after).
+        visibility = [images.visibility] + [torch.zeros_like(images.visibility) for _ in range(self._tile_parts() - 1)]
+        self._simple_launch(
             composite_tiles_kernel(s.num_channels),
-            dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
-            inputs=[*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
-            outputs=outputs,
-            device=self._wp_device,
-            record_tape=False,
+            [*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
+            lambda part: [*outputs[:-1], self._view(visibility[part])],
         )
+        for extra in visibility[1:]:
+            torch.maximum(images.visibility, extra, out=images.visibility)
 
     # ----------------------------------------------------------------------------------------------
     # backward
@@ -429,14 +482,13 @@ class Rasterization:
                                                           self.need_appearance)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
-        wp.launch(
-            composite_tiles_backward_kernel(s.num_channels),
-            dim=(s.num_cameras * s.tiles_per_camera, PIXELS_PER_TILE),
-            inputs=[*self._geometry_views(), *pixel_adjoints, *tiling],
-            outputs=[self._view(rows)],
-            device=self._wp_device,
-            record_tape=False,
-        )
+        # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.
+        part_rows = [rows] + [torch.zeros_like(rows) for _ in range(self._tile_parts() - 1)]
+        self._simple_launch(composite_tiles_backward_kernel(s.num_channels),
+                            [*self._geometry_views(), *pixel_adjoints, *tiling],
+                            lambda part: [self._view(part_rows[part])])
+        for extra in part_rows[1:]:
+            rows += extra
 
     def _backward_projection(self) -> None:
         s = self.scene

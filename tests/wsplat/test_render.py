@@ -131,3 +131,25 @@ def test_transposed_warp_sum_plan_adds_every_value_once(num_values):
     # The point of the transposition: far fewer shuffles than five per value.
     shuffles = sum(kept for _, kept, _ in halvings) + len(pair_sums)
     assert shuffles <= num_values + 5
+
+
+def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
+    """CPU compositing dealt out to several threads (each with its own visibility and gradient buffers)
+    gives the single-threaded images, visibility and gradients."""
+    import wsplat.rasterize as rasterize
+
+    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", "simple")
+    scene = make_scene(n=120, width=50, height=40, feature_dim=2, cameras=2)
+    results = {}
+    for threads in (1, 3, 3):  # the second 3-thread render runs on the pool (a kernel's first launch does not)
+        monkeypatch.setattr(rasterize, "CPU_THREADS", threads)
+        means = scene.means.clone().requires_grad_(True)
+        colors = scene.colors.clone().requires_grad_(True)
+        out = wsplat.render(means, scene.opacities, colors, *scene.args()[3:], **scene.kwargs)
+        (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
+        results[threads] = (out.color, out.depth, out.alpha, out.features, out.visibility, means.grad, colors.grad)
+    for a, b in zip(results[1][:5], results[3][:5]):
+        assert torch.equal(a, b)  # each pixel is composited by one thread, in the same order
+    assert float(results[3][4].max()) > 0
+    for a, b in zip(results[1][5:], results[3][5:]):  # gradient sums in another order
+        assert float((a - b).norm() / a.norm()) < 1e-5

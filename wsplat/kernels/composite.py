@@ -33,6 +33,8 @@ def composite_tiles_kernel(num_channels: int) -> wp.Kernel:
         height: int,
         tiles_x: int,
         tiles_per_camera: int,
+        tile_offset: int,
+        tile_stride: int,
         out_channels: wp.array(dtype=Channels),
         out_depth: wp.array(dtype=float),
         out_alpha: wp.array(dtype=float),
@@ -40,7 +42,9 @@ def composite_tiles_kernel(num_channels: int) -> wp.Kernel:
         out_last_index: wp.array(dtype=wp.int32),
         out_visibility: wp.array(dtype=float),
     ):
-        camera_tile, lane = wp.tid()
+        part_tile, lane = wp.tid()
+        # This launch's share of the tiles: every tile_stride-th from tile_offset (CPU threads split a render).
+        camera_tile = tile_offset + part_tile * tile_stride
         where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]

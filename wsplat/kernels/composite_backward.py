@@ -41,9 +41,13 @@ def composite_tiles_backward_kernel(num_channels: int) -> wp.Kernel:
         height: int,
         tiles_x: int,
         tiles_per_camera: int,
+        tile_offset: int,
+        tile_stride: int,
         adj_rows: wp.array2d(dtype=float),
     ):
-        camera_tile, lane = wp.tid()
+        part_tile, lane = wp.tid()
+        # This launch's share of the tiles: every tile_stride-th from tile_offset (CPU threads split a render).
+        camera_tile = tile_offset + part_tile * tile_stride
         where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]
