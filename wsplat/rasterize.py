@@ -302,7 +302,7 @@ class Rasterization:
             outputs=[
                 self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
                 self._view(self.depths), self._view(self.radii_px), self._view(self.tile_counts),
-                self._view(self.sort_depths),
+                self._view(self.sort_depths), self._view(self.sort_ids),
             ],
             device=self._wp_device,
             record_tape=False,
@@ -312,7 +312,6 @@ class Rasterization:
         s = self.scene
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
-        torch.arange(cn, out=self.sort_ids[:cn])
         wp.utils.radix_sort_pairs(_array(self.sort_depths), _array(self.sort_ids), cn)
         depth_order = self._view(self.sort_ids[:cn])
         sorted_counts = _empty(dev, cn, dtype=torch.int32)
@@ -328,7 +327,8 @@ class Rasterization:
         self.num_intersections = total
         if total == 0:
             return
-        wp.utils.array_scan(_array(sorted_counts), _array(offsets), inclusive=True)
+        # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).
+        torch.cumsum(sorted_counts, 0, dtype=torch.int32, out=offsets)
         keys = _empty(dev, 2 * total, dtype=torch.int32)
         values = _empty(dev, 2 * total, dtype=torch.int32)
         wp.launch(
@@ -343,22 +343,25 @@ class Rasterization:
         )
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera).bit_length())  # spare key included
         wp.utils.radix_sort_pairs(_array(keys), _array(values), total, 0, key_bits)
-        wp.launch(find_tile_ranges, dim=total, inputs=[self._view(keys), total],
-                  outputs=[self._view(self.ranges)], device=self._wp_device, record_tape=False)
         self.sorted_ids = values[:total]
         if self._variant() in BATCHED_VARIANTS:
-            self._gather_records(total)
+            self._gather_records(keys, total)  # finds the tile ranges too
+        else:
+            wp.launch(find_tile_ranges, dim=total, inputs=[self._view(keys), total],
+                      outputs=[self._view(self.ranges)], device=self._wp_device, record_tape=False)
 
-    def _gather_records(self, total: int) -> None:
+    def _gather_records(self, sorted_keys: torch.Tensor, total: int) -> None:
         s = self.scene
         self.records = _empty(self.device, total, 8)
         self.record_channels = _empty(self.device, total, s.num_channels)
         wp.launch(
             gather_splat_records_kernel(s.num_channels),
             dim=total,
-            inputs=[self._view(self.sorted_ids), self._view(self.means2d, wp.vec2), self._view(self.conics, wp.vec3),
-                    self._view(self.depths), self.views["opacities"], self.views["channels"], s.num_gaussians],
-            outputs=[self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type)],
+            inputs=[self._view(sorted_keys), self._view(self.sorted_ids), self._view(self.means2d, wp.vec2),
+                    self._view(self.conics, wp.vec3), self._view(self.depths), self.views["opacities"],
+                    self.views["channels"], s.num_gaussians, total],
+            outputs=[self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type),
+                     self._view(self.ranges)],
             device=self._wp_device,
             record_tape=False,
         )

@@ -54,6 +54,22 @@ def test_gradients_match_dense_autograd(device, isotropic, cameras, feature_dim,
         assert rel < 1e-3, f"{name}: relative error {rel:.2e}"
 
 
+@pytest.mark.parametrize("variant", ["simple", "warp", "warp_lane0"])
+@pytest.mark.parametrize(("isotropic", "cameras", "feature_dim"), [(True, 1, 0), (False, 3, 3), (True, 3, 16)])
+def test_every_variant_matches_dense_autograd(device, monkeypatch, variant, isotropic, cameras, feature_dim):
+    """Each compositing variant (whatever the device's default) against the dense reference's autograd."""
+    import wsplat.rasterize as rasterize
+
+    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+    scene = make_scene(isotropic=isotropic, cameras=cameras, feature_dim=feature_dim, background=True)
+    cot = _cotangents(scene, feature_dim, cameras)
+    _, want = _loss_and_grads(render_dense, scene, cot)
+    _, got = _loss_and_grads(wsplat.render, scene.to(device), {k: v.to(device) for k, v in cot.items()})
+    for name, ref in want.items():
+        rel = float((got[name].cpu() - ref).norm() / ref.norm())
+        assert rel < 1e-3, f"{variant} {name}: relative error {rel:.2e}"
+
+
 @pytest.mark.parametrize("isotropic", [True, False], ids=["iso", "aniso"])
 def test_dense_reference_passes_float64_gradcheck(isotropic):
     """The reference's own gradients are right: torch.autograd.gradcheck in float64 on a tiny scene."""

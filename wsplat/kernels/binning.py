@@ -70,19 +70,23 @@ def emit_intersections(
         slot += 1
 
 
+@wp.func
+def find_tile_range(sorted_keys: wp.array(dtype=wp.int32), num_intersections: int, k: int,
+                    out_ranges: wp.array2d(dtype=wp.int32)):
+    """Writes the start and/or end of the range of key sorted_keys[k] if intersection k begins or ends
+    it. The start and end of one tile are found by different threads, so each writes its own column."""
+    key = sorted_keys[k]
+    if k == 0 or sorted_keys[k - 1] != key:
+        out_ranges[key, 0] = k
+    if k == num_intersections - 1 or sorted_keys[k + 1] != key:
+        out_ranges[key, 1] = k + 1
+
+
 @wp.kernel(enable_backward=False)
 def find_tile_ranges(
     sorted_keys: wp.array(dtype=wp.int32),
     num_intersections: int,
     out_ranges: wp.array2d(dtype=wp.int32),
 ):
-    """[start, end) of each (camera, tile) key in the sorted intersection list (out_ranges zeroed first).
-
-    The start and end of one tile are found by different threads, so each writes its own column.
-    """
-    k = wp.tid()
-    key = sorted_keys[k]
-    if k == 0 or sorted_keys[k - 1] != key:
-        out_ranges[key, 0] = k
-    if k == num_intersections - 1 or sorted_keys[k + 1] != key:
-        out_ranges[key, 1] = k + 1
+    """[start, end) of each (camera, tile) key in the sorted intersection list (out_ranges zeroed first)."""
+    find_tile_range(sorted_keys, num_intersections, wp.tid(), out_ranges)

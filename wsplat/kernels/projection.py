@@ -96,10 +96,13 @@ def project_gaussians(
     out_radii_px: wp.array(dtype=wp.int32),
     out_tile_counts: wp.array(dtype=wp.int32),
     out_sort_depths: wp.array(dtype=float),
+    out_sort_ids: wp.array(dtype=wp.int32),
 ):
-    """Project Gaussian g into camera c; culled ones get zero tiles, zero radius and a sort depth of +inf."""
+    """Project Gaussian g into camera c; culled ones get zero tiles, zero radius and a sort depth of +inf.
+    out_sort_ids gets ci itself: the values the depth sort carries along."""
     c, g = wp.tid()
     ci = c * num_gaussians + g
+    out_sort_ids[ci] = ci
     out_tile_counts[ci] = 0
     out_radii_px[ci] = 0
     out_sort_depths[ci] = wp.inf

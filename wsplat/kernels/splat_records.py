@@ -4,6 +4,7 @@ import functools
 
 import warp as wp
 
+from .binning import find_tile_range
 from .channels import channel_vector
 
 SplatRecord = wp.types.vector(length=8, dtype=wp.float32)
@@ -12,10 +13,12 @@ SplatRecord = wp.types.vector(length=8, dtype=wp.float32)
 
 @functools.cache
 def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
-    """Kernel copying each sorted intersection's record and channels next to its neighbours."""
+    """Kernel copying each sorted intersection's record and channels next to its neighbours, and finding
+    the tile ranges on the way (binning.find_tile_range: one launch less per render)."""
     Channels = channel_vector(num_channels)
 
     def gather_splat_records(
+        sorted_keys: wp.array(dtype=wp.int32),
         sorted_ids: wp.array(dtype=wp.int32),
         means2d: wp.array(dtype=wp.vec2),
         conics: wp.array(dtype=wp.vec3),
@@ -23,10 +26,13 @@ def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
         opacities: wp.array(dtype=float),
         channels: wp.array(dtype=Channels),
         num_gaussians: int,
+        num_intersections: int,
         out_records: wp.array(dtype=SplatRecord),
         out_channels: wp.array(dtype=Channels),
+        out_ranges: wp.array2d(dtype=wp.int32),
     ):
         k = wp.tid()
+        find_tile_range(sorted_keys, num_intersections, k, out_ranges)
         ci = sorted_ids[k]
         g = ci % num_gaussians
         m = means2d[ci]
