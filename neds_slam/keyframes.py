@@ -33,6 +33,29 @@ class View:
     camera_from_world: torch.Tensor
     semantics: torch.Tensor | None = None
 
+    def images_to(self, device: torch.device) -> "View":
+        """This view with its images on `device` (itself when they are there already). Copies from pinned
+        host memory are asynchronous on the current stream."""
+        if self.depth.device == device:
+            return self
+
+        def move(t: torch.Tensor | None) -> torch.Tensor | None:
+            return None if t is None else t.to(device, non_blocking=True)
+        return View(self.frame_index, move(self.color), move(self.depth), self.camera_from_world, move(self.semantics))
+
+    def images_to_host(self) -> "View":
+        """This view with its images copied into pinned host memory (from a GPU; a CPU view is returned
+        as it is): a keyframe waiting for its next mapping window costs no GPU memory."""
+        if self.depth.device.type != "cuda":
+            return self
+
+        def pinned(t: torch.Tensor | None) -> torch.Tensor | None:
+            if t is None:
+                return None
+            host = torch.empty(t.shape, dtype=t.dtype, pin_memory=True)
+            return host.copy_(t, non_blocking=True)  # ordered before any later use of t's memory on this stream
+        return View(self.frame_index, pinned(self.color), pinned(self.depth), self.camera_from_world, pinned(self.semantics))
+
 
 def sample_world_points(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.Tensor, samples: int,
                         generator: torch.Generator | None = None) -> torch.Tensor:
@@ -97,14 +120,14 @@ class KeyframeStore:
         return frame_number % self.config.every == 0
 
     def add(self, view: View) -> None:
-        """Store a keyframe (the caller's tensors are kept, not copied)."""
-        self.keyframes.append(view)
+        """Store a keyframe: its images in pinned host memory, or as they are with `keep_on_device`."""
+        self.keyframes.append(view if self.config.keep_on_device else view.images_to_host())
 
     def select_window(self, current: View, K: torch.Tensor) -> list[View]:
         """The mapping window: the current frame, the latest keyframe and the best-overlapping others.
 
         Keyframes with no overlap are never chosen; the window holds at most `window_size` views, the
-        current one first.
+        current one first, with their images on the current view's device.
         """
         window = [current]
         if not self.keyframes or self.config.window_size <= 1:
@@ -122,7 +145,7 @@ class KeyframeStore:
             window += [candidates[i] for i in ranked[:others] if counts[i] > 0]
         if latest.frame_index != current.frame_index:
             window.append(latest)
-        return window[: self.config.window_size]
+        return [view.images_to(current.depth.device) for view in window[: self.config.window_size]]
 
     def state(self) -> dict:
         """What a checkpoint needs to rebuild the store: frame indices and poses (images are re-read)."""

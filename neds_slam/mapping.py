@@ -62,6 +62,7 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         if gmap.num_gaussians == 0:
             break
         view = window[0] if iteration == 0 else window[int(torch.randint(len(window), (1,), generator=generator))]
+        view = view.images_to(gmap.device)  # the final refinement draws keyframes straight from host memory
         height, width = view.depth.shape
         g = gmap.render_from_parameters(params)
         out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,

@@ -113,6 +113,10 @@ class KeyframeConfig:
     every: int = 5
     #: Frames in the mapping window: the current frame, the latest keyframe and the best-overlapping others.
     window_size: int = 24
+    #: Keep the keyframes' images in GPU memory (16 bytes a pixel each: 5 GB for Replica's ~400 keyframes at
+    #: 1200 x 680). By default they wait in pinned host memory and only the mapping window's are copied over
+    #: (~13 MB a view at that size, asynchronous); on the CPU the two are the same.
+    keep_on_device: bool = False
     #: Pixels of the current frame back-projected to score overlap.
     overlap_samples: int = 1600
 

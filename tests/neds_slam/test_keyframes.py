@@ -1,5 +1,6 @@
 """Keyframe window selection by overlap: back-projected pixels of the current frame counted per keyframe."""
 
+import pytest
 import torch
 
 from neds_slam.configs import KeyframeConfig
@@ -44,3 +45,23 @@ def test_first_frame_window_is_itself(device):
     store = KeyframeStore(KeyframeConfig())
     assert [v.frame_index for v in store.select_window(View(0, color, depth, torch.eye(4, device=device)), K)] == [0]
     assert store.is_keyframe(0) and not store.is_keyframe(1)
+
+
+@pytest.mark.parametrize("keep_on_device", [False, True])
+def test_keyframe_images_wait_on_the_host_and_windows_bring_them_back(device, keep_on_device):
+    """Keyframes' images live in (pinned) host memory unless keep_on_device; a window's views are on the
+    current frame's device with the same pixels, whichever way they were stored."""
+    color, depth, K = plane_frame(device=device)
+    store = KeyframeStore(KeyframeConfig(every=1, window_size=4, keep_on_device=keep_on_device))
+    for index, x in enumerate((0.0, 0.05, 0.1)):
+        store.add(View(index, color + index, depth, _camera(x, device=device)))
+    stored = {kf.depth.device.type for kf in store.keyframes}
+    assert stored == ({device.type} if keep_on_device else {"cpu"})
+    if device.type == "cuda" and not keep_on_device:
+        assert all(kf.color.is_pinned() for kf in store.keyframes)
+    window = store.select_window(View(3, color, depth, _camera(0.02, device=device)), K)
+    assert len(window) > 1
+    for view in window:
+        assert view.color.device == device and view.depth.device == device
+        expected = color + (view.frame_index if view.frame_index < 3 else 0)
+        assert torch.equal(view.color, expected) and torch.equal(view.depth, depth)
