@@ -3,7 +3,7 @@
 # render, the full render benchmark, the SLAM iteration benchmark and (if its scene was carried) a SLAM run.
 # Prints short tables; full outputs go to $OUT. Run on the device machine after
 # `source .dev/warp_on_device.sh` (see DEVELOPERS.md). STAGES picks parts (comma-separated):
-# tests,variants,wideforward,host,timeline,full,profile,slamiter,slam.
+# quicktests,tests,variants,wideforward,host,timeline,full,profile,slamiter,slam.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
@@ -14,6 +14,11 @@ python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__
 git log -1 --format='commit %h %s' 2>/dev/null | tee -a "$OUT/gpu.txt"
 has() { [[ ",$STAGES," == *",$1,"* ]]; }
 stage() { echo "=== $1 $(date +%T)"; }
+if has quicktests; then
+  stage quicktests
+  timeout 300 python -m pytest tests/wsplat -q -x -p no:cacheprovider \
+    -k "cuda and (every_variant or variants_agree or geometry_only or test_gradients_match_dense)" 2>&1 | tee "$OUT/pytest_quick.log" | tail -3
+fi
 if has tests; then
   stage tests
   timeout 420 python -m pytest tests/wsplat -q -x -k "cuda" -p no:cacheprovider 2>&1 | tee "$OUT/pytest_cuda.log" | tail -4

@@ -1,6 +1,6 @@
 """Run neds_slam end to end.
 
-With no arguments: make (once, cached under data/synthetic_default/) the built-in synthetic room and run
+With no arguments: make (once, cached under data/synthetic_240x180/) the built-in synthetic room and run
 the whole pipeline on it with the `synthetic` preset, on the CPU or the GPU:
 
     python examples/run_replica.py
@@ -22,9 +22,12 @@ from pathlib import Path
 
 from neds_slam.commands.run import add_run_arguments, pick_device, resolve_config, run_sequence
 
-DEFAULT_SCENE = Path("data/synthetic_default")
-#: 160 x 120 keeps the CPU demo at a few minutes; the synthetic preset is tuned for it.
-DEFAULT_SCENE_ARGS = {"frames": 60, "width": 160, "height": 120, "seed": 0}
+DEFAULT_SCENE = Path("data/synthetic_240x180")
+#: 240 x 180 and 45 frames keep the CPU demo at about 5 minutes on 2 cores; the synthetic preset is tuned
+#: for it. (At 160 x 120 the occlusion edges, blended over ~1 px by every splat's 0.3 px^2 low-pass, are a
+#: larger share of the pixels and depth L1 reads 1.13 cm; docs/slam.md.) The folder is named by size so
+#: that a scene cached by an older default is not mistaken for this one.
+DEFAULT_SCENE_ARGS = {"frames": 45, "width": 240, "height": 180, "seed": 0}
 
 
 def synthetic_scene(path: Path = DEFAULT_SCENE) -> Path:
@@ -51,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.config is None:
         args.config = "synthetic"
     config = resolve_config(args, data)
-    out = args.out or Path("runs") / ("synthetic_default" if args.data is None else data.name)
+    out = args.out or Path("runs") / (DEFAULT_SCENE.name if args.data is None else data.name)
     run_sequence(data, config, out, pick_device(args.device), args.resume)
     return 0
 

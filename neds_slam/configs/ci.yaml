@@ -3,7 +3,7 @@ base: synthetic
 name: ci
 dataset:
   stop: 12
-  downscale: 2.0
+  downscale: 3.0
 tracking:
   iterations: 10
 mapping:

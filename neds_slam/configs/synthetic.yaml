@@ -1,5 +1,5 @@
-# The built-in synthetic room (examples/run_replica.py makes it at 160 x 120, 60 frames) on a CPU with
-# 2 cores and Warp's single-threaded CPU kernels: about 5 minutes. Tuned on that scene; see docs/slam.md.
+# The built-in synthetic room (examples/run_replica.py makes it at 240 x 180, 45 frames) on a CPU with
+# 2 cores: about 5 minutes. Tuned at 160 x 120 and checked at 240 x 180; see docs/slam.md.
 base: replica
 name: synthetic
 map:
