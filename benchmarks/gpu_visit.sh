@@ -25,7 +25,8 @@ if has tests; then
 fi
 if has variants; then
   stage variants
-  python benchmarks/render.py --sizes 1000000,3000000 --variants simple,warp_lane0,warp --repeats 20 2>&1 | tee "$OUT/variants.txt" | tail -13
+  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-simple,warp_lane0,warp}" \
+    --repeats 20 --json "$OUT/variants.json" 2>&1 | tee "$OUT/variants.txt" | tail -19
 fi
 if has wideforward; then
   stage "wideforward (batched forward for 6 channels too)"
