@@ -65,6 +65,10 @@ MAX_INTERSECTIONS = 2**31 - 1
 """Tile-Gaussian intersections are counted and indexed in int32."""
 
 
+MIN_INTERSECTIONS_PER_THREAD = 4096
+"""A CPU render is split among threads only with at least this many tile-Gaussian intersections a thread
+(measured on the 2-core VM: a 20-Gaussian 32 x 32 render took 1.2 ms on one thread and 2.0 ms on two)."""
+
 _launched_once: set = set()
 _cpu_pool: ThreadPoolExecutor | None = None
 
@@ -213,6 +217,7 @@ class Rasterization:
         self._channel_type = channel_vector(scene.num_channels)
         self._wp_device = wp.device_from_torch(self.device)
         self._views: dict = {}
+        self.num_intersections = 0
 
     def _view(self, t: torch.Tensor, dtype=None):
         """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
@@ -401,10 +406,13 @@ class Rasterization:
         return variant
 
     def _tile_parts(self) -> int:
-        """How many launches (one per CPU thread) share the tiles of a simple-kernel composite."""
+        """How many launches (one per CPU thread) share the tiles of a simple-kernel composite: one on
+        CUDA, and on the CPU one per MIN_INTERSECTIONS_PER_THREAD intersections up to CPU_THREADS (a
+        thread hand-off costs more than compositing a tiny render)."""
         if self.device.type == "cuda":
             return 1
-        return max(1, min(CPU_THREADS, self.scene.num_cameras * self.scene.tiles_per_camera))
+        by_work = self.num_intersections // MIN_INTERSECTIONS_PER_THREAD
+        return max(1, min(CPU_THREADS, by_work, self.scene.num_cameras * self.scene.tiles_per_camera))
 
     def _simple_launch(self, kernel, inputs: list, outputs_of_part) -> None:
         """Launches a simple compositing kernel over the tiles, split among CPU threads: part p takes

@@ -139,6 +139,10 @@ def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
     import wsplat.rasterize as rasterize
 
     monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", "simple")
+    monkeypatch.setattr(rasterize, "MIN_INTERSECTIONS_PER_THREAD", 1)  # split even this small render
+    parts_used = []
+    run_in_parts = rasterize.run_in_parts
+    monkeypatch.setattr(rasterize, "run_in_parts", lambda k, parts, launch: (parts_used.append(parts), run_in_parts(k, parts, launch)))
     scene = make_scene(n=120, width=50, height=40, feature_dim=2, cameras=2)
     results = {}
     for threads in (1, 3, 3):  # the second 3-thread render runs on the pool (a kernel's first launch does not)
@@ -148,6 +152,7 @@ def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
         out = wsplat.render(means, scene.opacities, colors, *scene.args()[3:], **scene.kwargs)
         (out.color.square().sum() + out.depth.sum() + out.features.sum()).backward()
         results[threads] = (out.color, out.depth, out.alpha, out.features, out.visibility, means.grad, colors.grad)
+    assert max(parts_used) == 3
     for a, b in zip(results[1][:5], results[3][:5]):
         assert torch.equal(a, b)  # each pixel is composited by one thread, in the same order
     assert float(results[3][4].max()) > 0
