@@ -9,6 +9,8 @@ The only host read is the intersection count that sizes the sort buffers.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -26,6 +28,11 @@ from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_
                                     gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
+
+try:  # Warp's array descriptor, which wp.from_torch(return_ctype=True) builds; absent in another layout
+    from warp._src.types import array_t as _array_t
+except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch serves instead
+    _array_t = None
 
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
@@ -171,10 +178,43 @@ class SceneGradients:
     camera_from_world: torch.Tensor
 
 
+_WARP_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32}
+_layouts: dict = {}
+
+
+def _layout(dtype) -> tuple:
+    """(bytes per scalar, trailing shape, its contiguous strides, torch scalar type) of a Warp dtype."""
+    layout = _layouts.get(dtype)
+    if layout is None:
+        scalar = dtype._type_
+        inner = tuple(getattr(dtype, "_shape_", ()))
+        inner_strides = tuple(math.prod(inner[i + 1:]) for i in range(len(inner)))
+        torch_dtype = torch.int32 if scalar is ctypes.c_int32 else torch.float32
+        layout = _layouts[dtype] = (ctypes.sizeof(scalar), inner, inner_strides, torch_dtype)
+    return layout
+
+
 def _view(t: torch.Tensor, dtype=None):
     """Zero-copy kernel-argument view of a torch tensor: a bare array descriptor, the cheapest thing
-    wp.launch takes (a render passes ~70 of them). requires_grad=False: otherwise Warp would allocate
-    and attach a .grad to the caller's tensor on every call."""
+    wp.launch takes (a render passes ~50 of them, and on a GPU machine their host time counts).
+
+    Builds the descriptor directly, as wp.from_torch(return_ctype=True, requires_grad=False) does, for
+    the cases this module passes (float32 or int32 tensors whose trailing dims are the dtype's, laid out
+    contiguously); anything else goes through wp.from_torch, which also gives its error messages."""
+    if dtype is None:
+        dtype = _WARP_SCALARS.get(t.dtype)
+    if _array_t is not None and dtype is not None:
+        scalar_bytes, inner, inner_strides, torch_dtype = _layout(dtype)
+        shape = t.shape
+        stride = t.stride()
+        outer = len(shape) - len(inner)
+        if t.dtype == torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
+            if outer == 0:
+                descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
+            else:
+                descriptor = _array_t(t.data_ptr(), 0, outer, shape[:outer], [x * scalar_bytes for x in stride[:outer]])
+            descriptor._ref = t  # keeps the memory alive as long as the descriptor
+            return descriptor
     return wp.from_torch(t, dtype=dtype, requires_grad=False, return_ctype=True)
 
 

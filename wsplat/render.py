@@ -106,23 +106,20 @@ def render(
         channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
         width, height, float(near), float(far),
     )
-    image_shape = (num_cameras, height, width)
-    images = flat_channels.view(*image_shape, num_channels)
-    out = RenderOutput(
-        color=images[..., :3],
+    # Reshaped with views only: a view's backward is free, while a slice or an index ([0]) allocates
+    # and zero-fills a full-size gradient in backward, several per render.
+    cameras = (num_cameras,) if batched else ()
+    image_shape = (*cameras, height, width)
+    if features is None:
+        color, feature_images = flat_channels.view(*image_shape, 3), None
+    else:
+        images = flat_channels.view(*image_shape, num_channels)
+        color, feature_images = images[..., :3], images[..., 3:]
+    return RenderOutput(
+        color=color,
         depth=depth.view(image_shape),
         alpha=alpha.view(image_shape),
-        features=images[..., 3:] if features is not None else None,
-        visibility=visibility.view(num_cameras, n),
-        radii_px=radii_px.view(num_cameras, n),
-    )
-    return out if batched else _unbatch(out)
-
-
-def _unbatch(out: RenderOutput) -> RenderOutput:
-    """Drops the leading camera dimension of a single-camera render."""
-    return RenderOutput(
-        color=out.color[0], depth=out.depth[0], alpha=out.alpha[0],
-        features=None if out.features is None else out.features[0],
-        visibility=out.visibility[0], radii_px=out.radii_px[0],
+        features=feature_images,
+        visibility=visibility.view(*cameras, n),
+        radii_px=radii_px.view(*cameras, n),
     )

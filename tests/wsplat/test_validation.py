@@ -192,3 +192,23 @@ def test_in_place_change_before_backward_is_reported(device):
         moved.add_(0.1)
     with pytest.raises(RuntimeError, match="modified by an inplace operation"):
         out.color.sum().backward()
+
+
+def test_fast_array_views_equal_warp_from_torch():
+    """rasterize._view builds Warp array descriptors itself (host time per render); for every layout the
+    renderer passes they must equal wp.from_torch's, strided column views included."""
+    import warp as wp
+
+    import wsplat.rasterize as rasterize
+
+    rows = torch.zeros(4, 10)
+    cases = [(torch.zeros(10, 2), wp.vec2), (torch.zeros(7), None), (torch.zeros(5, dtype=torch.int32), None),
+             (torch.zeros(3, 4, 4), wp.mat44), (rows[:, 0:2], wp.vec2), (rows[:, 6], None), (rows[:, 2:5], wp.vec3),
+             (torch.zeros(6, 2, dtype=torch.int32), None), (torch.zeros(0, 3), wp.vec3), (torch.zeros(3), wp.vec3),
+             (torch.zeros(5, 19), rasterize.channel_vector(19)), (torch.zeros(8, 8), rasterize.SplatRecord)]
+    for tensor, dtype in cases:
+        ours = rasterize._view(tensor, dtype)
+        want = wp.from_torch(tensor, dtype=dtype, requires_grad=False, return_ctype=True)
+        n = want.ndim
+        assert (ours.data, ours.grad, ours.ndim) == (want.data, want.grad, n), (tuple(tensor.shape), dtype)
+        assert list(ours.shape)[:n] == list(want.shape)[:n] and list(ours.strides)[:n] == list(want.strides)[:n]
