@@ -48,9 +48,16 @@ def psnr(pred: ArrayLike, target: ArrayLike, *, max_value: float = 1.0) -> float
 
 
 def _gaussian_window(window_size: int, sigma: float, like: torch.Tensor) -> torch.Tensor:
-    x = torch.arange(window_size, dtype=like.dtype, device=like.device) - (window_size - 1) / 2
+    return _cached_window(window_size, sigma, like.dtype, like.device)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_window(window_size: int, sigma: float, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """The normalised 1-D Gaussian window, made once per size and device (mapping calls SSIM every
+    iteration, and five small launches a call add up)."""
+    x = torch.arange(window_size, dtype=torch.float64) - (window_size - 1) / 2
     g = torch.exp(-(x**2) / (2 * sigma**2))
-    return g / g.sum()
+    return (g / g.sum()).to(device=device, dtype=dtype)
 
 
 def _blur(x: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
@@ -92,10 +99,12 @@ def ssim(pred: ArrayLike, target: ArrayLike, *, data_range: float = 1.0, window_
         raise ValueError(f"images of {x.shape[-1]}x{x.shape[-2]} are smaller than the {window_size}-pixel window")
     window = _gaussian_window(window_size, sigma, x)
     c1, c2 = (0.01 * data_range) ** 2, (0.03 * data_range) ** 2
-    mu_x, mu_y = _blur(x, window), _blur(y, window)
-    var_x = _blur(x * x, window) - mu_x**2
-    var_y = _blur(y * y, window) - mu_y**2
-    cov = _blur(x * y, window) - mu_x * mu_y
+    # The five local statistics in one pair of convolutions (channels stacked) instead of five pairs.
+    stats = _blur(torch.cat([x, y, x * x, y * y, x * y], dim=1), window)
+    mu_x, mu_y, blur_xx, blur_yy, blur_xy = stats.split(x.shape[1], dim=1)
+    var_x = blur_xx - mu_x**2
+    var_y = blur_yy - mu_y**2
+    cov = blur_xy - mu_x * mu_y
     ssim_map = ((2 * mu_x * mu_y + c1) * (2 * cov + c2)) / ((mu_x**2 + mu_y**2 + c1) * (var_x + var_y + c2))
     return ssim_map.mean()
 
