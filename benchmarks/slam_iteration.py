@@ -3,6 +3,7 @@
     python benchmarks/slam_iteration.py                  # CUDA: N = 1M at 1200 x 680, Replica preset
     python benchmarks/slam_iteration.py --device cpu --n 20000 --width 160 --height 120
     python benchmarks/slam_iteration.py --profile        # where the time of a tracking iteration goes
+    python benchmarks/slam_iteration.py --host-profile   # where the host time of tracking and mapping goes
 
 The map is the render benchmark's room (isotropic Gaussians on the walls); the frame to track is its own
 render at the origin, and tracking starts 1 cm and 0.5 degrees off. Numbers are wall time per iteration
@@ -82,6 +83,8 @@ def main(argv=None) -> int:
     parser.add_argument("--height", type=int, default=680)
     parser.add_argument("--config", default="replica")
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--host-profile", action="store_true",
+                        help="cProfile of the host side of one tracking and one mapping call (where host time goes)")
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     config = load_config(args.config)
@@ -113,6 +116,18 @@ def main(argv=None) -> int:
             track()
             synchronise(device)
         print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
+        return 0
+    if args.host_profile:
+        import cProfile
+        import pstats
+        for name, fn in (("tracking", track), ("mapping", map_once)):
+            timed(fn, device)
+            profiler = cProfile.Profile()
+            profiler.enable()
+            timed(fn, device)
+            profiler.disable()
+            print(f"--- {name}: host functions by own time (one call)")
+            pstats.Stats(profiler).sort_stats("tottime").print_stats(22)
         return 0
     timed(track, device)  # warm-up: kernel compilation, allocator
     seconds = timed(track, device)
