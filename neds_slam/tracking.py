@@ -67,7 +67,8 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
                                   {"params": [trans], "lr": config.lr_translation}],
                                  fused=quat.device.type == "cuda")
     decay = config.lr_final_fraction ** (1.0 / max(config.iterations - 1, 1))
-    schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay)
+    # A constant rate needs no scheduler: its Python step costs about as much host time as Adam's.
+    schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay) if decay != 1.0 else None
     best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)
     best_quat, best_trans = quat0.clone(), trans0.clone()
     history: list[float] = []
@@ -88,7 +89,8 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-        schedule.step()
+        if schedule is not None:
+            schedule.step()
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
     return _accept(best_pose, initial, float(best_loss), config, tuple(history))
