@@ -3,6 +3,7 @@
 import math
 from dataclasses import replace
 
+import pytest
 import torch
 
 import wsplat
@@ -74,3 +75,23 @@ def test_non_finite_loss_is_divergence(device):
     result = track_frame(gmap.render_tensors(), color, depth, K, torch.eye(4, device=device),
                          replace(TrackingConfig(), iterations=3))
     assert result.diverged and "non-finite" in result.reason
+
+
+def test_decaying_learning_rate_changes_the_steps(device):
+    """lr_final_fraction < 1 decays the step (the scheduler runs only then): from the same start the
+    loss history departs from the constant-rate one after the first step, and both runs converge."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    color, depth = _rendered_frame(gmap, torch.eye(4, device=device), K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.0, 0.0, 0.01], device=device))
+    histories = {}
+    for fraction in (1.0, 0.01):
+        config = TrackingConfig(iterations=20, lr_rotation=0.003, lr_translation=0.003, log_every=1,
+                                lr_final_fraction=fraction)
+        result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+        assert not result.diverged and result.loss < result.loss_history[0]
+        histories[fraction] = result.loss_history
+    # The first two losses precede any decayed step (equal up to the order of CUDA's gradient atomics).
+    assert histories[1.0][:2] == pytest.approx(histories[0.01][:2], rel=1e-4)
+    assert histories[1.0][-1] != pytest.approx(histories[0.01][-1], rel=1e-3)
