@@ -45,16 +45,21 @@ class View:
 
     def images_to_host(self) -> "View":
         """This view with its images copied into pinned host memory (from a GPU; a CPU view is returned
-        as it is): a keyframe waiting for its next mapping window costs no GPU memory."""
+        as it is): a keyframe waiting for its next mapping window costs no GPU memory.
+
+        Colour and depth share one pinned block: torch's pinned allocator rounds each block up to a power
+        of two, so one 13 MB block (1200 x 680) takes 16.8 MB where two separate ones took 21 MB."""
         if self.depth.device.type != "cuda":
             return self
-
-        def pinned(t: torch.Tensor | None) -> torch.Tensor | None:
-            if t is None:
-                return None
-            host = torch.empty(t.shape, dtype=t.dtype, pin_memory=True)
-            return host.copy_(t, non_blocking=True)  # ordered before any later use of t's memory on this stream
-        return View(self.frame_index, pinned(self.color), pinned(self.depth), self.camera_from_world, pinned(self.semantics))
+        # The copies are ordered before any later use of the sources' memory on this stream.
+        block = torch.empty(self.color.numel() + self.depth.numel(), dtype=torch.float32, pin_memory=True)
+        color = block[: self.color.numel()].view(self.color.shape).copy_(self.color, non_blocking=True)
+        depth = block[self.color.numel():].view(self.depth.shape).copy_(self.depth, non_blocking=True)
+        semantics = None
+        if self.semantics is not None:
+            semantics = torch.empty(self.semantics.shape, dtype=self.semantics.dtype, pin_memory=True)
+            semantics.copy_(self.semantics, non_blocking=True)
+        return View(self.frame_index, color, depth, self.camera_from_world, semantics)
 
 
 def sample_world_points(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.Tensor, samples: int,

@@ -23,7 +23,9 @@ class PruningContext:
     """What a pruning rule may look at besides the map.
 
     Attributes:
-        window: the mapping window's views (current frame first), with their estimated poses.
+        window: the mapping window's views (current frame first), with their estimated poses. In the final
+            refinement these are all keyframes, whose images may still be in pinned host memory: a rule
+            that reads them takes `view.images_to(device)` (VCVP needs only the poses).
         K: [3, 3] intrinsics in pixels.
         width, height: image size in pixels.
         scene_radius_m: the scene's scale (half the first frame's largest depth), metres.

@@ -80,22 +80,28 @@ _launched_once: set = set()
 _cpu_pool: ThreadPoolExecutor | None = None
 
 
-def run_in_parts(kernel, parts: int, launch) -> None:
+def run_in_parts(kernel, device, parts: int, launch) -> None:
     """launch(part) for part in range(parts), the parts past the first on worker threads (a Warp CPU
-    launch releases the GIL while its kernel runs). A kernel's first launch runs its parts one after the
-    other, so that its module is loaded by one thread only."""
+    launch releases the GIL while its kernel runs). A kernel's first launch on a device runs its parts
+    one after the other, so that its module is loaded there by one thread only (Warp's module loading
+    is not thread-safe)."""
     global _cpu_pool
-    if parts == 1 or kernel not in _launched_once:
+    key = (kernel, str(device))  # Warp devices are not hashable
+    if parts == 1 or key not in _launched_once:
         for part in range(parts):
             launch(part)
-        _launched_once.add(kernel)
+        _launched_once.add(key)
         return
     if _cpu_pool is None or _cpu_pool._max_workers < parts - 1:
+        if _cpu_pool is not None:
+            _cpu_pool.shutdown(wait=False)
         _cpu_pool = ThreadPoolExecutor(max_workers=parts - 1, thread_name_prefix="wsplat-cpu")
     futures = [_cpu_pool.submit(launch, part) for part in range(1, parts)]
-    launch(0)
-    for future in futures:
-        future.result()
+    try:
+        launch(0)
+    finally:  # every part has finished writing before anything (an error included) leaves
+        for future in futures:
+            future.result()
 
 
 @dataclass
@@ -189,7 +195,8 @@ def _layout(dtype) -> tuple:
         scalar = dtype._type_
         inner = tuple(getattr(dtype, "_shape_", ()))
         inner_strides = tuple(math.prod(inner[i + 1:]) for i in range(len(inner)))
-        torch_dtype = torch.int32 if scalar is ctypes.c_int32 else torch.float32
+        # Only float32- and int32-based dtypes take the fast path; any other goes to wp.from_torch.
+        torch_dtype = {ctypes.c_float: torch.float32, ctypes.c_int32: torch.int32}.get(scalar)
         layout = _layouts[dtype] = (ctypes.sizeof(scalar), inner, inner_strides, torch_dtype)
     return layout
 
@@ -262,7 +269,7 @@ class Rasterization:
     def _view(self, t: torch.Tensor, dtype=None):
         """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
         views to its launches, many of the same buffers, and each from_torch costs microseconds."""
-        key = (t.data_ptr(), tuple(t.shape), dtype)
+        key = (t.data_ptr(), tuple(t.shape), t.stride(), dtype)
         if key not in self._views:
             self._views[key] = (_view(t, dtype), t)  # keeps t alive, so its address is not reused
         return self._views[key][0]
@@ -467,7 +474,7 @@ class Rasterization:
                       inputs=[*inputs, part, parts], outputs=outputs[part], device=self._wp_device,
                       record_tape=False)
 
-        run_in_parts(kernel, parts, launch)
+        run_in_parts(kernel, self._wp_device, parts, launch)
 
     def _composite(self, images: Images) -> None:
         s = self.scene

@@ -114,8 +114,9 @@ class KeyframeConfig:
     #: Frames in the mapping window: the current frame, the latest keyframe and the best-overlapping others.
     window_size: int = 24
     #: Keep the keyframes' images in GPU memory (16 bytes a pixel each: 5 GB for Replica's ~400 keyframes at
-    #: 1200 x 680). By default they wait in pinned host memory and only the mapping window's are copied over
-    #: (~13 MB a view at that size, asynchronous); on the CPU the two are the same.
+    #: 1200 x 680). By default they wait in pinned host memory (16.8 MB a keyframe at that size, torch's
+    #: pinned allocator rounding 13 MB up to a power of two: ~6.7 GB of host RAM for 400) and only the mapping
+    #: window's are copied over (asynchronous); on the CPU the two are the same.
     keep_on_device: bool = False
     #: Pixels of the current frame back-projected to score overlap.
     overlap_samples: int = 1600

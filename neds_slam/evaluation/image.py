@@ -55,9 +55,10 @@ def _gaussian_window(window_size: int, sigma: float, like: torch.Tensor) -> torc
 def _cached_window(window_size: int, sigma: float, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """The normalised 1-D Gaussian window, made once per size and device (mapping calls SSIM every
     iteration, and five small launches a call add up)."""
-    x = torch.arange(window_size, dtype=torch.float64) - (window_size - 1) / 2
-    g = torch.exp(-(x**2) / (2 * sigma**2))
-    return (g / g.sum()).to(device=device, dtype=dtype)
+    with torch.inference_mode(False):  # a window first made under inference_mode must serve training too
+        x = torch.arange(window_size, dtype=torch.float64) - (window_size - 1) / 2
+        g = torch.exp(-(x**2) / (2 * sigma**2))
+        return (g / g.sum()).to(device=device, dtype=dtype)
 
 
 def _blur(x: torch.Tensor, window: torch.Tensor) -> torch.Tensor:

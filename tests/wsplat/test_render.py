@@ -142,7 +142,8 @@ def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
     monkeypatch.setattr(rasterize, "MIN_INTERSECTIONS_PER_THREAD", 1)  # split even this small render
     parts_used = []
     run_in_parts = rasterize.run_in_parts
-    monkeypatch.setattr(rasterize, "run_in_parts", lambda k, parts, launch: (parts_used.append(parts), run_in_parts(k, parts, launch)))
+    monkeypatch.setattr(rasterize, "run_in_parts",
+                        lambda k, device, parts, launch: (parts_used.append(parts), run_in_parts(k, device, parts, launch)))
     scene = make_scene(n=120, width=50, height=40, feature_dim=2, cameras=2)
     results = {}
     for threads in (1, 3, 3):  # the second 3-thread render runs on the pool (a kernel's first launch does not)
@@ -158,3 +159,59 @@ def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
     assert float(results[3][4].max()) > 0
     for a, b in zip(results[1][5:], results[3][5:]):  # gradient sums in another order
         assert float((a - b).norm() / a.norm()) < 1e-5
+
+
+def _c_to_python(text: str) -> str:
+    """The few C forms transposed_sum_snippet emits, as Python expressions."""
+    import re
+
+    text = text.replace("0xffffffffu", "0")
+    text = re.sub(r"\b(\d+)u\b", r"\1", text)
+    text = re.sub(r"\b(\d+\.\d+)f\b", r"\1", text)
+    text = re.sub(r"__shfl_xor_sync\(0, (\w+), (\d+)\)", r"_shfl('\1', \2)", text)
+    text = re.sub(r"(\(lane & \d+\)|\w+) \? (\w+) : (\w+)", r"(\2 if \1 else \3)", text)
+    return text.replace("&&", "and").replace("true", "True")
+
+
+def _run_snippet_on_32_lanes(snippet: str, values: torch.Tensor) -> list[tuple[int, float]]:
+    """Interprets the CUDA branch of a transposed_sum_snippet on 32 lanes in lockstep (each statement's
+    right-hand side is evaluated on every lane before any lane assigns). Returns the (column, value)
+    atomic adds of all lanes."""
+    import re
+
+    cuda = snippet.split("#if defined(__CUDA_ARCH__)")[1].split("#else")[0]
+    env = [{"lane": lane, "values": values[lane].tolist()} for lane in range(32)]
+    adds, owner = [], "True"
+    for line in cuda.splitlines():
+        line = line.strip()
+        if line.startswith("if (") and line.endswith("{"):
+            owner = _c_to_python(line[4:-3])
+            continue
+        for statement in line.split(";"):
+            statement = re.sub(r"\b(const|float|bool|int|unsigned)\s+", "", statement.strip(" {}"))
+            if not statement or statement.startswith("lane ="):
+                continue
+            atomic = re.fullmatch(r"if \(real\) atomicAdd\(wp::address\(out, row, col\), (\w+)\)", statement)
+            if atomic:
+                adds += [(e["col"], e[atomic.group(1)]) for e in env
+                         if e["real"] and eval(owner, {}, {"lane": e["lane"]})]  # noqa: S307
+                continue
+            name, op, rhs = re.fullmatch(r"(\w+) (\+?=) (.*)", statement).groups()
+            rhs = _c_to_python(rhs)
+            new = [eval(rhs, {}, {**e, "_shfl": lambda v, o, lane=e["lane"]: env[lane ^ o][v]}) for e in env]  # noqa: S307
+            for e, value in zip(env, new):
+                e[name] = e[name] + value if op == "+=" else value
+    return adds
+
+
+@pytest.mark.parametrize("num_values", [1, 6, 10, 13, 32, 42])
+def test_transposed_warp_sum_snippet_text_adds_every_column_once(num_values):
+    """The emitted CUDA text itself, interpreted on 32 lanes: each column gets its 32-lane sum once."""
+    from wsplat.kernels.warp_reduce import transposed_sum_snippet
+
+    snippet = transposed_sum_snippet([f"values[{i}]" for i in range(num_values)], "out", "row")
+    values = torch.randn(32, num_values, dtype=torch.float64, generator=torch.Generator().manual_seed(7))
+    adds = _run_snippet_on_32_lanes(snippet, values)
+    assert sorted(col for col, _ in adds) == list(range(num_values))
+    totals = dict(adds)
+    assert torch.allclose(torch.tensor([totals[c] for c in range(num_values)], dtype=torch.float64), values.sum(0))
