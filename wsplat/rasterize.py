@@ -10,7 +10,6 @@ The only host read is the intersection count that sizes the sort buffers.
 from __future__ import annotations
 
 import ctypes
-import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor

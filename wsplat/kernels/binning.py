@@ -8,7 +8,6 @@ single 64-bit sort and need no float-to-bits reinterpretation.
 
 import warp as wp
 
-from .constants import TILE_SIZE
 from .geometry import binning_cutoff, screen_extent
 from .projection import tile_box, tile_is_touched
 
