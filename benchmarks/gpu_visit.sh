@@ -3,7 +3,7 @@
 # render, the full render benchmark, the SLAM iteration benchmark and (if its scene was carried) a SLAM run.
 # Prints short tables; full outputs go to $OUT. Run on the device machine after
 # `source .dev/warp_on_device.sh` (see DEVELOPERS.md). STAGES picks parts (comma-separated):
-# quicktests,tests,variants,wideforward,host,timeline,full,profile,slamiter,slam.
+# quicktests,fusedtests,tests,variants,wideforward,host,timeline,full,profile,ncu,slamiter,slam.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
@@ -18,6 +18,11 @@ if has quicktests; then
   stage quicktests
   timeout 300 python -m pytest tests/wsplat -q -x -p no:cacheprovider \
     -k "cuda and (every_variant or variants_agree or geometry_only or test_gradients_match_dense)" 2>&1 | tee "$OUT/pytest_quick.log" | tail -3
+fi
+if has fusedtests; then
+  stage fusedtests
+  timeout 300 python -m pytest tests/wsplat/test_launcher.py tests/neds_slam/test_fused.py tests/neds_slam/test_tracking.py \
+    tests/neds_slam/test_gaussian_map.py -q -x -p no:cacheprovider -k "cuda" 2>&1 | tee "$OUT/pytest_fused.log" | tail -3
 fi
 if has tests; then
   stage tests
@@ -34,7 +39,7 @@ if has wideforward; then
 fi
 if has host; then
   stage host
-  python benchmarks/render.py --host 2>&1 | tee "$OUT/host.txt" | head -3
+  python benchmarks/render.py --host > "$OUT/host.txt" 2>&1; head -3 "$OUT/host.txt"
 fi
 if has timeline; then
   stage timeline
@@ -49,6 +54,14 @@ if has profile; then
   for n in 1000000 3000000; do
     python benchmarks/render.py --profile --sizes $n 2>&1 | tee "$OUT/profile_$n.txt" | grep -E "Self CUDA total|composite|project|emit|gather|cub|find_tile" | cut -c1-60,100-125
   done
+fi
+if has ncu; then
+  stage "ncu (compositing kernels, second of three iterations, N = ${NCU_N:-3000000})"
+  timeout 300 ncu --clock-control none -k regex:composite --launch-skip 2 --launch-count 2 \
+    --section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
+    --section SchedulerStats --section InstructionStats --section MemoryWorkloadAnalysis \
+    python benchmarks/render.py --ncu-run --sizes "${NCU_N:-3000000}" > "$OUT/ncu.txt" 2>&1
+  grep -E "composite_|Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|No Eligible|Warp Cycles Per Issued|Executed Ipc Active|Shared Memory Configuration Size|Theoretical Occupancy" "$OUT/ncu.txt" | cut -c1-110 | head -40
 fi
 if has slamiter; then
   stage slamiter

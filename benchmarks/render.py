@@ -5,6 +5,7 @@
     python benchmarks/render.py --profile          # per-kernel CUDA times of one forward + backward
     python benchmarks/render.py --host             # host-side cost per render (a tiny scene)
     python benchmarks/render.py --timeline         # when each step of one render is issued and done (CUDA)
+    python benchmarks/render.py --ncu-run --sizes 3000000   # three forward + backward, nothing timed: for ncu
 
 Prints a table; --json PATH also writes the numbers.
 """
@@ -98,6 +99,16 @@ def profile_case(n, width, height, feature_dim, device):
         ((out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()).backward()
         torch.cuda.synchronize()
     print(prof.key_averages().table(sort_by="cuda_time_total", row_limit=20))
+
+
+def ncu_run(n, width, height, device, iterations: int = 3):
+    """Forward + backward `iterations` times and nothing else, for a profiler that replays kernels (ncu
+    with --launch-skip picks one iteration's compositing kernels)."""
+    params, view, K, cot = make_case(n, width, height, 0, device)
+    for _ in range(iterations):
+        out = wsplat.render(params["means"], params["opacities"], params["colors"], view, K, width, height, radii=params["radii"])
+        ((out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()).backward()
+    torch.cuda.synchronize(device)
 
 
 def host_overhead(device, iterations: int = 200):
@@ -205,6 +216,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--host", action="store_true", help="measure the host-side cost per render instead")
     parser.add_argument("--timeline", action="store_true", help="print when each step of one render is issued and done")
+    parser.add_argument("--ncu-run", action="store_true",
+                        help="only run three forward + backward passes of the last size (to run under ncu)")
     parser.add_argument("--batched-forward-channels", type=int, default=None,
                         help="override rasterize.MAX_BATCHED_FORWARD_CHANNELS (widest render using the batched forward)")
     args = parser.parse_args(argv)
@@ -225,6 +238,9 @@ def main(argv=None) -> int:
         rasterize.MAX_BATCHED_FORWARD_CHANNELS = args.batched_forward_channels
     if args.profile:
         profile_case(sizes[-1], width, height, 0, device)
+        return 0
+    if args.ncu_run:
+        ncu_run(sizes[-1], width, height, device)
         return 0
     name = torch.cuda.get_device_name(device) if cuda else "CPU"
     print(f"wsplat.render room scene, {width} x {height}, {name}, median of {args.repeats} after {args.warmup} warm-up")

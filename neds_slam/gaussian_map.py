@@ -24,6 +24,7 @@ from typing import Mapping
 import torch
 
 from neds_slam import run_folder
+from neds_slam.fused import adam_rows_step
 
 TRAINABLE = ("means", "log_radii", "opacity_logits", "colors", "features")
 _FORMAT_VERSION = 1
@@ -204,25 +205,18 @@ class GaussianMap:
         n = self._num
         if n == 0:
             return
-        beta1, beta2 = betas
         step = self._store["adam_step"][:n]
-        step += 1.0
-        bias1 = 1.0 - torch.pow(beta1, step)
-        bias2_sqrt = torch.sqrt(1.0 - torch.pow(beta2, step))
         for name in self.param_names:
             grad, lr = grads.get(name), float(lrs.get(name, 0.0))
             if grad is None or lr == 0.0:
                 continue
             if grad.shape != self._store[name][:n].shape:
                 raise ValueError(f"grads[{name!r}]: expected shape {list(self._store[name][:n].shape)}, got {list(grad.shape)}")
-            param, m, v = self._store[name][:n], self._store[f"exp_avg/{name}"][:n], self._store[f"exp_avg_sq/{name}"][:n]
-            m.mul_(beta1).add_(grad, alpha=1.0 - beta1)
-            v.mul_(beta2).addcmul_(grad, grad, value=1.0 - beta2)
-            shape = (n,) + (1,) * (param.dim() - 1)
-            denom = (v.sqrt() / bias2_sqrt.view(shape)).add_(eps)
-            param.addcdiv_(m / bias1.view(shape), denom, value=-lr)
-            if name == "colors":
-                param.clamp_(0.0, 1.0)
+            # One kernel per quantity (neds_slam.fused): the torch form was ~12 small operations each.
+            adam_rows_step(self._store[name][:n], self._store[f"exp_avg/{name}"][:n], self._store[f"exp_avg_sq/{name}"][:n],
+                           step, grad.contiguous(), lr=lr, betas=betas, eps=eps,
+                           clamp=(0.0, 1.0) if name == "colors" else None)
+        step += 1.0
 
     # ------------------------------------------------------------------------------------- add/remove
     def _reserve(self, rows: int) -> None:

@@ -14,7 +14,7 @@ import torch
 import wsplat
 from neds_slam.configs import TrackingConfig
 from neds_slam.gaussian_map import RenderTensors
-from neds_slam.losses import tracking_loss
+from neds_slam.fused import fused_tracking_loss
 from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
                              rotation_angle_deg)
 
@@ -76,9 +76,9 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         camera_from_world = pose_from_quat_translation(quat, trans)
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
-        loss = tracking_loss(out.color, out.depth, out.alpha, color, depth,
-                             silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
-                             depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
+        loss = fused_tracking_loss(out.color, out.depth, out.alpha, color, depth,
+                                   silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
+                                   depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
         with torch.no_grad():
             improved = torch.isfinite(loss) & (loss < best_loss)
             best_loss = torch.where(improved, loss.detach(), best_loss)

@@ -13,8 +13,9 @@ if _wp.config.log_level < _wp.LOG_WARNING:
     _wp.config.log_level = _wp.LOG_WARNING
 _wp.init()
 
+from . import launcher  # noqa: E402  (fast kernel launches, for code that adds its own kernels)
 from .render import render  # noqa: E402
 from .types import RenderOutput  # noqa: E402
 
-__all__ = ["render", "RenderOutput"]
+__all__ = ["render", "RenderOutput", "launcher"]
 __version__ = "0.1.0"

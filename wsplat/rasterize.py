@@ -9,7 +9,6 @@ The only host read is the intersection count that sizes the sort buffers.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -18,6 +17,7 @@ from dataclasses import dataclass
 import torch
 import warp as wp
 
+from . import launcher
 from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_counts
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
@@ -27,11 +27,6 @@ from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_
                                     gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward
-
-try:  # Warp's array descriptor, which wp.from_torch(return_ctype=True) builds; absent in another layout
-    from warp._src.types import array_t as _array_t
-except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch serves instead
-    _array_t = None
 
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
@@ -183,50 +178,30 @@ class SceneGradients:
     camera_from_world: torch.Tensor
 
 
-_WARP_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32}
-_layouts: dict = {}
+_WARP_SCALARS = launcher.WARP_SCALARS
+_view = launcher.array_view
 
 
-def _layout(dtype) -> tuple:
-    """(bytes per scalar, trailing shape, its contiguous strides, torch scalar type) of a Warp dtype."""
-    layout = _layouts.get(dtype)
-    if layout is None:
-        scalar = dtype._type_
-        inner = tuple(getattr(dtype, "_shape_", ()))
-        inner_strides = tuple(math.prod(inner[i + 1:]) for i in range(len(inner)))
-        # Only float32- and int32-based dtypes take the fast path; any other goes to wp.from_torch.
-        torch_dtype = {ctypes.c_float: torch.float32, ctypes.c_int32: torch.int32}.get(scalar)
-        layout = _layouts[dtype] = (ctypes.sizeof(scalar), inner, inner_strides, torch_dtype)
-    return layout
+class _SortBuffer:
+    """What wp.utils.radix_sort_pairs reads of its arrays (device, dtype, size, contiguity, address), for a
+    contiguous int32 or float32 torch tensor: a wp.from_torch array costs ~25 us to make, four a render."""
+
+    __slots__ = ("device", "dtype", "size", "ptr", "_tensor")
+    is_contiguous = True
+
+    def __init__(self, t: torch.Tensor, device):
+        if not t.is_contiguous() or t.dtype not in _WARP_SCALARS:
+            raise ValueError(f"sort buffers are contiguous int32 or float32 tensors, got {t.dtype} {tuple(t.stride())}")
+        self.device = device
+        self.dtype = _WARP_SCALARS[t.dtype]
+        self.size = t.numel()
+        self.ptr = t.data_ptr()
+        self._tensor = t
 
 
-def _view(t: torch.Tensor, dtype=None):
-    """Zero-copy kernel-argument view of a torch tensor: a bare array descriptor, the cheapest thing
-    wp.launch takes (a render passes ~50 of them, and on a GPU machine their host time counts).
-
-    Builds the descriptor directly, as wp.from_torch(return_ctype=True, requires_grad=False) does, for
-    the cases this module passes (float32 or int32 tensors whose trailing dims are the dtype's, laid out
-    contiguously); anything else goes through wp.from_torch, which also gives its error messages."""
-    if dtype is None:
-        dtype = _WARP_SCALARS.get(t.dtype)
-    if _array_t is not None and dtype is not None:
-        scalar_bytes, inner, inner_strides, torch_dtype = _layout(dtype)
-        shape = t.shape
-        stride = t.stride()
-        outer = len(shape) - len(inner)
-        if t.dtype == torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
-            if outer == 0:
-                descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
-            else:
-                descriptor = _array_t(t.data_ptr(), 0, outer, shape[:outer], [x * scalar_bytes for x in stride[:outer]])
-            descriptor._ref = t  # keeps the memory alive as long as the descriptor
-            return descriptor
-    return wp.from_torch(t, dtype=dtype, requires_grad=False, return_ctype=True)
-
-
-def _array(t: torch.Tensor, dtype=None) -> wp.array:
-    """Zero-copy wp.array view of a torch tensor, for the wp.utils functions that need one."""
-    return wp.from_torch(t, dtype=dtype, requires_grad=False)
+def _radix_sort_pairs(keys: torch.Tensor, values: torch.Tensor, count: int, device, end_bit: int | None = None) -> None:
+    """Sorts keys[:count] and values[:count] by key in place on the current stream (both hold 2 * count)."""
+    wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)
 
 
 def _empty(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
@@ -261,7 +236,7 @@ class Rasterization:
         self.device = scene.means.device
         self.tape = wp.Tape()
         self._channel_type = channel_vector(scene.num_channels)
-        self._wp_device = wp.device_from_torch(self.device)
+        self._wp_device = launcher.warp_device(self.device)
         self._views: dict = {}
         self.num_intersections = 0
 
@@ -293,7 +268,11 @@ class Rasterization:
         self.radii_px = _empty(dev, cn, dtype=torch.int32)
         self.tile_counts = _empty(dev, cn, dtype=torch.int32)
         # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
-        self.ranges = _zeros(dev, s.num_cameras * s.tiles_per_camera + 1, 2, dtype=torch.int32)
+        # The ranges and the visibility share one zero-filled block (zero bits are 0.0 too): one fill.
+        range_rows = s.num_cameras * s.tiles_per_camera + 1
+        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
+        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
+        visibility = zeroed[2 * range_rows:].view(torch.float32)
         # Empty until binning finds intersections (a scene that reaches nothing composites empty lists).
         self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
         self.records = _empty(dev, 0, 8)
@@ -303,7 +282,7 @@ class Rasterization:
             channels=_empty(dev, pixels, s.num_channels),
             depth=_empty(dev, pixels),
             alpha=_empty(dev, pixels),
-            visibility=_zeros(dev, cn),
+            visibility=visibility,
             radii_px=self.radii_px,
         )
         self.final_transmittance = _empty(dev, pixels)
@@ -342,33 +321,35 @@ class Rasterization:
         # The radix sort needs room for twice the count in keys and values.
         self.sort_depths = _empty(self.device, 2 * cn)
         self.sort_ids = _empty(self.device, 2 * cn, dtype=torch.int32)
-        wp.launch(
+        launcher.launch(
             project_gaussians,
-            dim=(s.num_cameras, s.num_gaussians),
-            inputs=[
+            (s.num_cameras, s.num_gaussians),
+            [
                 v["means"], v["radii"], v["scales"], v["quats"], v["opacities"],
                 self._view(s.channels), v["camera_from_world"], v["intrinsics"],
                 s.num_gaussians, int(s.isotropic), s.width, s.height, s.near, s.far,
             ],
-            outputs=[
+            [
                 self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
                 self._view(self.depths), self._view(self.radii_px), self._view(self.tile_counts),
                 self._view(self.sort_depths), self._view(self.sort_ids),
             ],
-            device=self._wp_device,
-            record_tape=False,
+            self._wp_device,
         )
 
     def _bin_and_sort(self) -> None:
         s = self.scene
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
-        wp.utils.radix_sort_pairs(_array(self.sort_depths), _array(self.sort_ids), cn)
+        _radix_sort_pairs(self.sort_depths, self.sort_ids, cn, self._wp_device)
         depth_order = self._view(self.sort_ids[:cn])
         sorted_counts = _empty(dev, cn, dtype=torch.int32)
         offsets = _empty(dev, cn, dtype=torch.int32)
-        wp.launch(gather_tile_counts, dim=cn, inputs=[depth_order, self._view(self.tile_counts)],
-                  outputs=[self._view(sorted_counts)], device=self._wp_device, record_tape=False)
+        launcher.launch(gather_tile_counts, (cn,), [depth_order, self._view(self.tile_counts)],
+                        [self._view(sorted_counts)], self._wp_device)
+        # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).
+        # Issued before the host read below, so the GPU scans while the host waits.
+        torch.cumsum(sorted_counts, 0, dtype=torch.int32, out=offsets)
         # The one host read of a render: the intersection count that sizes the sort buffers, summed in
         # int64 so that an overflowing int32 scan is caught rather than wrapped.
         total = int(self.tile_counts.sum(dtype=torch.int64).item())
@@ -378,43 +359,39 @@ class Rasterization:
         self.num_intersections = total
         if total == 0:
             return
-        # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).
-        torch.cumsum(sorted_counts, 0, dtype=torch.int32, out=offsets)
         keys = _empty(dev, 2 * total, dtype=torch.int32)
         values = _empty(dev, 2 * total, dtype=torch.int32)
-        wp.launch(
+        launcher.launch(
             emit_intersections,
-            dim=cn,
-            inputs=[depth_order, self._view(offsets), self._view(self.means2d, dtype=wp.vec2),
+            (cn,),
+            [depth_order, self._view(offsets), self._view(self.means2d, dtype=wp.vec2),
                     self._view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians,
                     s.width, s.height, s.tiles_x, s.tiles_per_camera, s.num_cameras * s.tiles_per_camera],
-            outputs=[self._view(keys), self._view(values)],
-            device=self._wp_device,
-            record_tape=False,
+            [self._view(keys), self._view(values)],
+            self._wp_device,
         )
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera).bit_length())  # spare key included
-        wp.utils.radix_sort_pairs(_array(keys), _array(values), total, 0, key_bits)
+        _radix_sort_pairs(keys, values, total, self._wp_device, key_bits)
         self.sorted_ids = values[:total]
         if self._variant() in BATCHED_VARIANTS:
             self._gather_records(keys, total)  # finds the tile ranges too
         else:
-            wp.launch(find_tile_ranges, dim=total, inputs=[self._view(keys), total],
-                      outputs=[self._view(self.ranges)], device=self._wp_device, record_tape=False)
+            launcher.launch(find_tile_ranges, (total,), [self._view(keys), total], [self._view(self.ranges)],
+                            self._wp_device)
 
     def _gather_records(self, sorted_keys: torch.Tensor, total: int) -> None:
         s = self.scene
         self.records = _empty(self.device, total, 8)
         self.record_channels = _empty(self.device, total, s.num_channels)
-        wp.launch(
+        launcher.launch(
             gather_splat_records_kernel(s.num_channels),
-            dim=total,
-            inputs=[self._view(sorted_keys), self._view(self.sorted_ids), self._view(self.means2d, wp.vec2),
+            (total,),
+            [self._view(sorted_keys), self._view(self.sorted_ids), self._view(self.means2d, wp.vec2),
                     self._view(self.conics, wp.vec3), self._view(self.depths), self.views["opacities"],
                     self.views["channels"], s.num_gaussians, total],
-            outputs=[self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type),
-                     self._view(self.ranges)],
-            device=self._wp_device,
-            record_tape=False,
+            [self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type),
+             self._view(self.ranges)],
+            self._wp_device,
         )
 
     def _geometry_views(self) -> list:
@@ -433,8 +410,8 @@ class Rasterization:
         s = self.scene
         cuda = self.device.type == "cuda"
         blocks = s.num_cameras * s.tiles_per_camera * (1 if cuda else PIXELS_PER_TILE)
-        wp.launch_tiled(kernel, dim=(blocks,), inputs=inputs, outputs=outputs,
-                        block_dim=PIXELS_PER_TILE if cuda else 1, device=self._wp_device, record_tape=False)
+        launcher.launch(kernel, (blocks,), inputs, outputs, self._wp_device, block_dim=PIXELS_PER_TILE if cuda else 1,
+                        tiled=True)
 
     def _batch_size(self) -> int:
         """Records per shared-memory batch: a block's worth, or fewer when records are wide."""
@@ -469,9 +446,8 @@ class Rasterization:
         outputs = [outputs_of_part(part) for part in range(parts)]  # views made here, not on the workers
 
         def launch(part: int) -> None:
-            wp.launch(kernel, dim=((tiles - part + parts - 1) // parts, PIXELS_PER_TILE),
-                      inputs=[*inputs, part, parts], outputs=outputs[part], device=self._wp_device,
-                      record_tape=False)
+            launcher.launch(kernel, ((tiles - part + parts - 1) // parts, PIXELS_PER_TILE), [*inputs, part, parts],
+                            outputs[part], self._wp_device, slot=part)
 
         run_in_parts(kernel, self._wp_device, parts, launch)
 
@@ -564,21 +540,21 @@ class Rasterization:
             return
         block = CUDA_REDUCTION_BLOCK if dev.type == "cuda" else 1
         v = self.views
-        wp.launch_tiled(
+        launcher.launch(
             project_gaussians_backward,
-            dim=(s.num_cameras, (n + block - 1) // block),
-            inputs=[
+            (s.num_cameras, (n + block - 1) // block),
+            [
                 v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],
                 self._view(self.tile_counts), self._view(self.conics, dtype=wp.vec3),
                 self._view(self.adj_means2d, dtype=wp.vec2), self._view(self.adj_conics, dtype=wp.vec3),
                 self._view(self.adj_depths), n, int(s.isotropic), s.width, s.height,
             ],
-            outputs=[
+            [
                 self._view(grads.means, dtype=wp.vec3), self._optional(grads.radii, grads.means, 1, wp.float32),
                 self._optional(grads.scales, grads.means, 3, wp.vec3), self._optional(grads.quats, grads.means, 4, wp.vec4),
                 self._view(grads.camera_from_world, dtype=wp.mat44),
             ],
+            self._wp_device,
             block_dim=block,
-            device=self._wp_device,
-            record_tape=False,
+            tiled=True,
         )

@@ -9,6 +9,38 @@ from .types import RenderOutput
 from .validation import check_batched, check_image_size, check_intrinsics, check_same_device, check_tensor
 
 
+_INTRINSICS_CACHE_SIZE = 8
+_intrinsics_cache: dict[int, tuple[torch.Tensor, int, torch.Tensor]] = {}
+_zero_backgrounds: dict[tuple[str, int], torch.Tensor] = {}
+
+
+def _packed_intrinsics(K_given: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
+    """[C, 4] (fx, fy, cx, cy) of K ([C, 3, 3], built from the caller's K_given), remembered per K_given
+    tensor while it is unchanged: a SLAM loop passes one K thousands of times, and packing it costs nine
+    small device operations per render. The entry holds K_given, so its id is not reused while cached,
+    and its version counter tells an in-place change apart."""
+    entry = _intrinsics_cache.get(id(K_given))
+    if entry is not None and entry[0] is K_given and entry[1] == K_given._version and entry[2].shape[0] == K.shape[0]:
+        return entry[2]
+    intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1).contiguous()
+    if len(_intrinsics_cache) >= _INTRINSICS_CACHE_SIZE:
+        _intrinsics_cache.pop(next(iter(_intrinsics_cache)))
+    _intrinsics_cache[id(K_given)] = (K_given, K_given._version, intrinsics)
+    return intrinsics
+
+
+def _full_background(background: torch.Tensor | None, num_channels: int, device: torch.device) -> torch.Tensor:
+    """[num_channels] values behind the splats: `background` for the colours (black when None), zero for
+    the features. The all-zero one is made once per device and width (the renderer only reads it)."""
+    key = (str(device), num_channels)
+    zeros = _zero_backgrounds.get(key)
+    if zeros is None:
+        zeros = _zero_backgrounds[key] = torch.zeros(num_channels, dtype=torch.float32, device=device)
+    if background is None:
+        return zeros
+    return torch.cat([background, zeros[3:]])
+
+
 def render(
     means: torch.Tensor,
     opacities: torch.Tensor,
@@ -62,6 +94,7 @@ def render(
     opacities = check_tensor("opacities", opacities, (n,))
     colors = check_tensor("colors", colors, (n, 3))
     camera_from_world, batched = check_batched("camera_from_world", camera_from_world, (4, 4))
+    K_given = K
     K, k_batched = check_batched("K", K, (3, 3))
     num_cameras = camera_from_world.shape[0]
     if K.shape[0] != num_cameras:
@@ -93,10 +126,8 @@ def render(
 
     channels = colors if features is None else torch.cat([colors, features], dim=1)
     num_channels = channels.shape[1]
-    full_background = torch.zeros(num_channels, dtype=torch.float32, device=device)
-    if background is not None:
-        full_background = torch.cat([background, full_background[3:]])
-    intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1)
+    full_background = _full_background(background, num_channels, device)
+    intrinsics = _packed_intrinsics(K_given, K)
 
     def contiguous(t):
         return None if t is None else t.contiguous()

@@ -2,36 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
-
 import torch
-import warp as wp
 
+from .launcher import warp_on_torch_stream
 from .rasterize import Images, Rasterization, Scene
-
-
-_warp_streams: dict[tuple[int, int], wp.Stream] = {}
-"""Warp's wrapper of each torch stream seen, made once: wrapping registers the stream with Warp's runtime
-(and unregistering happens when the wrapper is collected), a cost paid twice per render otherwise."""
-
-
-def _warp_stream(device: torch.device) -> wp.Stream:
-    torch_stream = torch.cuda.current_stream(device)
-    key = (torch_stream.device_index, torch_stream.cuda_stream)
-    stream = _warp_streams.get(key)
-    if stream is None:
-        stream = _warp_streams[key] = wp.stream_from_torch(torch_stream)  # keeps torch_stream alive
-    return stream
-
-
-@contextlib.contextmanager
-def warp_on_torch_stream(device: torch.device):
-    """Runs Warp launches on torch's current stream of `device`, so no extra synchronisation is needed."""
-    if device.type != "cuda":
-        yield
-        return
-    with wp.ScopedStream(_warp_stream(device), sync_enter=False, sync_exit=False):
-        yield
 
 
 class RenderFunction(torch.autograd.Function):

@@ -1,0 +1,97 @@
+"""neds_slam.fused: the one-kernel tracking loss and per-row Adam equal their torch forms."""
+
+import pytest
+import torch
+
+from neds_slam.fused import adam_rows_step, fused_tracking_loss
+from neds_slam.losses import tracking_loss
+
+
+def _frame(device, seed: int, height: int = 23, width: int = 31):
+    g = torch.Generator().manual_seed(seed)
+    rendered = dict(rendered_color=torch.rand(height, width, 3, generator=g),
+                    rendered_depth=torch.rand(height, width, generator=g) * 4,
+                    rendered_alpha=torch.rand(height, width, generator=g))
+    color = torch.rand(height, width, 3, generator=g)
+    depth = torch.rand(height, width, generator=g) * 4
+    depth[depth < 1.0] = 0.0  # invalid pixels
+    rendered = {k: v.to(device).requires_grad_(True) for k, v in rendered.items()}
+    return rendered, color.to(device), depth.to(device)
+
+
+@pytest.mark.parametrize("normalise_depth", [False, True])
+def test_tracking_loss_value_and_gradients_match_torch(device, normalise_depth):
+    """Same loss and same gradients (under a non-unit upstream gradient) as losses.tracking_loss."""
+    rendered, color, depth = _frame(device, seed=3)
+    options = dict(silhouette_threshold=0.4, color_weight=0.5, depth_weight=1.3, normalise_depth=normalise_depth)
+    names = list(rendered)
+    reference = tracking_loss(*rendered.values(), color, depth, **options)
+    ref_grads = torch.autograd.grad(2.5 * reference, [rendered[n] for n in names], allow_unused=True)
+    fused = fused_tracking_loss(*rendered.values(), color, depth, **options)
+    grads = torch.autograd.grad(2.5 * fused, [rendered[n] for n in names], allow_unused=True)
+    torch.testing.assert_close(fused, reference, rtol=1e-5, atol=1e-3)
+    for name, got, want in zip(names, grads, ref_grads):
+        if want is None:  # the silhouette only through the depth normalisation
+            assert got is None or torch.all(got == 0), name
+        else:
+            torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6, msg=name)
+    assert fused.item() > 0
+
+
+def test_tracking_loss_masks_non_finite_pixels(device):
+    """A NaN rendered outside the mask (no measured depth) does not reach the loss or the gradient."""
+    rendered, color, depth = _frame(device, seed=4)
+    with torch.no_grad():
+        depth[0, 0] = 0.0
+        rendered["rendered_color"][0, 0, 1] = float("nan")
+    loss = fused_tracking_loss(*rendered.values(), color, depth, silhouette_threshold=0.0, color_weight=1.0, depth_weight=1.0)
+    loss.backward()
+    assert torch.isfinite(loss) and torch.isfinite(rendered["rendered_color"].grad).all()
+
+
+def test_tracking_loss_shape_errors_name_the_argument(device):
+    """A mis-shaped input is refused with its name."""
+    rendered, color, depth = _frame(device, seed=5)
+    with pytest.raises(ValueError, match="color"):
+        fused_tracking_loss(*rendered.values(), color[:, :-1], depth, silhouette_threshold=0.5, color_weight=1.0,
+                            depth_weight=1.0)
+
+
+def _reference_adam(param, m, v, step, grad, lr, betas, eps, clamp):
+    beta1, beta2 = betas
+    t = (step + 1.0).view(-1, *([1] * (param.dim() - 1)))
+    m = beta1 * m + (1 - beta1) * grad
+    v = beta2 * v + (1 - beta2) * grad * grad
+    p = param - lr * (m / (1 - beta1 ** t)) / (v.sqrt() / (1 - beta2 ** t).sqrt() + eps)
+    return (p.clamp(*clamp) if clamp else p), m, v
+
+
+@pytest.mark.parametrize("width, clamp", [(None, None), (3, (0.0, 1.0))])
+def test_adam_rows_step_matches_formula(device, width, clamp):
+    """Per-row step counts, both moments and the optional clamp, three steps in a row, as the formula."""
+    g = torch.Generator().manual_seed(7)
+    shape = (9,) if width is None else (9, width)
+    param = torch.rand(shape, generator=g).to(device)
+    m, v = torch.zeros_like(param), torch.zeros_like(param)
+    step = torch.tensor([0.0, 1, 2, 5, 0, 0, 3, 9, 1], device=device)
+    want = (param.clone(), m.clone(), v.clone())
+    for _ in range(3):
+        grad = torch.randn(shape, generator=g).to(device)
+        want = _reference_adam(*want, step, grad, 0.05, (0.9, 0.999), 1e-15, clamp)
+        adam_rows_step(param, m, v, step, grad, lr=0.05, betas=(0.9, 0.999), eps=1e-15, clamp=clamp)
+        step += 1
+    for got, expected in zip((param, m, v), want):
+        torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-6)
+    if clamp:
+        assert param.min() >= 0 and param.max() <= 1
+
+
+def test_adam_rows_step_refuses_mismatched_shapes(device):
+    """Moments, gradient and step counts must match the parameter's rows."""
+    param = torch.zeros(4, 3, device=device)
+    with pytest.raises(ValueError, match="grad"):
+        adam_rows_step(param, torch.zeros_like(param), torch.zeros_like(param), torch.zeros(4, device=device),
+                       torch.zeros(4, 2, device=device), lr=0.1, betas=(0.9, 0.999), eps=1e-8)
+    with pytest.raises(ValueError, match="step"):
+        adam_rows_step(param, torch.zeros_like(param), torch.zeros_like(param), torch.zeros(3, device=device),
+                       torch.zeros_like(param), lr=0.1, betas=(0.9, 0.999), eps=1e-8)

@@ -1,0 +1,94 @@
+"""wsplat.launcher: replayed launches compute what wp.launch does, refuse mis-shaped arrays, keep nothing alive."""
+
+import gc
+import weakref
+
+import pytest
+import torch
+import warp as wp
+
+from wsplat import launcher
+
+
+@wp.kernel(enable_backward=False)
+def scaled_rows(x: wp.array(dtype=wp.vec3), scale: float, offset: int, out: wp.array(dtype=float)):
+    i = wp.tid()
+    v = x[i]
+    out[i] = scale * (v[0] + 2.0 * v[1] + 3.0 * v[2]) + float(offset)
+
+
+@wp.kernel(enable_backward=False)
+def block_sums(x: wp.array(dtype=float), out: wp.array(dtype=float)):
+    block, lane = wp.tid()
+    value = x[block * wp.block_dim() + lane]
+    total = wp.tile_sum(wp.tile(value))
+    if lane == 0:
+        out[block] = wp.tile_extract(total, 0)
+
+
+def _expected(x, scale, offset):
+    return scale * (x[:, 0] + 2 * x[:, 1] + 3 * x[:, 2]) + offset
+
+
+def test_replays_match_fresh_arguments(device):
+    """Each replay uses its own buffers, sizes and scalars: results equal the formula every time."""
+    wp_device = launcher.warp_device(device)
+    view = launcher.array_view
+    for n, scale, offset in ((5, 1.0, 0), (17, -2.5, 3), (1, 0.5, -7)):
+        x = torch.randn(n, 3, device=device)
+        out = torch.full((n,), float("nan"), device=device)
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(scaled_rows, (n,), [view(x, wp.vec3), scale, offset], [view(out)], wp_device)
+        torch.testing.assert_close(out, _expected(x, scale, offset))
+
+
+def test_tiled_replay_sums_blocks(device):
+    """A tiled launch (block dimension appended) replays with a new grid size."""
+    block = 32 if device.type == "cuda" else 1
+    for blocks in (3, 5):
+        x = torch.randn(blocks * block, device=device)
+        out = torch.full((blocks,), float("nan"), device=device)
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(block_sums, (blocks,), [launcher.array_view(x)], [launcher.array_view(out)],
+                            launcher.warp_device(device), block_dim=block, tiled=True)
+        torch.testing.assert_close(out, x.view(blocks, block).sum(1), rtol=1e-5, atol=1e-5)
+
+
+def test_wrong_dimensionality_is_refused():
+    """A 2-d descriptor for a 1-d argument is an error naming the argument, not an out-of-bounds read."""
+    cpu = launcher.warp_device(torch.device("cpu"))
+    x = torch.randn(4, 3)
+    out = torch.zeros(2, 2)
+    with pytest.raises(ValueError, match="'out' expects a 1-d array"):
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu)
+    with pytest.raises(ValueError, match="expected 4 arguments"):
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0], [launcher.array_view(out)], cpu)
+
+
+def test_launch_keeps_no_buffer_alive():
+    """After a launch the recorded command holds no reference to the arguments' tensors."""
+    cpu = launcher.warp_device(torch.device("cpu"))
+    x = torch.randn(8, 3)
+    out = torch.zeros(8)
+    launcher.launch(scaled_rows, (8,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu)
+    x2, out2 = torch.randn(8, 3), torch.zeros(8)
+    alive = weakref.ref(out2)
+    launcher.launch(scaled_rows, (8,), [launcher.array_view(x2, wp.vec3), 1.0, 0], [launcher.array_view(out2)], cpu)
+    torch.testing.assert_close(out2, _expected(x2, 1.0, 0))
+    del x2, out2
+    gc.collect()
+    assert alive() is None
+
+
+def test_warp_arrays_and_empty_grids():
+    """A wp.array argument on a replay is packed as wp.launch would; an empty grid launches nothing."""
+    cpu = launcher.warp_device(torch.device("cpu"))
+    x = torch.randn(6, 3)
+    out = torch.zeros(6)
+    launcher.launch(scaled_rows, (6,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu)
+    out_wp = wp.zeros(6, dtype=float, device="cpu")
+    launcher.launch(scaled_rows, (6,), [wp.from_torch(x, dtype=wp.vec3), 2.0, 1], [out_wp], cpu)
+    torch.testing.assert_close(wp.to_torch(out_wp), _expected(x, 2.0, 1))
+    untouched = torch.full((6,), 5.0)
+    launcher.launch(scaled_rows, (0,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(untouched)], cpu)
+    assert torch.all(untouched == 5.0)

@@ -1,0 +1,192 @@
+"""Kernel launches at a fraction of wp.launch's host cost: argument views and replayed launch commands.
+
+wsplat's render and neds_slam's fused steps launch small kernels thousands of times per second, so each
+microsecond of Python per launch shows on a GPU machine. Two tools, public for code built on wsplat:
+`array_view` (a torch tensor as a kernel argument, zero-copy) and `launch` (a recorded launch replayed).
+
+wp.launch checks and packs every argument on each call (~50-80 us of Python for a render's kernels with
+20 arguments). A render launches the same few kernels every time with new buffers, so each (kernel,
+device, block width, slot) keeps one recorded wp.Launch, and a call only swaps in the new argument
+descriptors and dimensions. The first call of a key goes through wp.launch(record_cmd=True), which
+checks the arguments as usual. Later calls set array descriptors (array_view's) and Python ints and
+floats straight into the command without checks, so they must come in the kernel's order and types;
+anything else (a wp.array, say) is packed and checked as wp.launch would.
+
+Launches on CPU threads that run at once must use different slots: a slot's command is filled and then
+launched, so two threads sharing one would race. After its launch a command lets go of the array
+descriptors (each keeps its torch tensor alive), so no render's buffers outlive the render.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+
+import torch
+import warp as wp
+
+try:  # Warp's array descriptor, which wp.from_torch(return_ctype=True) builds; absent in another layout
+    from warp._src.types import array_t as _array_t
+except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch serves instead
+    _array_t = None
+
+_commands: dict = {}
+
+WARP_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32}
+_layouts: dict = {}
+
+
+def _layout(dtype) -> tuple:
+    """(bytes per scalar, trailing shape, its contiguous strides, torch scalar type) of a Warp dtype."""
+    layout = _layouts.get(dtype)
+    if layout is None:
+        scalar = dtype._type_
+        inner = tuple(getattr(dtype, "_shape_", ()))
+        inner_strides = tuple(math.prod(inner[i + 1:]) for i in range(len(inner)))
+        # Only float32- and int32-based dtypes take the fast path; any other goes to wp.from_torch.
+        torch_dtype = {ctypes.c_float: torch.float32, ctypes.c_int32: torch.int32}.get(scalar)
+        layout = _layouts[dtype] = (ctypes.sizeof(scalar), inner, inner_strides, torch_dtype)
+    return layout
+
+
+def array_view(t: torch.Tensor, dtype=None):
+    """Zero-copy kernel-argument view of a torch tensor: a bare Warp array descriptor, the cheapest thing
+    a launch takes (a render passes ~50 of them, and on a GPU machine their host time counts).
+
+    Args:
+        t: the tensor; its memory is shared, not copied, and kept alive as long as the descriptor.
+        dtype: the kernel argument's Warp dtype (wp.vec3 for an [N, 3] float32 tensor viewed as
+            wp.array(dtype=wp.vec3), ...); None takes the tensor's scalar type.
+
+    Builds the descriptor directly, as wp.from_torch(return_ctype=True, requires_grad=False) does, for
+    float32 or int32 tensors whose trailing dims are the dtype's and laid out contiguously (outer dims may
+    be strided); anything else goes through wp.from_torch, which also gives its error messages."""
+    if dtype is None:
+        dtype = WARP_SCALARS.get(t.dtype)
+    if _array_t is not None and dtype is not None:
+        scalar_bytes, inner, inner_strides, torch_dtype = _layout(dtype)
+        shape = t.shape
+        stride = t.stride()
+        outer = len(shape) - len(inner)
+        if t.dtype == torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
+            if outer == 0:
+                descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
+            else:
+                descriptor = _array_t(t.data_ptr(), 0, outer, shape[:outer], [x * scalar_bytes for x in stride[:outer]])
+            descriptor._ref = t  # keeps the memory alive as long as the descriptor
+            return descriptor
+    return wp.from_torch(t, dtype=dtype, requires_grad=False, return_ctype=True)
+
+
+def _key(kernel, device, block_dim: int, slot: int) -> tuple:
+    return (kernel, device.ordinal if device.is_cuda else -1, block_dim, slot)  # Warp devices are not hashable
+
+
+def _array_dims(kernel) -> list:
+    """Each argument's array dimensionality (None for a non-array)."""
+    return [getattr(a.type, "ndim", None) if wp.types.is_array(a.type) else None for a in kernel.adj.args]
+
+
+def _check_dims(kernel, dims: list, args: list) -> None:
+    """Array descriptors pass into a launch unchecked, and one of the wrong dimensionality reads out of
+    bounds: refuse it with the argument's name instead."""
+    if len(args) != len(dims):
+        raise ValueError(f"{kernel.key}: expected {len(dims)} arguments, got {len(args)}")
+    for arg, ndim, value in zip(kernel.adj.args, dims, args):
+        if ndim is not None and isinstance(value, ctypes.Structure) and value.ndim != ndim:
+            raise ValueError(f"{kernel.key}: argument {arg.label!r} expects a {ndim}-d array, got a {value.ndim}-d one")
+
+
+def _set_args(command, args: list) -> None:
+    params = command.params
+    addresses = command.params_addr
+    for index, value in enumerate(args, start=1):  # params[0] is the launch bounds
+        if isinstance(value, ctypes.Structure):
+            params[index] = value
+            if addresses:  # CUDA takes an array of argument addresses
+                addresses[index] = ctypes.c_void_p(ctypes.addressof(value))
+        elif isinstance(value, (int, float)) and params[index] is not None:
+            params[index].__init__(value)
+        else:
+            command.set_param_at_index(index - 1, value)
+
+
+def _release_arrays(command) -> None:
+    params = command.params
+    for index in range(1, len(params)):
+        if isinstance(params[index], ctypes.Structure):
+            params[index] = None  # every argument is set again before the next launch
+
+
+def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim: int = 0, tiled: bool = False,
+           slot: int = 0) -> None:
+    """Runs kernel over `dim` (with a trailing block dimension when `tiled`, as wp.launch_tiled) on the
+    device's current stream.
+
+    Args:
+        kernel: a wp.Kernel.
+        dim: launch dimensions (without the block dimension when tiled).
+        inputs, outputs: the kernel's arguments in order: array descriptors, ints, floats.
+        device: a wp.Device.
+        block_dim: threads per block (0: Warp's default); required when tiled.
+        tiled: launch as wp.launch_tiled, the block index space extended by block_dim.
+        slot: distinct per CPU thread launching the same kernel concurrently.
+    """
+    full_dim = (*dim, block_dim) if tiled else tuple(dim)
+    if math.prod(full_dim) == 0:
+        return  # wp.launch does nothing for an empty grid either
+    key = _key(kernel, device, block_dim, slot)
+    args = [*inputs, *outputs]
+    entry = _commands.get(key)
+    if entry is None:
+        dims = _array_dims(kernel)
+        _check_dims(kernel, dims, args)
+        kwargs = dict(block_dim=block_dim) if block_dim else {}
+        command = wp.launch(kernel, dim=full_dim, inputs=inputs, outputs=outputs, device=device, record_tape=False,
+                            record_cmd=True, **kwargs)
+        _commands[key] = (command, dims)
+    else:
+        command, dims = entry
+        _check_dims(kernel, dims, args)
+        command.set_dim(full_dim)
+        _set_args(command, args)
+    try:
+        command.launch()
+    finally:
+        _release_arrays(command)
+
+
+_warp_streams: dict[tuple[int, int], wp.Stream] = {}
+"""Warp's wrapper of each torch stream seen, made once: wrapping registers the stream with Warp's runtime
+(and unregistering happens when the wrapper is collected), a cost paid twice per render otherwise."""
+
+
+def _warp_stream(device: torch.device) -> wp.Stream:
+    torch_stream = torch.cuda.current_stream(device)
+    key = (torch_stream.device_index, torch_stream.cuda_stream)
+    stream = _warp_streams.get(key)
+    if stream is None:
+        stream = _warp_streams[key] = wp.stream_from_torch(torch_stream)  # keeps torch_stream alive
+    return stream
+
+
+@contextlib.contextmanager
+def warp_on_torch_stream(device: torch.device):
+    """Runs Warp launches on torch's current stream of `device`, so no extra synchronisation is needed."""
+    if device.type != "cuda":
+        yield
+        return
+    with wp.ScopedStream(_warp_stream(device), sync_enter=False, sync_exit=False):
+        yield
+
+
+_warp_devices: dict[torch.device, object] = {}
+
+
+def warp_device(device: torch.device):
+    """The wp.Device of a torch device (looked up once per device)."""
+    found = _warp_devices.get(device)
+    if found is None:
+        found = _warp_devices[device] = wp.device_from_torch(device)
+    return found
