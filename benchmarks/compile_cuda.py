@@ -20,7 +20,8 @@ import wsplat  # noqa: F401  (initialises Warp quietly)
 from wsplat.kernels import binning, projection
 from wsplat.kernels.composite import composite_tiles_kernel
 from wsplat.kernels.composite_backward import composite_tiles_backward_kernel
-from wsplat.kernels.composite_batched import composite_tiles_batched_kernel, composite_tiles_warp_backward_kernel
+from wsplat.kernels.composite_batched import (composite_tiles_batched_kernel, composite_tiles_converged_kernel,
+                                              composite_tiles_warp_backward_kernel)
 from wsplat.kernels.splat_records import gather_splat_records_kernel
 
 PATTERNS = {
@@ -40,7 +41,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
-        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256),
+        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_converged_kernel(ch, 256),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed"), composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
         gather_splat_records_kernel(ch))]
     print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))

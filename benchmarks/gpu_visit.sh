@@ -56,12 +56,12 @@ if has profile; then
   done
 fi
 if has ncu; then
-  stage "ncu (compositing kernels, second of three iterations, N = ${NCU_N:-3000000})"
-  timeout 300 ncu --clock-control none -k regex:composite --launch-skip 2 --launch-count 2 \
+  stage "ncu (compositing and projection-backward kernels, second of three iterations, N = ${NCU_N:-3000000})"
+  timeout 300 ncu --clock-control none -k regex:"composite|project_gaussians_backward" --launch-skip 3 --launch-count 3 \
     --section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats \
     --section SchedulerStats --section InstructionStats --section MemoryWorkloadAnalysis \
     python benchmarks/render.py --ncu-run --sizes "${NCU_N:-3000000}" > "$OUT/ncu.txt" 2>&1
-  grep -E "composite_|Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|No Eligible|Warp Cycles Per Issued|Executed Ipc Active|Shared Memory Configuration Size|Theoretical Occupancy" "$OUT/ncu.txt" | cut -c1-110 | head -40
+  grep -E "composite_|project_gaussians_b|Duration|Compute \(SM\) Throughput|Memory Throughput|Registers Per|Achieved Occupancy|Issue Slots Busy|No Eligible|Warp Cycles Per Issued|Executed Ipc Active|Shared Memory Configuration Size|Theoretical Occupancy" "$OUT/ncu.txt" | cut -c1-110 | head -40
 fi
 if has slamiter; then
   stage slamiter

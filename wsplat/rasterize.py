@@ -22,7 +22,8 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
-from .kernels.composite_batched import composite_tiles_batched_kernel, composite_tiles_warp_backward_kernel
+from .kernels.composite_batched import (composite_tiles_batched_kernel, composite_tiles_converged_kernel,
+                                       composite_tiles_warp_backward_kernel)
 from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord,
                                     gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
@@ -33,9 +34,9 @@ CUDA_REDUCTION_BLOCK = 256
 
 COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE") or None
 """The compositing kernels, or None for each device's default ('warp' on CUDA, 'simple' on the CPU).
-'warp' (the fastest on an H200: docs/benchmarks.md): shared-memory batches of tile-ordered records
-(composite_batched.py), with a backward whose gradient atomics are summed over each 32-lane warp first;
-'warp_lane0': the same with the earlier warp reduction; 'simple': each thread reads Gaussians straight
+'warp': shared-memory batches of tile-ordered records (composite_batched.py), walked by converged warps,
+with a backward whose gradient atomics are summed over each 32-lane warp first; 'warp_v1' and
+'warp_lane0': earlier forms of it (BATCHED_VARIANTS), kept for comparison; 'simple': each thread reads Gaussians straight
 from global memory and adds its own gradients (composite.py, composite_backward.py). All compute the same
 images. On the CPU 'simple' is the default because it is the one that runs on several threads: Warp's CPU
 tile kernels share one static shared-memory arena, so two of them must never run at once."""
@@ -44,9 +45,30 @@ CPU_THREADS = max(1, int(os.environ.get("WSPLAT_CPU_THREADS") or min(os.cpu_coun
 """Threads that composite one CPU render together (Warp's CPU kernels run on one thread each): the tiles
 are dealt out to them, and each adds its gradients and visibility into its own buffer."""
 
-BATCHED_VARIANTS = {"warp": "transposed", "warp_lane0": "lane0"}
-"""The variants compositing from tile-ordered records, and the warp reduction of their backward
-(composite_batched.REDUCTIONS); 'warp_lane0' is the earlier reduction, kept for comparison."""
+@dataclass(frozen=True)
+class BatchedVariant:
+    """How a variant compositing from tile-ordered records runs (composite_batched.py).
+
+    Attributes:
+        converged_forward: the forward whose warps walk each batch together (composite_tiles_converged_kernel:
+            warp-reduced visibility, no per-pixel reads of it) instead of each pixel on its own.
+        reduction: the backward's warp sum, one of composite_batched.REDUCTIONS.
+        streamlined: the backward skips records no lane of a warp reaches with one vote, and divides by a
+            reciprocal (composite_tiles_warp_backward_kernel).
+    """
+
+    converged_forward: bool
+    reduction: str
+    streamlined: bool
+
+
+BATCHED_VARIANTS = {
+    "warp": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=True),
+    "warp_v1": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False),
+    "warp_lane0": BatchedVariant(converged_forward=False, reduction="lane0", streamlined=False),
+}
+"""The variants compositing from tile-ordered records. 'warp_v1' is the form timed at commit 043e515 (docs/
+benchmarks.md) and 'warp_lane0' the one before it, with five shuffles per gradient value."""
 
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
@@ -457,8 +479,10 @@ class Rasterization:
             self._view(images.channels, self._channel_type), self._view(images.depth), self._view(images.alpha),
             self._view(self.final_transmittance), self._view(self.last_index), self._view(images.visibility),
         ]
-        if self._variant() in BATCHED_VARIANTS and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
-            self._tiled_launch(composite_tiles_batched_kernel(s.num_channels, self._batch_size()),
+        variant = BATCHED_VARIANTS.get(self._variant())
+        if variant is not None and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
+            make_kernel = composite_tiles_converged_kernel if variant.converged_forward else composite_tiles_batched_kernel
+            self._tiled_launch(make_kernel(s.num_channels, self._batch_size()),
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
         # Parts past the first keep their own visibility (a max over parts after).
@@ -509,10 +533,10 @@ class Rasterization:
         pixel_adjoints = [self._view(self.final_transmittance), self._view(self.last_index),
                           self._view(adj_c, self._channel_type), self._view(adj_d), self._view(adj_a)]
         tiling = [s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera]
-        variant = self._variant()
-        if variant in BATCHED_VARIANTS:
-            kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), BATCHED_VARIANTS[variant],
-                                                          self.need_appearance)
+        variant = BATCHED_VARIANTS.get(self._variant())
+        if variant is not None:
+            kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
+                                                          self.need_appearance, variant.streamlined)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.

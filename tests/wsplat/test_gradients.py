@@ -54,7 +54,7 @@ def test_gradients_match_dense_autograd(device, isotropic, cameras, feature_dim,
         assert rel < 1e-3, f"{name}: relative error {rel:.2e}"
 
 
-@pytest.mark.parametrize("variant", ["simple", "warp", "warp_lane0"])
+@pytest.mark.parametrize("variant", ["simple", "warp", "warp_v1", "warp_lane0"])
 @pytest.mark.parametrize(("isotropic", "cameras", "feature_dim"), [(True, 1, 0), (False, 3, 3), (True, 3, 16)])
 def test_every_variant_matches_dense_autograd(device, monkeypatch, variant, isotropic, cameras, feature_dim):
     """Each compositing variant (whatever the device's default) against the dense reference's autograd."""
@@ -146,7 +146,7 @@ def test_gradients_flow_only_where_asked(device):
     assert scene.means.grad is None
 
 
-@pytest.mark.parametrize("variant", ["simple", "warp", "warp_lane0"])
+@pytest.mark.parametrize("variant", ["simple", "warp", "warp_v1", "warp_lane0"])
 @pytest.mark.parametrize("only", ["camera_from_world", "means"])
 def test_geometry_only_backward_matches_full(device, monkeypatch, variant, only):
     """With no opacity or colour requiring grad, the backward skips their reductions (tracking's case):

@@ -14,8 +14,8 @@ from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
 from .geometry import gaussian_alpha, quadratic_form, tile_pixel
 from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, SplatRecord
-from .warp_reduce import (atomic_max_nonnegative, fast_exp, transposed_sum_snippet, warp_any, warp_lane,
-                          warp_max_int, warp_sum)
+from .warp_reduce import (atomic_max_nonnegative, block_any, fast_exp, reciprocal, transposed_sum_snippet, warp_any, warp_lane,
+                          warp_max_int, warp_max_nonnegative, warp_sum)
 
 
 @wp.func
@@ -108,6 +108,98 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
 
 
 @functools.cache
+def composite_tiles_converged_kernel(num_channels: int, batch: int) -> wp.Kernel:
+    """Forward compositing as composite_tiles_batched_kernel, with every warp walking its batch converged.
+
+    Each lane takes every record of the batch (a saturated pixel through flags, not an early exit), so a
+    record's visibility is reduced over the warp (one integer max instruction) and added by one lane with
+    one atomic: no per-pixel read of the visibility buffer, and no per-pixel loads of the record's id
+    (the batch's ids sit in shared memory with the records). A warp stops when all its pixels are
+    saturated, the block when all its warps are."""
+    Channels = channel_vector(num_channels)
+
+    def composite_tiles_converged(
+        ranges: wp.array2d(dtype=wp.int32),
+        sorted_ids: wp.array(dtype=wp.int32),
+        records: wp.array(dtype=SplatRecord),
+        record_channels: wp.array(dtype=Channels),
+        background: wp.array(dtype=Channels),
+        width: int,
+        height: int,
+        tiles_x: int,
+        tiles_per_camera: int,
+        out_channels: wp.array(dtype=Channels),
+        out_depth: wp.array(dtype=float),
+        out_alpha: wp.array(dtype=float),
+        out_final_transmittance: wp.array(dtype=float),
+        out_last_index: wp.array(dtype=wp.int32),
+        out_visibility: wp.array(dtype=float),
+    ):
+        block, lane = wp.tid()
+        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
+        camera_tile = flat / PIXELS_PER_TILE
+        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        c = where[0]
+        px = where[1]
+        py = where[2]
+        inside = px < width and py < height
+        fx = float(px)
+        fy = float(py)
+        start = ranges[camera_tile, 0]
+        end = ranges[camera_tile, 1]
+        transmittance = float(1.0)
+        acc = Channels()
+        depth = float(0.0)
+        last = start - 1
+        alive = int(0)
+        if inside:
+            alive = 1
+        num_batches = (end - start + batch - 1) / batch
+        for b in range(num_batches):
+            base = start + b * batch
+            recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
+            chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
+            ids = wp.tile_load(sorted_ids, shape=batch, offset=base, storage="shared")
+            count = wp.min(batch, end - base)
+            if warp_any(alive) != 0:
+                for j in range(count):
+                    r = wp.tile_extract(recs, j)
+                    s = record_s(r, fx, fy)
+                    alpha = float(0.0)
+                    if alive != 0 and s <= S_CUTOFF:
+                        alpha = gaussian_alpha(r[5], s)
+                    weight = float(0.0)
+                    if alpha >= ALPHA_MIN:
+                        next_t = transmittance * (1.0 - alpha)
+                        if next_t < T_MIN:
+                            alive = 0  # this record and every later one are left out
+                        else:
+                            weight = alpha * transmittance
+                            acc += weight * wp.tile_extract(chans, j)
+                            depth += weight * r[6]
+                            transmittance = next_t
+                            last = base + j
+                    if warp_any(int(weight > 0.0)) != 0:
+                        most = warp_max_nonnegative(weight)
+                        if warp_lane() == 0:
+                            atomic_max_nonnegative(out_visibility, wp.tile_extract(ids, j), most)
+                    if warp_any(alive) == 0:
+                        break
+            # The whole block leaves together once every pixel is saturated (all must reach the vote).
+            if block_any(alive) == 0:
+                break
+        if inside:
+            pixel = (c * height + py) * width + px
+            out_channels[pixel] = acc + transmittance * background[0]
+            out_depth[pixel] = depth
+            out_alpha[pixel] = 1.0 - transmittance
+            out_final_transmittance[pixel] = transmittance
+            out_last_index[pixel] = last
+
+    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique")
+
+
+@functools.cache
 def record_gradient_adder(num_channels: int, appearance: bool) -> wp.Function:
     """A native function adding one record's gradients, summed over the warp, to its gradient row
     (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py. Without
@@ -142,12 +234,15 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
-                                        appearance: bool = True) -> wp.Kernel:
+                                        appearance: bool = True, streamlined: bool = True) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
     contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]; without
-    `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed."""
+    `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed.
+    `streamlined` skips a record with one warp vote as soon as no lane of the warp can reach it (before the
+    exponential and the state updates), and divides through one correctly rounded reciprocal instead of two
+    IEEE divisions; without it the kernel is the earlier one, kept for comparison."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -223,10 +318,14 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                     dy = fy - r[1]
                     s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
                     opacity = r[5]
+                    candidate = k <= last and s <= S_CUTOFF
+                    if wp.static(streamlined):
+                        if warp_any(int(candidate)) == 0:
+                            continue  # no lane of this warp can reach the record: nothing below changes
                     # exp only where the record can reach this pixel: most of a tile's records don't.
                     e = float(0.0)
                     alpha = float(0.0)
-                    if k <= last and s <= S_CUTOFF:
+                    if candidate:
                         e = fast_exp(-s)
                         alpha = wp.min(ALPHA_MAX, opacity * e)
                     reaches = alpha >= ALPHA_MIN
@@ -237,7 +336,12 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                     adj_conic = wp.vec3()
                     if reaches:
                         one_minus = 1.0 - alpha
-                        transmittance = transmittance / one_minus
+                        inv_one_minus = float(0.0)
+                        if wp.static(streamlined):
+                            inv_one_minus = reciprocal(one_minus)
+                            transmittance = transmittance * inv_one_minus
+                        else:
+                            transmittance = transmittance / one_minus
                         weight = alpha * transmittance
                         color = wp.tile_extract(chans, j)
                         z = r[6]
@@ -250,7 +354,10 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         prev_c = color
                         prev_d = z
                         adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
-                        adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
+                        if wp.static(streamlined):
+                            adj_alpha += (t_final * inv_one_minus) * (adj_a - adj_background)
+                        else:
+                            adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
                         if opacity * e < ALPHA_MAX:
                             if wp.static(appearance):
                                 adj_op = adj_alpha * e

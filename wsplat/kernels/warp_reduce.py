@@ -100,6 +100,60 @@ def warp_max_int(x: int) -> int:
 @wp.func_native(
     """
 #if defined(__CUDA_ARCH__)
+    unsigned v = __float_as_uint(x);
+#if __CUDA_ARCH__ >= 800
+    v = __reduce_max_sync(0xffffffffu, v);
+#else
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 16));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 8));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 4));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 2));
+    v = max(v, __shfl_xor_sync(0xffffffffu, v, 1));
+#endif
+    return __uint_as_float(v);
+#else
+    return x;
+#endif
+"""
+)
+def warp_max_nonnegative(x: float) -> float:
+    """Largest x >= 0 over the 32 lanes of the warp, to every lane: non-negative floats order like their
+    bits as unsigned ints, so one integer reduction instruction does it on sm_80 and later."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __syncthreads_or(flag) ? 1 : 0;
+#else
+    return flag;
+#endif
+"""
+)
+def block_any(flag: int) -> int:
+    """1 if flag is non-zero in any thread of the block: one barrier with a predicate reduction. Every
+    thread of the block must call it (on the CPU a block is one thread)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __frcp_rn(x);
+#else
+    return 1.0f / x;
+#endif
+"""
+)
+def reciprocal(x: float) -> float:
+    """1 / x, correctly rounded, without the slow path of an IEEE division (a few instructions on CUDA)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
     return __expf(x);
 #else
     return expf(x);
