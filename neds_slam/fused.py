@@ -10,8 +10,11 @@ reference that the tests hold these to.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 import warp as wp
 
+from neds_slam.evaluation.image import ssim_window
+from neds_slam.kernels import mapping_loss as mk
 from neds_slam.kernels.adam import adam_rows
 from neds_slam.kernels.tracking_loss import tracking_loss_tiles
 from wsplat import launcher
@@ -66,6 +69,92 @@ def fused_tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tens
     return _TrackingLoss.apply(rendered_color.contiguous(), rendered_depth.contiguous(), rendered_alpha.contiguous(),
                                color.contiguous(), depth.contiguous(), silhouette_threshold, color_weight, depth_weight,
                                bool(normalise_depth))
+
+
+SSIM_WINDOW = 11
+SSIM_SIGMA = 1.5
+
+
+def _blur_valid(planes: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
+    """[P, H, W] -> [P, H - k + 1, W - k + 1]: the separable valid-mode window, plane by plane."""
+    p, k = planes.shape[0], window.numel()
+    x = F.conv2d(planes.unsqueeze(0), window.view(1, 1, 1, k).expand(p, 1, 1, k), groups=p)
+    return F.conv2d(x, window.view(1, 1, k, 1).expand(p, 1, k, 1), groups=p).squeeze(0)
+
+
+def _blur_valid_adjoint(planes: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
+    """The adjoint of _blur_valid: [P, H', W'] -> [P, H' + k - 1, W' + k - 1] (transposed convolutions)."""
+    p, k = planes.shape[0], window.numel()
+    x = F.conv_transpose2d(planes.unsqueeze(0), window.view(1, 1, k, 1).expand(p, 1, k, 1), groups=p)
+    return F.conv_transpose2d(x, window.view(1, 1, 1, k).expand(p, 1, 1, k), groups=p).squeeze(0)
+
+
+class _MappingLoss(torch.autograd.Function):
+    """The mapping loss; forward keeps the SSIM partials, backward blurs them back and adds the L1 signs."""
+
+    @staticmethod
+    def forward(ctx, rendered_color, rendered_depth, color, depth, color_weight, depth_weight, ssim_lambda):
+        device = rendered_depth.device
+        height, width = rendered_depth.shape
+        window = ssim_window(SSIM_WINDOW, SSIM_SIGMA, torch.float32, device)
+        wp_device = launcher.warp_device(device)
+        view = launcher.array_view
+        planes = torch.empty(15, height, width, dtype=torch.float32, device=device)
+        sums = torch.zeros(mk.NUM_SUMS, dtype=torch.float32, device=device)
+        loss = torch.empty(1, dtype=torch.float32, device=device)
+        cuda = device.type == "cuda"
+        block = LOSS_BLOCK if cuda else 1
+        num_pixels = height * width
+        out_h, out_w = height - SSIM_WINDOW + 1, width - SSIM_WINDOW + 1
+        partials = torch.zeros(9, out_h, out_w, dtype=torch.float32, device=device)
+        constants = (float(3 * num_pixels), float(3 * out_h * out_w), float(color_weight), float(depth_weight),
+                     float(ssim_lambda))
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(mk.stack_ssim_inputs, (height, width),
+                            [view(rendered_color, wp.vec3), view(color, wp.vec3)], [view(planes)], wp_device)
+            stats = _blur_valid(planes, window).contiguous()
+            launcher.launch(mk.mapping_loss_terms, ((num_pixels + block - 1) // block,),
+                            [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)),
+                             view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), view(stats), width, height,
+                             0.01 ** 2, 0.03 ** 2],
+                            [view(sums), view(partials)], wp_device, block_dim=block, tiled=True)
+            launcher.launch(mk.mapping_loss_total, (1,), [view(sums), *constants], [view(loss)], wp_device)
+        ctx.constants = constants
+        ctx.save_for_backward(rendered_color, rendered_depth, color, depth, partials, sums)
+        return loss.view(())
+
+    @staticmethod
+    def backward(ctx, grad_loss):
+        rendered_color, rendered_depth, color, depth, partials, sums = ctx.saved_tensors
+        device = rendered_depth.device
+        height, width = rendered_depth.shape
+        window = ssim_window(SSIM_WINDOW, SSIM_SIGMA, torch.float32, device)
+        blurred = _blur_valid_adjoint(partials, window).contiguous()
+        adj_color = torch.empty_like(rendered_color)
+        adj_depth = torch.empty_like(rendered_depth)
+        view = launcher.array_view
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(mk.mapping_loss_backward, (height, width),
+                            [view(grad_loss.reshape(1).contiguous()), view(sums), view(rendered_color, wp.vec3),
+                             view(rendered_depth), view(color, wp.vec3), view(depth), view(blurred), *ctx.constants],
+                            [view(adj_color, wp.vec3), view(adj_depth)], launcher.warp_device(device))
+        return adj_color, adj_depth, None, None, None, None, None
+
+
+def fused_mapping_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, color: torch.Tensor,
+                       depth: torch.Tensor, *, color_weight: float, depth_weight: float, ssim_lambda: float) -> torch.Tensor:
+    """`neds_slam.losses.mapping_loss` in five kernels and four convolutions (forward and backward together)
+    instead of ~100 small operations: the same value and gradients. Shapes: colours [H, W, 3], depths
+    [H, W] (metres, 0 = no measurement), float32 on one device, H and W at least the 11-pixel SSIM window."""
+    height, width = depth.shape
+    for name, t, shape in (("rendered_color", rendered_color, (height, width, 3)), ("rendered_depth", rendered_depth, (height, width)),
+                           ("color", color, (height, width, 3))):
+        if tuple(t.shape) != shape or t.dtype != torch.float32 or t.device != depth.device:
+            raise ValueError(f"{name}: expected float32 {list(shape)} on {depth.device}, got {t.dtype} {list(t.shape)} on {t.device}")
+    if min(height, width) < SSIM_WINDOW:
+        raise ValueError(f"depth: images of {width}x{height} are smaller than the {SSIM_WINDOW}-pixel SSIM window")
+    return _MappingLoss.apply(rendered_color.contiguous(), rendered_depth.contiguous(), color.contiguous(),
+                              depth.contiguous(), color_weight, depth_weight, ssim_lambda)
 
 
 def _rows(t: torch.Tensor) -> torch.Tensor:

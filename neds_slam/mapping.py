@@ -14,7 +14,7 @@ from neds_slam.configs import DensifyConfig, MapConfig, MappingConfig
 from neds_slam.densify import densify_frame
 from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
-from neds_slam.losses import mapping_loss
+from neds_slam.fused import fused_mapping_loss
 from neds_slam.pruning import PruningContext, PruningRule, prune
 
 
@@ -67,8 +67,8 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         g = gmap.render_from_parameters(params)
         out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
                             features=g.features)
-        loss = mapping_loss(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
-                            depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
+        loss = fused_mapping_loss(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
+                                  depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
         last_loss = loss.detach()

@@ -48,11 +48,11 @@ def psnr(pred: ArrayLike, target: ArrayLike, *, max_value: float = 1.0) -> float
 
 
 def _gaussian_window(window_size: int, sigma: float, like: torch.Tensor) -> torch.Tensor:
-    return _cached_window(window_size, sigma, like.dtype, like.device)
+    return ssim_window(window_size, sigma, like.dtype, like.device)
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_window(window_size: int, sigma: float, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+def ssim_window(window_size: int, sigma: float, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """The normalised 1-D Gaussian window, made once per size and device (mapping calls SSIM every
     iteration, and five small launches a call add up)."""
     with torch.inference_mode(False):  # a window first made under inference_mode must serve training too

@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from neds_slam.fused import adam_rows_step, fused_tracking_loss
-from neds_slam.losses import tracking_loss
+from neds_slam.fused import adam_rows_step, fused_mapping_loss, fused_tracking_loss
+from neds_slam.losses import mapping_loss, tracking_loss
 
 
 def _frame(device, seed: int, height: int = 23, width: int = 31):
@@ -95,3 +95,39 @@ def test_adam_rows_step_refuses_mismatched_shapes(device):
     with pytest.raises(ValueError, match="step"):
         adam_rows_step(param, torch.zeros_like(param), torch.zeros_like(param), torch.zeros(3, device=device),
                        torch.zeros_like(param), lr=0.1, betas=(0.9, 0.999), eps=1e-8)
+
+
+@pytest.mark.parametrize("ssim_lambda", [0.8, 1.0])
+def test_mapping_loss_value_and_gradients_match_torch(device, ssim_lambda):
+    """Same loss and gradients (SSIM through the valid-mode window, both L1 terms) as losses.mapping_loss."""
+    rendered, color, depth = _frame(device, seed=8, height=26, width=33)
+    rendered.pop("rendered_alpha")
+    options = dict(color_weight=0.5, depth_weight=1.2, ssim_lambda=ssim_lambda)
+    reference = mapping_loss(*rendered.values(), color, depth, **options)
+    ref_grads = torch.autograd.grad(1.7 * reference, list(rendered.values()))
+    fused = fused_mapping_loss(*rendered.values(), color, depth, **options)
+    grads = torch.autograd.grad(1.7 * fused, list(rendered.values()))
+    torch.testing.assert_close(fused, reference, rtol=1e-5, atol=1e-6)
+    for name, got, want in zip(rendered, grads, ref_grads):
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-7, msg=name)
+
+
+def test_mapping_loss_without_measured_depth(device):
+    """A frame with no valid depth has a zero depth term and zero depth gradient, not a division by zero."""
+    rendered, color, depth = _frame(device, seed=9)
+    rendered.pop("rendered_alpha")
+    depth = torch.zeros_like(depth)
+    loss = fused_mapping_loss(*rendered.values(), color, depth, color_weight=1.0, depth_weight=1.0, ssim_lambda=0.8)
+    loss.backward()
+    reference = mapping_loss(*(t.detach() for t in rendered.values()), color, depth, color_weight=1.0, depth_weight=1.0,
+                             ssim_lambda=0.8)
+    torch.testing.assert_close(loss.detach(), reference, rtol=1e-5, atol=1e-6)
+    assert torch.all(rendered["rendered_depth"].grad == 0)
+
+
+def test_mapping_loss_refuses_images_smaller_than_the_window(device):
+    """SSIM needs an 11-pixel window: smaller images are refused by name."""
+    rendered, color, depth = _frame(device, seed=10, height=8, width=20)
+    with pytest.raises(ValueError, match="SSIM window"):
+        fused_mapping_loss(rendered["rendered_color"], rendered["rendered_depth"], color, depth, color_weight=1.0,
+                           depth_weight=1.0, ssim_lambda=0.8)
