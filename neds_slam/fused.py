@@ -15,6 +15,7 @@ import warp as wp
 
 from neds_slam.evaluation.image import ssim_window
 from neds_slam.kernels import mapping_loss as mk
+from neds_slam.kernels import pose as pk
 from neds_slam.kernels.adam import adam_rows
 from neds_slam.kernels.tracking_loss import tracking_loss_tiles
 from wsplat import launcher
@@ -69,6 +70,60 @@ def fused_tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tens
     return _TrackingLoss.apply(rendered_color.contiguous(), rendered_depth.contiguous(), rendered_alpha.contiguous(),
                                color.contiguous(), depth.contiguous(), silhouette_threshold, color_weight, depth_weight,
                                bool(normalise_depth))
+
+
+class _PoseMatrix(torch.autograd.Function):
+    """camera_from_world [4, 4] from (wxyz quaternion [4], translation [3]): one launch each way."""
+
+    @staticmethod
+    def forward(ctx, quat, translation):
+        device = quat.device
+        pose = torch.empty(4, 4, dtype=torch.float32, device=device)
+        view = launcher.array_view
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(pk.pose_from_quat_translation_kernel, (1,),
+                            [view(quat.view(1, 4), wp.vec4), view(translation.view(1, 3), wp.vec3)],
+                            [view(pose.view(1, 4, 4), wp.mat44)], launcher.warp_device(device))
+        ctx.save_for_backward(quat)
+        return pose
+
+    @staticmethod
+    def backward(ctx, adj_pose):
+        (quat,) = ctx.saved_tensors
+        device = quat.device
+        adj_quat = torch.empty(4, dtype=torch.float32, device=device)
+        adj_translation = torch.empty(3, dtype=torch.float32, device=device)
+        view = launcher.array_view
+        with launcher.warp_on_torch_stream(device):
+            launcher.launch(pk.pose_from_quat_translation_backward, (1,),
+                            [view(quat.view(1, 4), wp.vec4), view(adj_pose.contiguous().view(1, 4, 4), wp.mat44)],
+                            [view(adj_quat.view(1, 4), wp.vec4), view(adj_translation.view(1, 3), wp.vec3)],
+                            launcher.warp_device(device))
+        return adj_quat, adj_translation
+
+
+def pose_matrix(quat_wxyz: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """`poses.pose_from_quat_translation` for one pose (quaternion [4] wxyz, any non-zero norm;
+    translation [3] in metres; float32), differentiable in both: one kernel forward, one backward."""
+    if tuple(quat_wxyz.shape) != (4,) or tuple(translation.shape) != (3,):
+        raise ValueError(f"quat_wxyz [4] and translation [3] expected, got {list(quat_wxyz.shape)} and {list(translation.shape)}")
+    if quat_wxyz.dtype != torch.float32 or translation.dtype != torch.float32:
+        raise ValueError(f"quat_wxyz and translation must be float32, got {quat_wxyz.dtype} and {translation.dtype}")
+    return _PoseMatrix.apply(quat_wxyz.contiguous(), translation.contiguous())
+
+
+def keep_best_pose(loss: torch.Tensor, quat_wxyz: torch.Tensor, translation: torch.Tensor, best_loss: torch.Tensor,
+                   best_quat: torch.Tensor, best_translation: torch.Tensor) -> None:
+    """In place: best_* = (loss, quat, translation) when loss (0-d) is finite and below best_loss (0-d);
+    all float32 on one device, read and written there (no host read)."""
+    view = launcher.array_view
+    with launcher.warp_on_torch_stream(loss.device):
+        launcher.launch(pk.keep_best_pose, (1,),
+                        [view(loss.detach().reshape(1)), view(quat_wxyz.detach().view(1, 4), wp.vec4),
+                         view(translation.detach().view(1, 3), wp.vec3)],
+                        [view(best_loss.view(1)), view(best_quat.view(1, 4), wp.vec4),
+                         view(best_translation.view(1, 3), wp.vec3)],
+                        launcher.warp_device(loss.device))
 
 
 SSIM_WINDOW = 11

@@ -14,7 +14,7 @@ import torch
 import wsplat
 from neds_slam.configs import TrackingConfig
 from neds_slam.gaussian_map import RenderTensors
-from neds_slam.fused import fused_tracking_loss
+from neds_slam.fused import fused_tracking_loss, keep_best_pose, pose_matrix
 from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
                              rotation_angle_deg)
 
@@ -59,7 +59,7 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     _check_frame(color, depth, K, initial_camera_from_world)
     height, width = depth.shape
     initial = initial_camera_from_world.detach()
-    quat0, trans0 = quat_translation_from_pose(initial)
+    quat0, trans0 = (t.contiguous() for t in quat_translation_from_pose(initial))
     quat = quat0.clone().requires_grad_(True)
     trans = trans0.clone().requires_grad_(True)
     # Fused on CUDA: one kernel per step instead of a dozen, which matters at ~5 ms per iteration.
@@ -73,17 +73,13 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     best_quat, best_trans = quat0.clone(), trans0.clone()
     history: list[float] = []
     for iteration in range(config.iterations):
-        camera_from_world = pose_from_quat_translation(quat, trans)
+        camera_from_world = pose_matrix(quat, trans)
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
         loss = fused_tracking_loss(out.color, out.depth, out.alpha, color, depth,
                                    silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
                                    depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
-        with torch.no_grad():
-            improved = torch.isfinite(loss) & (loss < best_loss)
-            best_loss = torch.where(improved, loss.detach(), best_loss)
-            best_quat = torch.where(improved, quat.detach(), best_quat)
-            best_trans = torch.where(improved, trans.detach(), best_trans)
+        keep_best_pose(loss, quat, trans, best_loss, best_quat, best_trans)
         if config.log_every and iteration % config.log_every == 0:
             history.append(float(loss.detach()))
         optimizer.zero_grad(set_to_none=True)

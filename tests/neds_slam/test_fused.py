@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from neds_slam.fused import adam_rows_step, fused_mapping_loss, fused_tracking_loss
+from neds_slam.fused import adam_rows_step, fused_mapping_loss, fused_tracking_loss, keep_best_pose, pose_matrix
 from neds_slam.losses import mapping_loss, tracking_loss
 
 
@@ -131,3 +131,31 @@ def test_mapping_loss_refuses_images_smaller_than_the_window(device):
     with pytest.raises(ValueError, match="SSIM window"):
         fused_mapping_loss(rendered["rendered_color"], rendered["rendered_depth"], color, depth, color_weight=1.0,
                            depth_weight=1.0, ssim_lambda=0.8)
+
+
+def test_pose_matrix_and_gradient_match_torch(device):
+    """pose_matrix equals poses.pose_from_quat_translation, with the same gradients, for a non-unit q."""
+    from neds_slam.poses import pose_from_quat_translation
+    g = torch.Generator().manual_seed(11)
+    quat = (torch.randn(4, generator=g) * 1.7).to(device).requires_grad_(True)
+    trans = torch.randn(3, generator=g).to(device).requires_grad_(True)
+    cotangent = torch.randn(4, 4, generator=g).to(device)
+    reference = pose_from_quat_translation(quat, trans)
+    ref_grads = torch.autograd.grad((reference * cotangent).sum(), [quat, trans])
+    fused = pose_matrix(quat, trans)
+    grads = torch.autograd.grad((fused * cotangent).sum(), [quat, trans])
+    torch.testing.assert_close(fused, reference, rtol=1e-5, atol=1e-6)
+    for got, want in zip(grads, ref_grads):
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-6)
+
+
+def test_keep_best_pose_takes_only_finite_improvements(device):
+    """A lower finite loss replaces the best; a higher one or NaN leaves it."""
+    best = (torch.tensor(2.0, device=device), torch.zeros(4, device=device), torch.zeros(3, device=device))
+    quat, trans = torch.tensor([1.0, 2, 3, 4], device=device), torch.tensor([5.0, 6, 7], device=device)
+    keep_best_pose(torch.tensor(3.0, device=device), quat, trans, *best)
+    assert best[0].item() == 2.0 and torch.all(best[1] == 0)
+    keep_best_pose(torch.tensor(float("nan"), device=device), quat, trans, *best)
+    assert best[0].item() == 2.0 and torch.all(best[2] == 0)
+    keep_best_pose(torch.tensor(1.5, device=device), quat, trans, *best)
+    assert best[0].item() == 1.5 and torch.equal(best[1], quat) and torch.equal(best[2], trans)
