@@ -1,4 +1,4 @@
-"""Compiles every wsplat kernel for a CUDA architecture with NVRTC, on a machine without a GPU.
+"""Compiles every wsplat kernel and the SLAM's fused kernels for a CUDA architecture with NVRTC, on a machine without a GPU.
 
     python benchmarks/compile_cuda.py [--arch 90] [--channels 3] [--out /tmp/wsplat_ptx]
 
@@ -24,6 +24,8 @@ from wsplat.kernels.composite_batched import (composite_tiles_batched_kernel, co
                                               composite_tiles_warp_backward_kernel)
 from wsplat.kernels.splat_records import gather_splat_records_kernel
 
+from neds_slam.kernels import adam, mapping_loss, pose, tracking_loss
+
 PATTERNS = {
     "local ld/st": r"\b(ld|st)\.local",
     "CAS": r"\batom\.[a-z.]*cas",
@@ -42,8 +44,12 @@ def main(argv=None) -> int:
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_converged_kernel(ch, 256),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed"), composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False),
+        composite_tiles_warp_backward_kernel(ch, 256, "lane0", streamlined=False),
         gather_splat_records_kernel(ch))]
+    # The SLAM's fused steps (tiled kernels whose CUDA form differs from the CPU one the tests run).
+    modules += [wp.get_module(m.__name__) for m in (tracking_loss, mapping_loss, adam, pose)]
     print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))
     for module in modules:
         before = set(args.out.glob("*.ptx")) if args.out.exists() else set()
