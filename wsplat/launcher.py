@@ -145,6 +145,11 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         kwargs = dict(block_dim=block_dim) if block_dim else {}
         command = wp.launch(kernel, dim=full_dim, inputs=inputs, outputs=outputs, device=device, record_tape=False,
                             record_cmd=True, **kwargs)
+        # The command keeps the first call's argument list (for Warp's capture relocations, which replay
+        # never updates): drop it, or that call's tensors would stay alive for the whole process, and a
+        # capture would record stale pointers instead of failing loudly.
+        command.fwd_args = None
+        command.adj_args = None
         _commands[key] = (command, dims)
     else:
         command, dims = entry

@@ -66,14 +66,23 @@ def test_wrong_dimensionality_is_refused():
 
 
 def test_launch_keeps_no_buffer_alive():
-    """After a launch the recorded command holds no reference to the arguments' tensors."""
+    """After a launch the recorded command holds no reference to the arguments' tensors: neither those of
+    the call that recorded it (Warp's command keeps its first argument list) nor those of a replay."""
     cpu = launcher.warp_device(torch.device("cpu"))
+    slot = 12345  # a key no other test uses, so the first launch below records the command
     x = torch.randn(8, 3)
     out = torch.zeros(8)
-    launcher.launch(scaled_rows, (8,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu)
+    first_alive = [weakref.ref(x), weakref.ref(out)]
+    launcher.launch(scaled_rows, (8,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu,
+                    slot=slot)
+    torch.testing.assert_close(out, _expected(x, 1.0, 0))
+    del x, out
+    gc.collect()
+    assert [ref() for ref in first_alive] == [None, None]
     x2, out2 = torch.randn(8, 3), torch.zeros(8)
     alive = weakref.ref(out2)
-    launcher.launch(scaled_rows, (8,), [launcher.array_view(x2, wp.vec3), 1.0, 0], [launcher.array_view(out2)], cpu)
+    launcher.launch(scaled_rows, (8,), [launcher.array_view(x2, wp.vec3), 1.0, 0], [launcher.array_view(out2)], cpu,
+                    slot=slot)
     torch.testing.assert_close(out2, _expected(x2, 1.0, 0))
     del x2, out2
     gc.collect()
