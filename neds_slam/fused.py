@@ -24,6 +24,12 @@ LOSS_BLOCK = 256
 """Pixels per block of the loss kernel on CUDA (each block adds its sum to the loss with one atomic)."""
 
 
+def _loss_block(device: torch.device) -> int:
+    """Threads per block of the loss kernels: LOSS_BLOCK on CUDA, one on the CPU, unless Warp emulates CUDA
+    blocks there (wp.config.enable_cpu_blocks), which lets the CPU tests run the CUDA block path."""
+    return LOSS_BLOCK if device.type == "cuda" or wp.config.enable_cpu_blocks else 1
+
+
 class _TrackingLoss(torch.autograd.Function):
     """Eq. 10's masked L1 sum; forward writes the per-pixel gradient, backward scales it."""
 
@@ -36,8 +42,7 @@ class _TrackingLoss(torch.autograd.Function):
         adj_color = torch.empty_like(rendered_color)
         adj_depth = torch.empty_like(rendered_depth)
         adj_alpha = torch.empty_like(rendered_alpha)
-        cuda = device.type == "cuda"
-        block = LOSS_BLOCK if cuda else 1
+        block = _loss_block(device)
         view = launcher.array_view
         with launcher.warp_on_torch_stream(device):
             launcher.launch(
@@ -157,8 +162,7 @@ class _MappingLoss(torch.autograd.Function):
         planes = torch.empty(15, height, width, dtype=torch.float32, device=device)
         sums = torch.zeros(mk.NUM_SUMS, dtype=torch.float32, device=device)
         loss = torch.empty(1, dtype=torch.float32, device=device)
-        cuda = device.type == "cuda"
-        block = LOSS_BLOCK if cuda else 1
+        block = _loss_block(device)
         num_pixels = height * width
         out_h, out_w = height - SSIM_WINDOW + 1, width - SSIM_WINDOW + 1
         partials = torch.zeros(9, out_h, out_w, dtype=torch.float32, device=device)
