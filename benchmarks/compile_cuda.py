@@ -44,6 +44,7 @@ def main(argv=None) -> int:
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_converged_kernel(ch, 256),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False, min_blocks_per_sm=3),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False),
         composite_tiles_warp_backward_kernel(ch, 256, "lane0", streamlined=False),
@@ -51,12 +52,11 @@ def main(argv=None) -> int:
     # The SLAM's fused steps (tiled kernels whose CUDA form differs from the CPU one the tests run).
     modules += [wp.get_module(m.__name__) for m in (tracking_loss, mapping_loss, adam, pose)]
     print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))
-    for module in modules:
-        before = set(args.out.glob("*.ptx")) if args.out.exists() else set()
-        wp.compile_aot_module(module, arch=args.arch, module_dir=args.out, use_ptx=True)
+    for index, module in enumerate(modules):
+        module_dir = args.out / f"{index:02d}"  # one folder per module, so its PTX is the only file there
+        wp.compile_aot_module(module, arch=args.arch, module_dir=module_dir, use_ptx=True)
         name = getattr(module, "__name__", None) or getattr(module, "name", str(module))
-        ptx_files = sorted(set(args.out.glob("*.ptx")) - before) or sorted(args.out.glob(f"*{name.split('.')[-1][:40]}*.ptx"))
-        text = "".join(p.read_text(errors="replace") for p in ptx_files)
+        text = "".join(p.read_text(errors="replace") for p in sorted(module_dir.glob("*.ptx")))
         counts = [len(re.findall(pattern, text)) for pattern in PATTERNS.values()]
         print(f"{name[:60]:<60} " + " ".join(f"{c:>14}" for c in counts))
     return 0

@@ -11,7 +11,7 @@ STAGES=${STAGES:-tests,variants,wideforward,host,timeline,full,slamiter}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv,noheader | tee "$OUT/gpu.txt"
 python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__version__)" | tee -a "$OUT/gpu.txt"
-git log -1 --format='commit %h %s' 2>/dev/null | tee -a "$OUT/gpu.txt"
+git log -1 --format="device clone HEAD %h (the carried working tree may be newer: name its commit in the notes)" 2>/dev/null | tee -a "$OUT/gpu.txt"
 has() { [[ ",$STAGES," == *",$1,"* ]]; }
 stage() { echo "=== $1 $(date +%T)"; }
 if has quicktests; then
@@ -30,7 +30,7 @@ if has tests; then
 fi
 if has variants; then
   stage variants
-  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-simple,warp_lane0,warp}" \
+  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-warp_unbounded,warp}" \
     --repeats 20 --json "$OUT/variants.json" 2>&1 | tee "$OUT/variants.txt" | tail -19
 fi
 if has wideforward; then

@@ -34,9 +34,9 @@ CUDA_REDUCTION_BLOCK = 256
 
 COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE") or None
 """The compositing kernels, or None for each device's default ('warp' on CUDA, 'simple' on the CPU).
-'warp': shared-memory batches of tile-ordered records (composite_batched.py), walked by converged warps,
-with a backward whose gradient atomics are summed over each 32-lane warp first; 'warp_v1' and
-'warp_lane0': earlier forms of it (BATCHED_VARIANTS), kept for comparison; 'simple': each thread reads Gaussians straight
+'warp': shared-memory batches of tile-ordered records (composite_batched.py), with a backward whose
+gradient atomics are summed over each 32-lane warp first and whose registers are capped for occupancy; the other 'warp_*' names:
+other forms of it (BATCHED_VARIANTS), kept for comparison; 'simple': each thread reads Gaussians straight
 from global memory and adds its own gradients (composite.py, composite_backward.py). All compute the same
 images. On the CPU 'simple' is the default because it is the one that runs on several threads: Warp's CPU
 tile kernels share one static shared-memory arena, so two of them must never run at once."""
@@ -55,20 +55,40 @@ class BatchedVariant:
         reduction: the backward's warp sum, one of composite_batched.REDUCTIONS.
         streamlined: the backward skips records no lane of a warp reaches with one vote, and divides by a
             reciprocal (composite_tiles_warp_backward_kernel).
+        backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request (0: the compiler's
+            register count).
     """
 
     converged_forward: bool
     reduction: str
     streamlined: bool
+    backward_min_blocks_per_sm: int = 0
 
 
 BATCHED_VARIANTS = {
-    "warp": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=True),
-    "warp_v1": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False),
+    "warp": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
+                           backward_min_blocks_per_sm=3),
+    "warp_unbounded": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False),
+    "warp_converged": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=True),
+    "warp_converged_forward": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False),
+    "warp_streamlined": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=True),
     "warp_lane0": BatchedVariant(converged_forward=False, reduction="lane0", streamlined=False),
 }
-"""The variants compositing from tile-ordered records. 'warp_v1' is the form timed at commit 043e515 (docs/
-benchmarks.md) and 'warp_lane0' the one before it, with five shuffles per gradient value."""
+"""The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
+(docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
+(95 -> 80 registers, 25 -> 37.5 % occupancy: 8 % less fwd+bwd time at 3M on an H200, 2026-12-16); the
+'converged' and 'streamlined' forms were slower or level there and are kept for comparison; 'warp_lane0'
+is the one before 043e515, with five shuffles per gradient value."""
+
+BOUNDED_BACKWARD_MAX_CHANNELS = 3
+"""The backward's occupancy request applies up to this many composited channels: with three features
+more (six channels) the capped kernel was 1-3 % slower than the uncapped one (H200, 2026-12-16)."""
+
+
+def backward_min_blocks(variant: BatchedVariant, num_channels: int) -> int:
+    """The variant's occupancy request for the backward (blocks per SM), where it was measured to pay."""
+    return variant.backward_min_blocks_per_sm if num_channels <= BOUNDED_BACKWARD_MAX_CHANNELS else 0
+
 
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
@@ -536,7 +556,8 @@ class Rasterization:
         variant = BATCHED_VARIANTS.get(self._variant())
         if variant is not None:
             kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
-                                                          self.need_appearance, variant.streamlined)
+                                                          self.need_appearance, variant.streamlined,
+                                                          backward_min_blocks(variant, s.num_channels))
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.

@@ -234,7 +234,8 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
-                                        appearance: bool = True, streamlined: bool = True) -> wp.Kernel:
+                                        appearance: bool = True, streamlined: bool = True,
+                                        min_blocks_per_sm: int = 0) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
@@ -242,7 +243,9 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed.
     `streamlined` skips a record with one warp vote as soon as no lane of the warp can reach it (before the
     exponential and the state updates), and divides through one correctly rounded reciprocal instead of two
-    IEEE divisions; without it the kernel is the earlier one, kept for comparison."""
+    IEEE divisions; without it the kernel is the earlier one, kept for comparison. `min_blocks_per_sm` > 0
+    asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks per SM in the register file,
+    trading registers for occupancy; 0 leaves the register count to the compiler."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -388,4 +391,5 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                                     for q in range(num_channels):
                                         wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
-    return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique")
+    bounds = dict(launch_bounds=(PIXELS_PER_TILE, min_blocks_per_sm)) if min_blocks_per_sm > 0 else {}
+    return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique", **bounds)

@@ -1,0 +1,32 @@
+"""What the CUDA build of the compositing backward is asked for, checked in the PTX NVRTC emits (this runs
+without a GPU): the occupancy request of the default variant reaches the compiler, and only where it paid."""
+
+import warp as wp
+
+import wsplat.rasterize as rasterize
+from wsplat.kernels.composite_batched import composite_tiles_warp_backward_kernel
+
+
+def _ptx(kernel, tmp_path) -> str:
+    wp.compile_aot_module(kernel.module, arch=90, module_dir=tmp_path, use_ptx=True)  # PyPI's Warp has NVRTC
+    return "".join(p.read_text(errors="replace") for p in tmp_path.glob("*.ptx"))
+
+
+def test_bounded_backward_asks_for_three_blocks_per_sm(tmp_path):
+    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False, min_blocks_per_sm=3)
+    text = _ptx(kernel, tmp_path)
+    assert ".maxntid 256, 1, 1" in text
+    assert ".minnctapersm 3" in text
+
+
+def test_unbounded_backward_leaves_registers_to_the_compiler(tmp_path):
+    text = _ptx(composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False), tmp_path)
+    assert ".entry" in text and ".minnctapersm" not in text
+
+
+def test_occupancy_request_applies_only_up_to_the_measured_channel_count():
+    default = rasterize.BATCHED_VARIANTS["warp"]
+    assert default.backward_min_blocks_per_sm == 3
+    assert rasterize.backward_min_blocks(default, rasterize.BOUNDED_BACKWARD_MAX_CHANNELS) == 3
+    assert rasterize.backward_min_blocks(default, rasterize.BOUNDED_BACKWARD_MAX_CHANNELS + 1) == 0
+    assert rasterize.backward_min_blocks(rasterize.BATCHED_VARIANTS["warp_unbounded"], 3) == 0
