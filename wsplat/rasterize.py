@@ -82,7 +82,7 @@ is the one before 043e515, with five shuffles per gradient value."""
 
 BOUNDED_BACKWARD_MAX_CHANNELS = 3
 """The backward's occupancy request applies up to this many composited channels: with three features
-more (six channels) the capped kernel was 1-3 % slower than the uncapped one (H200, 2026-12-16)."""
+more (six channels) the capped kernel was level to 2 % slower than the uncapped one (H200, 2026-12-16)."""
 
 
 def backward_min_blocks(variant: BatchedVariant, num_channels: int) -> int:
