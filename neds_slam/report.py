@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from neds_slam.pipeline import FrameReport, Slam, Timers
 
 METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
-               "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "frames")
+               "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "frames")
 
 
 class Progress:
@@ -109,6 +109,28 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
     return metrics, grid
 
 
+def summarise_cuda_memory(stats: dict) -> dict:
+    """The figures of `torch.cuda.memory_stats()` a user or a profile needs: peaks (MB, 10^6 bytes) of
+    memory held by tensors and reserved by torch's caching allocator (what nvidia-smi shows, less the
+    CUDA context), how many device allocations (cudaMalloc) the allocator made, and how often it had to
+    free its cache and retry (each one a device-wide synchronisation)."""
+    mb = 1e-6
+    return {
+        "peak_allocated_mb": stats.get("allocated_bytes.all.peak", 0) * mb,
+        "peak_reserved_mb": stats.get("reserved_bytes.all.peak", 0) * mb,
+        "cuda_mallocs": int(stats.get("segment.all.allocated", 0)),
+        "alloc_retries": int(stats.get("num_alloc_retries", 0)),
+    }
+
+
+def device_memory(device: torch.device) -> dict | None:
+    """summarise_cuda_memory for a CUDA device since the process started; None elsewhere."""
+    device = torch.device(device)
+    if device.type != "cuda":
+        return None
+    return summarise_cuda_memory(torch.cuda.memory_stats(device))
+
+
 def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
     """Write trajectories, map, metrics.json and figures into the run folder; returns the metrics."""
     estimated = estimated_world_from_camera(slam)
@@ -122,6 +144,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     trajectory = trajectory_summary(estimated, gt, same_world=slam.world_is_ground_truth)
     renders, grid = render_summary(slam, dataset, config)
     timers = slam.timers
+    memory = device_memory(slam.device)
     metrics = {
         "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
         "ate_splatam_mean_cm": trajectory.get("ate_splatam_mean_cm"),
@@ -129,7 +152,9 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
-        "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(), "frames": len(slam.poses),
+        "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(),
+        "gpu_peak_mb": memory["peak_reserved_mb"] if memory else None, "gpu_memory": memory,
+        "frames": len(slam.poses),
         "eval_frames": renders["eval_frames"], "ate_frames": trajectory["ate_frames"],
         "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "device": str(slam.device),
         "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
@@ -157,7 +182,7 @@ def _write_tum(path, timestamps: np.ndarray, world_from_camera: np.ndarray) -> N
 def format_metrics(metrics: dict) -> str:
     """The headline metrics as an aligned two-column table."""
     units = {"ate_rmse_cm": "cm", "ate_mean_cm": "cm", "ate_splatam_mean_cm": "cm", "psnr": "dB", "depth_l1_cm": "cm", "tracking_ms_per_iter": "ms",
-             "mapping_ms_per_iter": "ms", "map_mb": "MB"}
+             "mapping_ms_per_iter": "ms", "map_mb": "MB", "gpu_peak_mb": "MB"}
     rows = []
     for key in METRIC_KEYS:
         value = metrics.get(key)

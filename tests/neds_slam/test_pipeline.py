@@ -47,9 +47,10 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
     _assert_complete(tmp_path / "run")
     saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
     for key in ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
-                "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "frames"):
+                "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "gpu_memory", "frames"):
         assert key in saved, key
     assert saved["frames"] == FRAMES and saved["lpips"] is None
+    assert saved["gpu_memory"] is None and saved["gpu_peak_mb"] is None  # a CPU run has no GPU figures
     assert metrics["ate_rmse_cm"] < 3.0
     assert metrics["psnr"] > 20.0
 
