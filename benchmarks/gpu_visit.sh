@@ -69,13 +69,15 @@ if has slamiter; then
 fi
 if has slam; then
   stage slam
-  # The SLAM at Replica's resolution: a synthetic scene written on the CPU machine (carried as
-  # data/synth_1200x680: neds-slam synth data/synth_1200x680 --frames 20 --width 1200 --height 680).
-  if [ -d data/synth_1200x680 ]; then
-    timeout 400 python -m neds_slam.cli run --data data/synth_1200x680 --config replica \
-      --out "$OUT/slam" --device cuda --no-progress 2>&1 | tail -25
-  else
-    echo "no data/synth_1200x680 carried: SLAM run skipped"
+  # The SLAM at Replica's resolution on the synthetic room, written here (~35 s on 16 cores) unless carried
+  # as data/synth_1200x680; then the map's compositing work per pixel against the room scene's.
+  data=data/synth_1200x680
+  if [ ! -d "$data" ]; then
+    data=/tmp/synth_1200x680
+    [ -d "$data" ] || timeout 200 python -m neds_slam.cli synth "$data" --frames 20 --width 1200 --height 680 | tail -1
   fi
+  timeout 400 python -m neds_slam.cli run --data "$data" --config replica --out "$OUT/slam" --device cuda --no-progress 2>&1 | tail -25
+  timeout 120 python benchmarks/map_stats.py "$OUT/slam" 2>&1 | tee "$OUT/map_stats.txt" | tail -4
+  rm -f "$OUT/slam/map.pt" "$OUT/slam"/*.ckpt 2>/dev/null  # too large to come back
 fi
 stage done
