@@ -43,7 +43,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
-        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_converged_kernel(ch, 256),
+        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_batched_kernel(ch, 256, min_blocks_per_sm=5),
+        composite_tiles_converged_kernel(ch, 256),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False, min_blocks_per_sm=3),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False),

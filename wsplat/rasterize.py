@@ -57,12 +57,14 @@ class BatchedVariant:
             reciprocal (composite_tiles_warp_backward_kernel).
         backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request (0: the compiler's
             register count).
+        forward_min_blocks_per_sm: the same for the per-pixel forward (composite_tiles_batched_kernel).
     """
 
     converged_forward: bool
     reduction: str
     streamlined: bool
     backward_min_blocks_per_sm: int = 0
+    forward_min_blocks_per_sm: int = 0
 
 
 BATCHED_VARIANTS = {
@@ -73,6 +75,12 @@ BATCHED_VARIANTS = {
     "warp_converged_forward": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False),
     "warp_streamlined": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=True),
     "warp_lane0": BatchedVariant(converged_forward=False, reduction="lane0", streamlined=False),
+    # Not yet measured (ncu at 3M: the forward has 62 registers, 50 % theoretical occupancy, 55 % of cycles
+    # with no eligible warp and 16 cycles per issued instruction): 48 and 40 registers.
+    "warp_forward5": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
+                                    backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5),
+    "warp_forward6": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
+                                    backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6),
 }
 """The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
 (docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
@@ -501,8 +509,12 @@ class Rasterization:
         ]
         variant = BATCHED_VARIANTS.get(self._variant())
         if variant is not None and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
-            make_kernel = composite_tiles_converged_kernel if variant.converged_forward else composite_tiles_batched_kernel
-            self._tiled_launch(make_kernel(s.num_channels, self._batch_size()),
+            if variant.converged_forward:
+                kernel = composite_tiles_converged_kernel(s.num_channels, self._batch_size())
+            else:
+                kernel = composite_tiles_batched_kernel(s.num_channels, self._batch_size(),
+                                                        variant.forward_min_blocks_per_sm)
+            self._tiled_launch(kernel,
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
         # Parts past the first keep their own visibility (a max over parts after).

@@ -1,6 +1,7 @@
 """What the CUDA build of the compositing backward is asked for, checked in the PTX NVRTC emits (this runs
 without a GPU): the occupancy request of the default variant reaches the compiler, and only where it paid."""
 
+import pytest
 import warp as wp
 
 import wsplat.rasterize as rasterize
@@ -30,3 +31,17 @@ def test_occupancy_request_applies_only_up_to_the_measured_channel_count():
     assert rasterize.backward_min_blocks(default, rasterize.BOUNDED_BACKWARD_MAX_CHANNELS) == 3
     assert rasterize.backward_min_blocks(default, rasterize.BOUNDED_BACKWARD_MAX_CHANNELS + 1) == 0
     assert rasterize.backward_min_blocks(rasterize.BATCHED_VARIANTS["warp_unbounded"], 3) == 0
+
+
+def test_forward_occupancy_request_reaches_the_compiler(tmp_path):
+    from wsplat.kernels.composite_batched import composite_tiles_batched_kernel
+
+    text = _ptx(composite_tiles_batched_kernel(3, 256, min_blocks_per_sm=5), tmp_path)
+    assert ".maxntid 256, 1, 1" in text and ".minnctapersm 5" in text
+
+
+def test_negative_occupancy_request_is_refused():
+    from wsplat.kernels.composite_batched import composite_tiles_batched_kernel
+
+    with pytest.raises(ValueError, match="min_blocks_per_sm"):
+        composite_tiles_batched_kernel(3, 256, min_blocks_per_sm=-1)

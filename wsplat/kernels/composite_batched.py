@@ -24,9 +24,18 @@ def record_s(r: SplatRecord, fx: float, fy: float) -> float:
     return quadratic_form(wp.vec3(r[2], r[3], r[4]), fx - r[0], fy - r[1])
 
 
+def _launch_bounds(min_blocks_per_sm: int) -> dict:
+    """wp.kernel's arguments for a __launch_bounds__(256 threads, min_blocks_per_sm) request (none for 0)."""
+    if min_blocks_per_sm < 0:
+        raise ValueError(f"min_blocks_per_sm must be >= 0, got {min_blocks_per_sm}")
+    return dict(launch_bounds=(PIXELS_PER_TILE, min_blocks_per_sm)) if min_blocks_per_sm else {}
+
+
 @functools.cache
-def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
-    """Forward compositing over shared-memory batches of `batch` records (= the block size on CUDA)."""
+def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per_sm: int = 0) -> wp.Kernel:
+    """Forward compositing over shared-memory batches of `batch` records (= the block size on CUDA).
+    `min_blocks_per_sm` > 0 asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks
+    per SM in the register file; 0 leaves the register count to the compiler."""
     Channels = channel_vector(num_channels)
 
     def composite_tiles_batched(
@@ -104,7 +113,7 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int) -> wp.Kernel:
             out_final_transmittance[pixel] = transmittance
             out_last_index[pixel] = last
 
-    return wp.kernel(composite_tiles_batched, enable_backward=False, module="unique")
+    return wp.kernel(composite_tiles_batched, enable_backward=False, module="unique", **_launch_bounds(min_blocks_per_sm))
 
 
 @functools.cache
@@ -391,5 +400,5 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                                     for q in range(num_channels):
                                         wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
-    bounds = dict(launch_bounds=(PIXELS_PER_TILE, min_blocks_per_sm)) if min_blocks_per_sm > 0 else {}
-    return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique", **bounds)
+    return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique",
+                     **_launch_bounds(min_blocks_per_sm))
