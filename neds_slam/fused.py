@@ -27,7 +27,8 @@ LOSS_BLOCK = 256
 def _loss_block(device: torch.device) -> int:
     """Threads per block of the loss kernels: LOSS_BLOCK on CUDA, one on the CPU, unless Warp emulates CUDA
     blocks there (wp.config.enable_cpu_blocks), which lets the CPU tests run the CUDA block path."""
-    return LOSS_BLOCK if device.type == "cuda" or wp.config.enable_cpu_blocks else 1
+    emulated = getattr(wp.config, "enable_cpu_blocks", False)  # Warp >= 1.18 only
+    return LOSS_BLOCK if device.type == "cuda" or emulated else 1
 
 
 class _TrackingLoss(torch.autograd.Function):

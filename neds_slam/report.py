@@ -111,9 +111,10 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
 
 def summarise_cuda_memory(stats: dict) -> dict:
     """The figures of `torch.cuda.memory_stats()` a user or a profile needs: peaks (MB, 10^6 bytes) of
-    memory held by tensors and reserved by torch's caching allocator (what nvidia-smi shows, less the
-    CUDA context), how many device allocations (cudaMalloc) the allocator made, and how often it had to
-    free its cache and retry (each one a device-wide synchronisation)."""
+    memory held by tensors and reserved by torch's caching allocator (most of what nvidia-smi shows; not
+    the CUDA context nor Warp's own allocations, such as scratch space of its radix sort), how many device
+    allocations (cudaMalloc) the allocator made, and how often it had to free its cache and retry (each
+    one a device-wide synchronisation)."""
     mb = 1e-6
     return {
         "peak_allocated_mb": stats.get("allocated_bytes.all.peak", 0) * mb,
@@ -186,7 +187,10 @@ def format_metrics(metrics: dict) -> str:
     rows = []
     for key in METRIC_KEYS:
         value = metrics.get(key)
-        text = "n/a" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+        if value is None:
+            rows.append((key, "n/a"))
+            continue
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
         rows.append((key, f"{text} {units.get(key, '')}".rstrip()))
     width = max(len(k) for k, _ in rows)
     lines = [f"{'metric'.ljust(width)}  value", f"{'-' * width}  {'-' * 12}"]

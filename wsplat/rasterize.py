@@ -474,6 +474,9 @@ class Rasterization:
         """The compositing variant for this render: the configured one (or the device's default), unless
         records are too wide for the batched kernels."""
         variant = COMPOSITE_VARIANT or ("warp" if self.device.type == "cuda" else "simple")
+        if variant != "simple" and variant not in BATCHED_VARIANTS:
+            raise ValueError(f"WSPLAT_COMPOSITE / rasterize.COMPOSITE_VARIANT: unknown compositing variant "
+                             f"{variant!r}; one of {['simple', *BATCHED_VARIANTS]}")
         if variant in BATCHED_VARIANTS and self._batch_size() < MIN_BATCH:
             return "simple"
         return variant

@@ -24,6 +24,7 @@ def test_device_memory_is_none_off_the_gpu():
 
 
 def test_metrics_table_prints_the_gpu_peak_or_na():
-    assert "gpu_peak_mb" in format_metrics({"gpu_peak_mb": None}) and "n/a" in format_metrics({"gpu_peak_mb": None})
+    missing = [ln for ln in format_metrics({"gpu_peak_mb": None}).splitlines() if ln.startswith("gpu_peak_mb")]
+    assert [ln.split()[1:] for ln in missing] == [["n/a"]]
     line = [ln for ln in format_metrics({"gpu_peak_mb": 2250.0}).splitlines() if ln.startswith("gpu_peak_mb")][0]
     assert line.split()[1:] == ["2250", "MB"]

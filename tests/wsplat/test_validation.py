@@ -212,3 +212,13 @@ def test_fast_array_views_equal_warp_from_torch():
         n = want.ndim
         assert (ours.data, ours.grad, ours.ndim) == (want.data, want.grad, n), (tuple(tensor.shape), dtype)
         assert list(ours.shape)[:n] == list(want.shape)[:n] and list(ours.strides)[:n] == list(want.strides)[:n]
+
+
+@pytest.mark.parametrize("name", ["warp_v1", "nonsense"])
+def test_unknown_compositing_variant_is_refused(monkeypatch, name):
+    """A misspelt WSPLAT_COMPOSITE must not silently time or run another variant."""
+    import wsplat.rasterize as rasterize
+
+    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", name)
+    with pytest.raises(ValueError, match="unknown compositing variant"):
+        _render(make_scene(isotropic=True, cameras=1, feature_dim=0, background=False))
