@@ -15,6 +15,7 @@ from neds_slam.densify import densify_frame
 from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
 from neds_slam.fused import fused_mapping_loss
+from neds_slam.losses import mapping_loss
 from neds_slam.pruning import PruningContext, PruningRule, prune
 
 
@@ -67,8 +68,11 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         g = gmap.render_from_parameters(params)
         out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
                             features=g.features)
-        loss = fused_mapping_loss(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
-                                  depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
+        # The fused loss saves ~100 small launches on a GPU; on the CPU torch's multi-threaded operations
+        # are faster than Warp's one-thread kernels (10.5 vs 16.3 ms at 240 x 180), and both are the same loss.
+        loss_fn = fused_mapping_loss if view.depth.device.type == "cuda" else mapping_loss
+        loss = loss_fn(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
+                       depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
         last_loss = loss.detach()
