@@ -45,10 +45,10 @@ def main(argv=None) -> int:
     modules = [projection, binning] + [k.module for k in (
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_batched_kernel(ch, 256, min_blocks_per_sm=5),
         composite_tiles_converged_kernel(ch, 256),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False, min_blocks_per_sm=3),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=False),
-        composite_tiles_warp_backward_kernel(ch, 256, "lane0", streamlined=False),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed", streamlined=True),
+        composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
         gather_splat_records_kernel(ch))]
     # The SLAM's fused steps (tiled kernels whose CUDA form differs from the CPU one the tests run).
     modules += [wp.get_module(m.__name__) for m in (tracking_loss, mapping_loss, adam, pose)]

@@ -22,6 +22,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
 import wsplat.rasterize as rasterize  # noqa: E402
+from wsplat.kernels.constants import TILE_SIZE  # noqa: E402
 from neds_slam.evaluation.trajectory_io import read_tum  # noqa: E402
 from neds_slam.gaussian_map import GaussianMap  # noqa: E402
 from room_scene import room_gaussians  # noqa: E402
@@ -47,9 +48,10 @@ def _render_capturing(means, opacities, colors, radii, camera_from_world, K, wid
 def work_row(label, means, opacities, colors, radii, camera_from_world, K, width, height) -> str:
     out, r = _render_capturing(means, opacities, colors, radii, camera_from_world, K, width, height)
     ranges = r.ranges.long().cpu()
-    tiles_x = (width + 15) // 16
+    tile = int(TILE_SIZE)
+    tiles_x = (width + tile - 1) // tile
     ys, xs = torch.meshgrid(torch.arange(height), torch.arange(width), indexing="ij")
-    start = ranges[((ys // 16) * tiles_x + xs // 16).reshape(-1), 0]
+    start = ranges[((ys // tile) * tiles_x + xs // tile).reshape(-1), 0]
     last = r.last_index.long().cpu().reshape(-1)  # index into the tile-sorted list, -1 where nothing reached
     walked = torch.where(last >= 0, last - start + 1, torch.zeros_like(last)).float()
     per_tile = (ranges[:, 1] - ranges[:, 0]).float()

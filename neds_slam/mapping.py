@@ -59,6 +59,9 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
     last_loss = torch.full((), float("nan"), device=gmap.device)
     pruned = 0
     params = gmap.leaf_parameters()
+    # The fused loss saves ~100 small launches on a GPU; on the CPU torch's multi-threaded operations
+    # are faster than Warp's one-thread kernels (10.5 vs 16.3 ms at 240 x 180), and both are the same loss.
+    loss_fn = fused_mapping_loss if gmap.device.type == "cuda" else mapping_loss
     for iteration in range(config.iterations):
         if gmap.num_gaussians == 0:
             break
@@ -68,9 +71,6 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         g = gmap.render_from_parameters(params)
         out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
                             features=g.features)
-        # The fused loss saves ~100 small launches on a GPU; on the CPU torch's multi-threaded operations
-        # are faster than Warp's one-thread kernels (10.5 vs 16.3 ms at 240 x 180), and both are the same loss.
-        loss_fn = fused_mapping_loss if view.depth.device.type == "cuda" else mapping_loss
         loss = loss_fn(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
                        depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
         loss.backward()

@@ -35,8 +35,8 @@ CUDA_REDUCTION_BLOCK = 256
 COMPOSITE_VARIANT = os.environ.get("WSPLAT_COMPOSITE") or None
 """The compositing kernels, or None for each device's default ('warp' on CUDA, 'simple' on the CPU).
 'warp': shared-memory batches of tile-ordered records (composite_batched.py), with a backward whose
-gradient atomics are summed over each 32-lane warp first and whose registers are capped for occupancy; the other 'warp_*' names:
-other forms of it (BATCHED_VARIANTS), kept for comparison; 'simple': each thread reads Gaussians straight
+gradient atomics are summed over each 32-lane warp first and whose registers are capped for occupancy;
+the other 'warp_*' names: other forms of it (BATCHED_VARIANTS), kept for comparison; 'simple': each thread reads Gaussians straight
 from global memory and adds its own gradients (composite.py, composite_backward.py). All compute the same
 images. On the CPU 'simple' is the default because it is the one that runs on several threads: Warp's CPU
 tile kernels share one static shared-memory arena, so two of them must never run at once."""

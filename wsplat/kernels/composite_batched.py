@@ -243,7 +243,7 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
-                                        appearance: bool = True, streamlined: bool = True,
+                                        appearance: bool = True, streamlined: bool = False,
                                         min_blocks_per_sm: int = 0) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
@@ -252,7 +252,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed.
     `streamlined` skips a record with one warp vote as soon as no lane of the warp can reach it (before the
     exponential and the state updates), and divides through one correctly rounded reciprocal instead of two
-    IEEE divisions; without it the kernel is the earlier one, kept for comparison. `min_blocks_per_sm` > 0
+    IEEE divisions; it measured level or slower (docs/benchmarks.md) and is kept for comparison. `min_blocks_per_sm` > 0
     asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks per SM in the register file,
     trading registers for occupancy; 0 leaves the register count to the compiler."""
     if reduction not in REDUCTIONS:
