@@ -76,8 +76,17 @@ if has slam; then
     data=/tmp/synth_1200x680
     [ -d "$data" ] || timeout 200 python -m neds_slam.cli synth "$data" --frames 20 --width 1200 --height 680 | tail -1
   fi
-  timeout 400 python -m neds_slam.cli run --data "$data" --config replica --out "$OUT/slam" --device cuda --no-progress 2>&1 | tail -25
+  timeout 300 python -m neds_slam.cli run --data "$data" --config replica --out "$OUT/slam" --device cuda --no-progress 2>&1 | tail -22
+  echo "--- per frame (timings.csv), first 6 and last 2 frames"; head -7 "$OUT/slam/timings.csv"; tail -2 "$OUT/slam/timings.csv"
+  python -c "import json; m = json.load(open('$OUT/slam/metrics.json')); print('warmup_seconds', m['warmup_seconds'], 'gpu_memory', m['gpu_memory'])"
   timeout 120 python benchmarks/map_stats.py "$OUT/slam" 2>&1 | tee "$OUT/map_stats.txt" | tail -4
   rm -f "$OUT/slam/map.pt" "$OUT/slam"/*.ckpt 2>/dev/null  # too large to come back
+  if [ -n "${SLAM_NO_WARMUP:-}" ]; then  # the same run without the warm-up: what the one-off costs did to the means
+    printf 'base: replica\nrun:\n  warmup: false\n' > /tmp/replica_no_warmup.yaml
+    timeout 300 python -m neds_slam.cli run --data "$data" --config /tmp/replica_no_warmup.yaml --out "$OUT/slam_no_warmup" \
+      --device cuda --no-progress 2>&1 | grep -E "tracking_ms|mapping_ms|fps"
+    head -4 "$OUT/slam_no_warmup/timings.csv"
+    rm -f "$OUT/slam_no_warmup/map.pt" 2>/dev/null
+  fi
 fi
 stage done

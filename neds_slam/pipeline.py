@@ -24,6 +24,7 @@ from neds_slam.mapping import Mapper
 from neds_slam.poses import invert_rigid, predict_constant_velocity
 from neds_slam.pruning import default_rules
 from neds_slam.tracking import track_frame
+from neds_slam.warmup import warm_up
 
 
 @dataclass
@@ -37,6 +38,10 @@ class Timers:
     loop_s: float = 0.0
     frames: int = 0
     refine_s: float = 0.0
+    warmup_s: float = 0.0
+    per_frame: list[dict] = field(default_factory=list)
+    """One row per processed frame: position, tracking and mapping seconds and iterations, map size
+    (the run folder's timings.csv)."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,8 @@ class Slam:
         number = len(self.poses)
         loss, diverged = float("nan"), None
         mapped = True
+        timing = {"position": position, "tracking_s": 0.0, "tracking_iterations": 0, "mapping_s": 0.0,
+                  "mapping_iterations": 0}
         if number == 0:
             pose = self.first_pose(frame)
             self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
@@ -114,8 +121,8 @@ class Slam:
             start = _now(self.device)
             result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
                                  self.config.tracking)
-            self.timers.tracking_s += _now(self.device) - start
-            self.timers.tracking_iterations += result.iterations
+            timing["tracking_s"] = _now(self.device) - start
+            timing["tracking_iterations"] = result.iterations
             pose, loss, diverged = result.camera_from_world, result.loss, result.reason
             if result.diverged:
                 self.divergences.append((position, result.reason or "diverged"))
@@ -131,10 +138,15 @@ class Slam:
             first = self.config.mapping.first_frame_iterations
             stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
                                     iterations=first if number == 0 and first > 0 else None)
-            self.timers.mapping_s += _now(self.device) - start
-            self.timers.mapping_iterations += stats.iterations
+            timing["mapping_s"] = _now(self.device) - start
+            timing["mapping_iterations"] = stats.iterations
         if mapped and self.keyframes.is_keyframe(number):
             self.keyframes.add(view)
+        self.timers.tracking_s += timing["tracking_s"]
+        self.timers.tracking_iterations += timing["tracking_iterations"]
+        self.timers.mapping_s += timing["mapping_s"]
+        self.timers.mapping_iterations += timing["mapping_iterations"]
+        self.timers.per_frame.append({**timing, "num_gaussians": self.gmap.num_gaussians})
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
 
@@ -206,6 +218,9 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
             return metrics
     run_folder.write_text(folder.config, config_yaml)
     run_folder.write_intrinsics(folder.intrinsics, dataset.K, dataset.width, dataset.height)
+    if config.run.warmup and start_position < len(dataset):
+        # Per process, not per run: a resumed run pays it again, and its time adds to the total.
+        slam.timers.warmup_s += warm_up(config, device)
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
     keyframes_at_last_save = len(slam.keyframes)
     for position in range(start_position, len(dataset)):

@@ -21,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from neds_slam.pipeline import FrameReport, Slam, Timers
 
 METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
-               "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "frames")
+               "tracking_ms_per_iter_median", "mapping_ms_per_iter", "mapping_ms_per_iter_median", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "frames")
 
 
 class Progress:
@@ -157,10 +157,13 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "gpu_peak_mb": memory["peak_reserved_mb"] if memory else None, "gpu_memory": memory,
         "frames": len(slam.poses),
         "eval_frames": renders["eval_frames"], "ate_frames": trajectory["ate_frames"],
-        "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "device": str(slam.device),
+        **frame_time_medians(timers.per_frame),
+        "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "warmup_seconds": timers.warmup_s,
+        "device": str(slam.device),
         "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
     }
     run_folder.write_json(folder.metrics, metrics)
+    run_folder.write_text(folder.timings, timings_csv(timers.per_frame))
     centres = estimated[:, :3, 3]
     if trajectory.get("alignment") is not None:  # plot the estimate in the ground truth's frame
         centres = centres @ np.asarray(trajectory["alignment"].rotation).T + np.asarray(trajectory["alignment"].translation)
@@ -173,6 +176,32 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     return metrics
 
 
+def frame_time_medians(per_frame: list[dict]) -> dict:
+    """Median over frames of each frame's ms per tracking and per mapping iteration (None without any).
+
+    The means in metrics.json weigh every iteration alike; the medians show a typical frame, so a few slow
+    frames (the first mapping's longer fit, an allocator growing its pool) are visible as the gap between
+    the two.
+    """
+    def median_ms(stage: str) -> float | None:
+        values = [1e3 * row[f"{stage}_s"] / row[f"{stage}_iterations"] for row in per_frame
+                  if row[f"{stage}_iterations"] > 0]
+        return float(np.median(values)) if values else None
+    return {"tracking_ms_per_iter_median": median_ms("tracking"), "mapping_ms_per_iter_median": median_ms("mapping")}
+
+
+def timings_csv(per_frame: list[dict]) -> str:
+    """timings.csv: one row per frame with its tracking and mapping ms per iteration, iterations and map size."""
+    lines = ["frame,tracking_iterations,tracking_ms_per_iter,mapping_iterations,mapping_ms_per_iter,num_gaussians"]
+    for row in per_frame:
+        def per_iter(stage: str) -> str:
+            n = row[f"{stage}_iterations"]
+            return f"{1e3 * row[f'{stage}_s'] / n:.3f}" if n else ""
+        lines.append(f"{row['position']},{row['tracking_iterations']},{per_iter('tracking')},"
+                     f"{row['mapping_iterations']},{per_iter('mapping')},{row['num_gaussians']}")
+    return "\n".join(lines) + "\n"
+
+
 def _write_tum(path, timestamps: np.ndarray, world_from_camera: np.ndarray) -> None:
     """TUM-format trajectory, written to a temporary name first so the file is never half-written."""
     tmp = path.with_name(f".{path.name}.tmp")
@@ -183,7 +212,7 @@ def _write_tum(path, timestamps: np.ndarray, world_from_camera: np.ndarray) -> N
 def format_metrics(metrics: dict) -> str:
     """The headline metrics as an aligned two-column table."""
     units = {"ate_rmse_cm": "cm", "ate_mean_cm": "cm", "ate_splatam_mean_cm": "cm", "psnr": "dB", "depth_l1_cm": "cm", "tracking_ms_per_iter": "ms",
-             "mapping_ms_per_iter": "ms", "map_mb": "MB", "gpu_peak_mb": "MB"}
+             "tracking_ms_per_iter_median": "ms", "mapping_ms_per_iter": "ms", "mapping_ms_per_iter_median": "ms", "map_mb": "MB", "gpu_peak_mb": "MB"}
     rows = []
     for key in METRIC_KEYS:
         value = metrics.get(key)

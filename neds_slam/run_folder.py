@@ -65,6 +65,10 @@ class RunFolder:
         return self.root / "renders.png"
 
     @property
+    def timings(self) -> Path:
+        return self.root / "timings.csv"
+
+    @property
     def log(self) -> Path:
         return self.root / "log.txt"
 

@@ -161,6 +161,10 @@ class RunConfig:
     lpips_weights: str | None = None
     #: Random seed for the window's frame draws.
     seed: int = 0
+    #: Before the loop, run a few tracking and mapping iterations on a tiny synthetic frame, so that
+    #: kernel compilation and library start-up (seconds on a GPU) stay out of the per-iteration times;
+    #: its duration is reported as warmup_seconds.
+    warmup: bool = True
 
 
 @dataclass(frozen=True)

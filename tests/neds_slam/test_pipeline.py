@@ -14,7 +14,7 @@ from neds_slam.gaussian_map import GaussianMap
 
 FRAMES = 8
 RUN_FILES = ("config.yaml", "intrinsics.json", "trajectory_est.txt", "trajectory_gt.txt", "map.pt", "metrics.json",
-             "trajectory.png", "ate_per_frame.png", "renders.png")
+             "trajectory.png", "ate_per_frame.png", "renders.png", "timings.csv")
 TINY = {"tracking": {"iterations": 12}, "mapping": {"iterations": 8}, "run": {"progress": False, "eval_stride": 2,
         "checkpoint_every_keyframes": 1, "grid_frames": 2}, "keyframes": {"every": 2}}
 
@@ -51,6 +51,9 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
         assert key in saved, key
     assert saved["frames"] == FRAMES and saved["lpips"] is None
     assert saved["gpu_memory"] is None and saved["gpu_peak_mb"] is None  # a CPU run has no GPU figures
+    assert saved["warmup_seconds"] > 0  # the default warms up before the loop
+    timings = (tmp_path / "run" / "timings.csv").read_text().splitlines()
+    assert len(timings) == FRAMES + 1 and timings[1].startswith("0,0,,")  # frame 0 is mapped, not tracked
     assert metrics["ate_rmse_cm"] < 3.0
     assert metrics["psnr"] > 20.0
 

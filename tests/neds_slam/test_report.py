@@ -2,7 +2,7 @@
 
 import torch
 
-from neds_slam.report import device_memory, format_metrics, summarise_cuda_memory
+from neds_slam.report import device_memory, format_metrics, frame_time_medians, summarise_cuda_memory, timings_csv
 
 
 def test_cuda_memory_summary_reads_the_allocator_counters():
@@ -28,3 +28,26 @@ def test_metrics_table_prints_the_gpu_peak_or_na():
     assert [ln.split()[1:] for ln in missing] == [["n/a"]]
     line = [ln for ln in format_metrics({"gpu_peak_mb": 2250.0}).splitlines() if ln.startswith("gpu_peak_mb")][0]
     assert line.split()[1:] == ["2250", "MB"]
+
+
+def _frame(position, tracking_s, tracking_iterations, mapping_s, mapping_iterations, gaussians=10):
+    return {"position": position, "tracking_s": tracking_s, "tracking_iterations": tracking_iterations,
+            "mapping_s": mapping_s, "mapping_iterations": mapping_iterations, "num_gaussians": gaussians}
+
+
+def test_frame_time_medians_skip_frames_without_the_stage():
+    """Hand-computed: tracking 1, 2, 30 ms/iter (median 2); mapping 5 and 7 ms/iter (median 6); the first
+    frame is not tracked and the third not mapped, so they do not count as 0 ms."""
+    frames = [_frame(0, 0.0, 0, 0.050, 10), _frame(1, 0.010, 10, 0.070, 10), _frame(2, 0.040, 20, 0.0, 0),
+              _frame(3, 0.300, 10, 0.0, 0)]
+    medians = frame_time_medians(frames)
+    assert abs(medians["tracking_ms_per_iter_median"] - 2.0) < 1e-9
+    assert abs(medians["mapping_ms_per_iter_median"] - 6.0) < 1e-9
+    assert frame_time_medians([]) == {"tracking_ms_per_iter_median": None, "mapping_ms_per_iter_median": None}
+
+
+def test_timings_csv_has_a_row_per_frame_and_blanks_for_missing_stages():
+    lines = timings_csv([_frame(0, 0.0, 0, 0.050, 10, 100), _frame(1, 0.012, 4, 0.0, 0, 120)]).splitlines()
+    assert lines[0].split(",")[0] == "frame" and len(lines) == 3
+    assert lines[1] == "0,0,,10,5.000,100"
+    assert lines[2] == "1,4,3.000,0,,120"
