@@ -57,7 +57,10 @@ class BatchedVariant:
             reciprocal (composite_tiles_warp_backward_kernel).
         backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request (0: the compiler's
             register count).
-        forward_min_blocks_per_sm: the same for the per-pixel forward (composite_tiles_batched_kernel).
+        forward_min_blocks_per_sm: the same for the forward.
+        culled: each warp walks only the records that can reach its own 16 x 2 pixel strip (a ballot per 32
+            records; composite_tiles_converged_kernel and composite_tiles_warp_backward_kernel); implies
+            the converged forward.
     """
 
     converged_forward: bool
@@ -65,6 +68,7 @@ class BatchedVariant:
     streamlined: bool
     backward_min_blocks_per_sm: int = 0
     forward_min_blocks_per_sm: int = 0
+    culled: bool = False
 
 
 BATCHED_VARIANTS = {
@@ -81,6 +85,12 @@ BATCHED_VARIANTS = {
                                     backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5),
     "warp_forward6": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
                                     backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6),
+    "warp_culled": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                  backward_min_blocks_per_sm=3, culled=True),
+    "warp_culled_unbounded": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                            culled=True),
+    "warp_culled_forward6": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                           backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True),
 }
 """The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
 (docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
@@ -513,7 +523,8 @@ class Rasterization:
         variant = BATCHED_VARIANTS.get(self._variant())
         if variant is not None and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
             if variant.converged_forward:
-                kernel = composite_tiles_converged_kernel(s.num_channels, self._batch_size())
+                kernel = composite_tiles_converged_kernel(s.num_channels, self._batch_size(), variant.culled,
+                                                          variant.forward_min_blocks_per_sm)
             else:
                 kernel = composite_tiles_batched_kernel(s.num_channels, self._batch_size(),
                                                         variant.forward_min_blocks_per_sm)
@@ -572,7 +583,7 @@ class Rasterization:
         if variant is not None:
             kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
                                                           self.need_appearance, variant.streamlined,
-                                                          backward_min_blocks(variant, s.num_channels))
+                                                          backward_min_blocks(variant, s.num_channels), variant.culled)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.

@@ -12,16 +12,37 @@ import warp as wp
 
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
-from .geometry import gaussian_alpha, quadratic_form, tile_pixel
-from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, SplatRecord
-from .warp_reduce import (atomic_max_nonnegative, block_any, fast_exp, reciprocal, transposed_sum_snippet, warp_any, warp_lane,
-                          warp_max_int, warp_max_nonnegative, warp_sum)
+from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minimum, tile_pixel
+from .splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, RECORD_ID,
+                            SplatRecord)
+from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, fast_exp, float_bits_as_int, highest_set_bit,
+                          lowest_set_bit, reciprocal, transposed_sum_snippet, warp_any, warp_ballot, warp_lane,
+                          warp_max_int, warp_max_nonnegative, warp_min_int, warp_sum, warp_width)
 
 
 @wp.func
 def record_s(r: SplatRecord, fx: float, fy: float) -> float:
     """Mahalanobis half-square of the pixel centre (fx, fy) under record r."""
     return quadratic_form(wp.vec3(r[2], r[3], r[4]), fx - r[0], fy - r[1])
+
+
+@wp.func
+def record_touches_rect(r: SplatRecord, x0: float, x1: float, y0: float, y1: float) -> int:
+    """1 if record r can reach a pixel centre of [x0, x1] x [y0, y1]: binning's exact ellipse-rectangle test
+    (geometry.rect_minimum against the opacity-aware cutoff with its slack), so it never drops a record a
+    pixel of the rectangle composites."""
+    cutoff = binning_cutoff(r[5])
+    if cutoff > 0.0:
+        if rect_minimum(wp.vec3(r[2], r[3], r[4]), wp.vec2(r[0], r[1]), x0, x1, y0, y1) <= cutoff:
+            return 1
+    return 0
+
+
+@wp.func
+def warp_pixel_rect(px: int, py: int) -> wp.vec4:
+    """(x0, x1, y0, y1): the pixel-centre rectangle spanned by the warp's lanes (a 16 x 2 strip of a tile on
+    CUDA, the lane's own pixel on the CPU). Every lane of the warp must call it."""
+    return wp.vec4(float(warp_min_int(px)), float(warp_max_int(px)), float(warp_min_int(py)), float(warp_max_int(py)))
 
 
 def _launch_bounds(min_blocks_per_sm: int) -> dict:
@@ -117,15 +138,23 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per
 
 
 @functools.cache
-def composite_tiles_converged_kernel(num_channels: int, batch: int) -> wp.Kernel:
+def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool = False,
+                                     min_blocks_per_sm: int = 0) -> wp.Kernel:
     """Forward compositing as composite_tiles_batched_kernel, with every warp walking its batch converged.
 
     Each lane takes every record of the batch (a saturated pixel through flags, not an early exit), so a
     record's visibility is reduced over the warp (one integer max instruction) and added by one lane with
     one atomic: no per-pixel read of the visibility buffer, and no per-pixel loads of the record's id
     (the batch's ids sit in shared memory with the records). A warp stops when all its pixels are
-    saturated, the block when all its warps are."""
+    saturated, the block when all its warps are.
+
+    With `culled`, a warp walks only the records that can reach its own pixels: per 32 records of the
+    batch, each lane tests one against the warp's 16 x 2 pixel strip (record_touches_rect) and a ballot
+    gives the warp the ones to walk; the id comes from the record itself. A tile's records are binned
+    against the whole 16 x 16 tile, so most of them miss any one strip. `min_blocks_per_sm` as in
+    composite_tiles_batched_kernel."""
     Channels = channel_vector(num_channels)
+    lanes_per_chunk = 32 if culled else 1  # records per ballot on CUDA (one per lane); 1: no chunks
 
     def composite_tiles_converged(
         ranges: wp.array2d(dtype=wp.int32),
@@ -163,35 +192,62 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int) -> wp.Kernel
         alive = int(0)
         if inside:
             alive = 1
+        rect = wp.vec4()
+        chunk_width = int(1)
+        if wp.static(culled):
+            rect = warp_pixel_rect(px, py)
+            chunk_width = warp_width()
         num_batches = (end - start + batch - 1) / batch
         for b in range(num_batches):
             base = start + b * batch
             recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
             chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
-            ids = wp.tile_load(sorted_ids, shape=batch, offset=base, storage="shared")
+            if wp.static(not culled):
+                ids = wp.tile_load(sorted_ids, shape=batch, offset=base, storage="shared")
             count = wp.min(batch, end - base)
             if warp_any(alive) != 0:
-                for j in range(count):
-                    r = wp.tile_extract(recs, j)
-                    s = record_s(r, fx, fy)
-                    alpha = float(0.0)
-                    if alive != 0 and s <= S_CUTOFF:
-                        alpha = gaussian_alpha(r[5], s)
-                    weight = float(0.0)
-                    if alpha >= ALPHA_MIN:
-                        next_t = transmittance * (1.0 - alpha)
-                        if next_t < T_MIN:
-                            alive = 0  # this record and every later one are left out
+                for chunk_index in range((count + chunk_width - 1) / chunk_width):
+                    chunk = chunk_index * chunk_width
+                    mask = int(1)
+                    if wp.static(culled):
+                        mine = chunk + warp_lane()
+                        touches = int(0)
+                        if mine < count:
+                            touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
+                        mask = warp_ballot(touches)
+                    bit = int(0)
+                    while mask != 0:  # front to back over the chunk's records the warp walks (one when not culled)
+                        if wp.static(culled):
+                            bit = lowest_set_bit(mask)
+                            mask = clear_bit(mask, bit)
                         else:
-                            weight = alpha * transmittance
-                            acc += weight * wp.tile_extract(chans, j)
-                            depth += weight * r[6]
-                            transmittance = next_t
-                            last = base + j
-                    if warp_any(int(weight > 0.0)) != 0:
-                        most = warp_max_nonnegative(weight)
-                        if warp_lane() == 0:
-                            atomic_max_nonnegative(out_visibility, wp.tile_extract(ids, j), most)
+                            mask = 0
+                        j = chunk + bit
+                        r = wp.tile_extract(recs, j)
+                        s = record_s(r, fx, fy)
+                        alpha = float(0.0)
+                        if alive != 0 and s <= S_CUTOFF:
+                            alpha = gaussian_alpha(r[5], s)
+                        weight = float(0.0)
+                        if alpha >= ALPHA_MIN:
+                            next_t = transmittance * (1.0 - alpha)
+                            if next_t < T_MIN:
+                                alive = 0  # this record and every later one are left out
+                            else:
+                                weight = alpha * transmittance
+                                acc += weight * wp.tile_extract(chans, j)
+                                depth += weight * r[6]
+                                transmittance = next_t
+                                last = base + j
+                        if warp_any(int(weight > 0.0)) != 0:
+                            most = warp_max_nonnegative(weight)
+                            if warp_lane() == 0:
+                                if wp.static(culled):
+                                    atomic_max_nonnegative(out_visibility, float_bits_as_int(r[RECORD_ID]), most)
+                                else:
+                                    atomic_max_nonnegative(out_visibility, wp.tile_extract(ids, j), most)
+                        if warp_any(alive) == 0:
+                            break
                     if warp_any(alive) == 0:
                         break
             # The whole block leaves together once every pixel is saturated (all must reach the vote).
@@ -205,7 +261,7 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int) -> wp.Kernel
             out_final_transmittance[pixel] = transmittance
             out_last_index[pixel] = last
 
-    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique")
+    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique", **_launch_bounds(min_blocks_per_sm))
 
 
 @functools.cache
@@ -244,7 +300,7 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
                                         appearance: bool = True, streamlined: bool = False,
-                                        min_blocks_per_sm: int = 0) -> wp.Kernel:
+                                        min_blocks_per_sm: int = 0, culled: bool = False) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
@@ -254,7 +310,9 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     exponential and the state updates), and divides through one correctly rounded reciprocal instead of two
     IEEE divisions; it measured level or slower (docs/benchmarks.md) and is kept for comparison. `min_blocks_per_sm` > 0
     asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks per SM in the register file,
-    trading registers for occupancy; 0 leaves the register count to the compiler."""
+    trading registers for occupancy; 0 leaves the register count to the compiler. `culled` walks only
+    the records that can reach the warp's pixel strip, as in composite_tiles_converged_kernel (exact: a
+    record no lane reaches changes no lane's state), with the ids taken from the records."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -315,6 +373,11 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
         # of a batch past this warp's last contributor.
         block_last = wp.tile_extract(wp.tile_max(wp.tile(last)), 0)
         warp_last = warp_max_int(last)
+        rect = wp.vec4()
+        chunk_width = int(1)
+        if wp.static(culled):
+            rect = warp_pixel_rect(px, py)
+            chunk_width = warp_width()
         num_batches = (end - start + batch - 1) / batch
         for bb in range(num_batches):
             base = start + (num_batches - 1 - bb) * batch
@@ -322,83 +385,103 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                 recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
                 chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
                 count = wp.max(0, wp.min(wp.min(batch, end - base), warp_last - base + 1))
-                for jj in range(count):
-                    j = count - 1 - jj
-                    k = base + j
-                    r = wp.tile_extract(recs, j)
-                    dx = fx - r[0]
-                    dy = fy - r[1]
-                    s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
-                    opacity = r[5]
-                    candidate = k <= last and s <= S_CUTOFF
-                    if wp.static(streamlined):
-                        if warp_any(int(candidate)) == 0:
-                            continue  # no lane of this warp can reach the record: nothing below changes
-                    # exp only where the record can reach this pixel: most of a tile's records don't.
-                    e = float(0.0)
-                    alpha = float(0.0)
-                    if candidate:
-                        e = fast_exp(-s)
-                        alpha = wp.min(ALPHA_MAX, opacity * e)
-                    reaches = alpha >= ALPHA_MIN
-                    adj_ch = Channels()
-                    adj_z = float(0.0)
-                    adj_op = float(0.0)
-                    adj_mean = wp.vec2()
-                    adj_conic = wp.vec3()
-                    if reaches:
-                        one_minus = 1.0 - alpha
-                        inv_one_minus = float(0.0)
+                num_chunks = (count + chunk_width - 1) / chunk_width
+                for chunk_index in range(num_chunks):
+                    chunk = (num_chunks - 1 - chunk_index) * chunk_width
+                    mask = int(1)
+                    if wp.static(culled):
+                        mine = chunk + warp_lane()
+                        touches = int(0)
+                        if mine < count:
+                            touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
+                        mask = warp_ballot(touches)
+                    bit = int(0)
+                    while mask != 0:  # back to front over the chunk's records the warp walks (one when not culled)
+                        if wp.static(culled):
+                            bit = highest_set_bit(mask)
+                            mask = clear_bit(mask, bit)
+                        else:
+                            mask = 0
+                        j = chunk + bit
+                        k = base + j
+                        r = wp.tile_extract(recs, j)
+                        dx = fx - r[0]
+                        dy = fy - r[1]
+                        s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
+                        opacity = r[5]
+                        candidate = k <= last and s <= S_CUTOFF
                         if wp.static(streamlined):
-                            inv_one_minus = reciprocal(one_minus)
-                            transmittance = transmittance * inv_one_minus
-                        else:
-                            transmittance = transmittance / one_minus
-                        weight = alpha * transmittance
-                        color = wp.tile_extract(chans, j)
-                        z = r[6]
-                        if wp.static(appearance):
-                            adj_ch = weight * adj_c
-                        adj_z = weight * adj_d
-                        behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
-                        behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
-                        prev_alpha = alpha
-                        prev_c = color
-                        prev_d = z
-                        adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
-                        if wp.static(streamlined):
-                            adj_alpha += (t_final * inv_one_minus) * (adj_a - adj_background)
-                        else:
-                            adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
-                        if opacity * e < ALPHA_MAX:
+                            if warp_any(int(candidate)) == 0:
+                                continue  # no lane of this warp can reach the record: nothing below changes
+                        # exp only where the record can reach this pixel: most of a tile's records don't.
+                        e = float(0.0)
+                        alpha = float(0.0)
+                        if candidate:
+                            e = fast_exp(-s)
+                            alpha = wp.min(ALPHA_MAX, opacity * e)
+                        reaches = alpha >= ALPHA_MIN
+                        adj_ch = Channels()
+                        adj_z = float(0.0)
+                        adj_op = float(0.0)
+                        adj_mean = wp.vec2()
+                        adj_conic = wp.vec3()
+                        if reaches:
+                            one_minus = 1.0 - alpha
+                            inv_one_minus = float(0.0)
+                            if wp.static(streamlined):
+                                inv_one_minus = reciprocal(one_minus)
+                                transmittance = transmittance * inv_one_minus
+                            else:
+                                transmittance = transmittance / one_minus
+                            weight = alpha * transmittance
+                            color = wp.tile_extract(chans, j)
+                            z = r[6]
                             if wp.static(appearance):
-                                adj_op = adj_alpha * e
-                            adj_s = -adj_alpha * alpha
-                            adj_mean = wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy))
-                            adj_conic = wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy)
-                    if warp_any(int(reaches)) != 0:
-                        ci = sorted_ids[k]
-                        if wp.static(transposed):
-                            add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows, ci)
-                        else:
-                            if wp.static(appearance):
-                                for q in range(num_channels):
-                                    adj_ch[q] = warp_sum(adj_ch[q])
-                                adj_op = warp_sum(adj_op)
-                            adj_z = warp_sum(adj_z)
-                            adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
-                            adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
-                            if warp_lane() == 0:
-                                wp.atomic_add(adj_rows, ci, GRAD_MEAN, adj_mean[0])
-                                wp.atomic_add(adj_rows, ci, GRAD_MEAN + 1, adj_mean[1])
-                                wp.atomic_add(adj_rows, ci, GRAD_CONIC, adj_conic[0])
-                                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_conic[1])
-                                wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, adj_conic[2])
-                                wp.atomic_add(adj_rows, ci, GRAD_DEPTH, adj_z)
+                                adj_ch = weight * adj_c
+                            adj_z = weight * adj_d
+                            behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
+                            behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
+                            prev_alpha = alpha
+                            prev_c = color
+                            prev_d = z
+                            adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
+                            if wp.static(streamlined):
+                                adj_alpha += (t_final * inv_one_minus) * (adj_a - adj_background)
+                            else:
+                                adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
+                            if opacity * e < ALPHA_MAX:
                                 if wp.static(appearance):
-                                    wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
+                                    adj_op = adj_alpha * e
+                                adj_s = -adj_alpha * alpha
+                                adj_mean = wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy))
+                                adj_conic = wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy)
+                        if warp_any(int(reaches)) != 0:
+                            ci = int(0)
+                            if wp.static(culled):
+                                ci = float_bits_as_int(r[RECORD_ID])
+                            else:
+                                ci = sorted_ids[k]
+                            if wp.static(transposed):
+                                add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows, ci)
+                            else:
+                                if wp.static(appearance):
                                     for q in range(num_channels):
-                                        wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
+                                        adj_ch[q] = warp_sum(adj_ch[q])
+                                    adj_op = warp_sum(adj_op)
+                                adj_z = warp_sum(adj_z)
+                                adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
+                                adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
+                                if warp_lane() == 0:
+                                    wp.atomic_add(adj_rows, ci, GRAD_MEAN, adj_mean[0])
+                                    wp.atomic_add(adj_rows, ci, GRAD_MEAN + 1, adj_mean[1])
+                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC, adj_conic[0])
+                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_conic[1])
+                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, adj_conic[2])
+                                    wp.atomic_add(adj_rows, ci, GRAD_DEPTH, adj_z)
+                                    if wp.static(appearance):
+                                        wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
+                                        for q in range(num_channels):
+                                            wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
     return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique",
                      **_launch_bounds(min_blocks_per_sm))

@@ -6,9 +6,13 @@ import warp as wp
 
 from .binning import find_tile_range
 from .channels import channel_vector
+from .warp_reduce import int_bits_as_float
 
 SplatRecord = wp.types.vector(length=8, dtype=wp.float32)
-"""(mean x, mean y, conic a, conic b, conic c, opacity, depth, unused): 32 bytes, one aligned load."""
+"""(mean x, mean y, conic a, conic b, conic c, opacity, depth, id): 32 bytes, one aligned load. The id is
+the (camera, Gaussian) row C*n + g as int bits (warp_reduce.int_bits_as_float; read back with
+float_bits_as_int), so compositing finds a record's gradient row without a second, dependent load."""
+RECORD_ID = wp.constant(7)
 
 
 @functools.cache
@@ -37,7 +41,7 @@ def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
         g = ci % num_gaussians
         m = means2d[ci]
         q = conics[ci]
-        out_records[k] = SplatRecord(m[0], m[1], q[0], q[1], q[2], opacities[g], depths[ci], 0.0)
+        out_records[k] = SplatRecord(m[0], m[1], q[0], q[1], q[2], opacities[g], depths[ci], int_bits_as_float(ci))
         out_channels[k] = channels[g]
 
     return wp.kernel(gather_splat_records, enable_backward=False, module="unique")

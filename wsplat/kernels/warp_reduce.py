@@ -125,6 +125,126 @@ def warp_max_nonnegative(x: float) -> float:
 @wp.func_native(
     """
 #if defined(__CUDA_ARCH__)
+    int v = x;
+    v = min(v, __shfl_xor_sync(0xffffffffu, v, 16));
+    v = min(v, __shfl_xor_sync(0xffffffffu, v, 8));
+    v = min(v, __shfl_xor_sync(0xffffffffu, v, 4));
+    v = min(v, __shfl_xor_sync(0xffffffffu, v, 2));
+    v = min(v, __shfl_xor_sync(0xffffffffu, v, 1));
+    return v;
+#else
+    return x;
+#endif
+"""
+)
+def warp_min_int(x: int) -> int:
+    """Smallest x over the 32 lanes of the warp, returned to every lane."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return 32;
+#else
+    return 1;
+#endif
+"""
+)
+def warp_width() -> int:
+    """Lanes per warp: 32 on CUDA, 1 on the CPU (where a block is one thread)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return (int)__ballot_sync(0xffffffffu, flag);
+#else
+    return flag ? 1 : 0;
+#endif
+"""
+)
+def warp_ballot(flag: int) -> int:
+    """Bit i set where lane i's flag is non-zero (the 32 bits of the result as an int; bit 31 makes it
+    negative). Every lane of the warp must call it."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __ffs(mask) - 1;
+#else
+    return mask == 0 ? -1 : __builtin_ctz((unsigned)mask);
+#endif
+"""
+)
+def lowest_set_bit(mask: int) -> int:
+    """Index of the lowest set bit of mask (-1 for 0)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return 31 - __clz(mask);
+#else
+    return mask == 0 ? -1 : 31 - __builtin_clz((unsigned)mask);
+#endif
+"""
+)
+def highest_set_bit(mask: int) -> int:
+    """Index of the highest set bit of mask (-1 for 0)."""
+    ...
+
+
+@wp.func_native(
+    """
+    return (int)((unsigned)mask & ~(1u << (unsigned)bit));
+"""
+)
+def clear_bit(mask: int, bit: int) -> int:
+    """mask with bit `bit` (0-31) cleared, in unsigned arithmetic (no signed overflow at bit 31)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __int_as_float(i);
+#else
+    float f;
+    memcpy(&f, &i, sizeof(f));
+    return f;
+#endif
+"""
+)
+def int_bits_as_float(i: int) -> float:
+    """The float whose bit pattern is the int i: an int carried in a float slot of a record. Only ever
+    copied, never computed with (arithmetic could flush or quiet the pattern)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+    return __float_as_int(f);
+#else
+    int i;
+    memcpy(&i, &f, sizeof(i));
+    return i;
+#endif
+"""
+)
+def float_bits_as_int(f: float) -> int:
+    """The inverse of int_bits_as_float."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
     return __syncthreads_or(flag) ? 1 : 0;
 #else
     return flag;
