@@ -46,6 +46,8 @@ def main(argv=None) -> int:
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_batched_kernel(ch, 256, min_blocks_per_sm=5),
         composite_tiles_converged_kernel(ch, 256),
         composite_tiles_converged_kernel(ch, 256, culled=True),
+        composite_tiles_converged_kernel(ch, 1024, culled=True, min_blocks_per_sm=6),
+        composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", appearance=False, min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3),

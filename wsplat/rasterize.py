@@ -61,6 +61,8 @@ class BatchedVariant:
         culled: each warp walks only the records that can reach its own 16 x 2 pixel strip (a ballot per 32
             records; composite_tiles_converged_kernel and composite_tiles_warp_backward_kernel); implies
             the converged forward.
+        batch: records per shared-memory batch on CUDA (fewer when records are wide): each batch ends in a
+            block-wide barrier, where warps that walked few records wait for the one that walked most.
     """
 
     converged_forward: bool
@@ -69,6 +71,7 @@ class BatchedVariant:
     backward_min_blocks_per_sm: int = 0
     forward_min_blocks_per_sm: int = 0
     culled: bool = False
+    batch: int = 256
 
 
 BATCHED_VARIANTS = {
@@ -91,6 +94,15 @@ BATCHED_VARIANTS = {
                                             culled=True),
     "warp_culled_forward6": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
                                            backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True),
+    "warp_culled_b512": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                       backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
+                                       batch=512),
+    "warp_culled_b1024": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                        backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
+                                        batch=1024),
+    "warp_culled_forward5_b1024": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                                 backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5,
+                                                 culled=True, batch=1024),
 }
 """The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
 (docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
@@ -111,7 +123,7 @@ def backward_min_blocks(variant: BatchedVariant, num_channels: int) -> int:
 CPU_BATCH = 64
 """Records per batch on the CPU, where a block is one thread and each pixel loads its own batches."""
 
-SHARED_BUDGET_BYTES = 40 * 1024
+SHARED_BUDGET_BYTES = 46 * 1024
 """Shared memory one tile's batch of records may take; beyond it (many feature channels) the batch
 shrinks, and below MIN_BATCH records per batch the simple kernel is used instead."""
 MIN_BATCH = 32
@@ -476,7 +488,8 @@ class Rasterization:
     def _batch_size(self) -> int:
         """Records per shared-memory batch: a block's worth, or fewer when records are wide."""
         record_bytes = 4 * (8 + self.scene.num_channels)
-        full = PIXELS_PER_TILE if self.device.type == "cuda" else CPU_BATCH
+        variant = BATCHED_VARIANTS.get(COMPOSITE_VARIANT or "warp", BATCHED_VARIANTS["warp"])
+        full = variant.batch if self.device.type == "cuda" else CPU_BATCH
         fitting = SHARED_BUDGET_BYTES // record_bytes // MIN_BATCH * MIN_BATCH
         return min(full, fitting)
 
