@@ -48,6 +48,8 @@ def main(argv=None) -> int:
         composite_tiles_converged_kernel(ch, 256, culled=True),
         composite_tiles_converged_kernel(ch, 1024, culled=True, min_blocks_per_sm=6),
         composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True),
+        composite_tiles_converged_kernel(ch, 256, culled=True, min_blocks_per_sm=6, block_threads=64),
+        composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3, culled=True, block_threads=64),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", appearance=False, min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3),

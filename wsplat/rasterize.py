@@ -63,6 +63,9 @@ class BatchedVariant:
             the converged forward.
         batch: records per shared-memory batch on CUDA (fewer when records are wide): each batch ends in a
             block-wide barrier, where warps that walked few records wait for the one that walked most.
+        block_threads: threads per block on CUDA (a divisor of 256): a tile is 256 / block_threads blocks,
+            each loading the tile's records for its own rows; fewer warps wait at each barrier, at the
+            price of reading every record once per block. Occupancy requests stay in 256-thread blocks.
     """
 
     converged_forward: bool
@@ -72,6 +75,11 @@ class BatchedVariant:
     forward_min_blocks_per_sm: int = 0
     culled: bool = False
     batch: int = 256
+    block_threads: int = 256
+
+    def __post_init__(self) -> None:
+        if self.block_threads != 256 and not self.converged_forward:
+            raise ValueError("block_threads other than 256 needs the converged forward (the per-pixel one is built for 256)")
 
 
 BATCHED_VARIANTS = {
@@ -103,6 +111,18 @@ BATCHED_VARIANTS = {
     "warp_culled_forward5_b1024": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
                                                  backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5,
                                                  culled=True, batch=1024),
+    "warp_culled_t128": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                       backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
+                                       block_threads=128),
+    "warp_culled_t64": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                      backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
+                                      block_threads=64),
+    "warp_culled_t32": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                      backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=4, culled=True,
+                                      block_threads=32),
+    "warp_culled_t64_b512": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
+                                           backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
+                                           block_threads=64, batch=512),
 }
 """The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
 (docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
@@ -478,20 +498,24 @@ class Rasterization:
                 self._view(self.record_channels, self._channel_type), self.views["background"]]
 
     def _tiled_launch(self, kernel, inputs: list, outputs: list) -> None:
-        """One 256-thread block per tile on CUDA; on the CPU, blocks of one thread, one per pixel."""
+        """On CUDA 256 / block_threads blocks per tile (the variant's); on the CPU, blocks of one thread, one per pixel."""
         s = self.scene
         cuda = self.device.type == "cuda"
-        blocks = s.num_cameras * s.tiles_per_camera * (1 if cuda else PIXELS_PER_TILE)
-        launcher.launch(kernel, (blocks,), inputs, outputs, self._wp_device, block_dim=PIXELS_PER_TILE if cuda else 1,
-                        tiled=True)
+        threads = self._variant_settings().block_threads if cuda else 1
+        blocks = s.num_cameras * s.tiles_per_camera * (PIXELS_PER_TILE // threads)
+        launcher.launch(kernel, (blocks,), inputs, outputs, self._wp_device, block_dim=threads, tiled=True)
 
     def _batch_size(self) -> int:
         """Records per shared-memory batch: a block's worth, or fewer when records are wide."""
         record_bytes = 4 * (8 + self.scene.num_channels)
-        variant = BATCHED_VARIANTS.get(COMPOSITE_VARIANT or "warp", BATCHED_VARIANTS["warp"])
-        full = variant.batch if self.device.type == "cuda" else CPU_BATCH
+        full = self._variant_settings().batch if self.device.type == "cuda" else CPU_BATCH
         fitting = SHARED_BUDGET_BYTES // record_bytes // MIN_BATCH * MIN_BATCH
         return min(full, fitting)
+
+    @staticmethod
+    def _variant_settings() -> BatchedVariant:
+        """The configured batched variant's settings ('warp''s when none or 'simple' is configured)."""
+        return BATCHED_VARIANTS.get(COMPOSITE_VARIANT or "warp", BATCHED_VARIANTS["warp"])
 
     def _variant(self) -> str:
         """The compositing variant for this render: the configured one (or the device's default), unless
@@ -537,7 +561,7 @@ class Rasterization:
         if variant is not None and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
             if variant.converged_forward:
                 kernel = composite_tiles_converged_kernel(s.num_channels, self._batch_size(), variant.culled,
-                                                          variant.forward_min_blocks_per_sm)
+                                                          variant.forward_min_blocks_per_sm, variant.block_threads)
             else:
                 kernel = composite_tiles_batched_kernel(s.num_channels, self._batch_size(),
                                                         variant.forward_min_blocks_per_sm)
@@ -596,7 +620,8 @@ class Rasterization:
         if variant is not None:
             kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
                                                           self.need_appearance, variant.streamlined,
-                                                          backward_min_blocks(variant, s.num_channels), variant.culled)
+                                                          backward_min_blocks(variant, s.num_channels), variant.culled,
+                                                          variant.block_threads)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.

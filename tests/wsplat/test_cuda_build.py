@@ -45,3 +45,20 @@ def test_negative_occupancy_request_is_refused():
 
     with pytest.raises(ValueError, match="min_blocks_per_sm"):
         composite_tiles_batched_kernel(3, 256, min_blocks_per_sm=-1)
+
+
+def test_narrow_blocks_keep_the_register_cap_of_the_same_threads_per_sm(tmp_path):
+    """Three 256-thread blocks' worth of threads per SM is twelve 64-thread blocks: the same register cap."""
+    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False, min_blocks_per_sm=3, culled=True,
+                                                  block_threads=64)
+    text = _ptx(kernel, tmp_path)
+    assert ".maxntid 64, 1, 1" in text and ".minnctapersm 12" in text
+
+
+def test_block_width_must_divide_a_tile():
+    from wsplat.kernels.composite_batched import composite_tiles_converged_kernel
+
+    with pytest.raises(ValueError, match="block_threads"):
+        composite_tiles_converged_kernel(3, 256, culled=True, min_blocks_per_sm=6, block_threads=96)
+    with pytest.raises(ValueError, match="converged forward"):
+        rasterize.BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False, block_threads=64)

@@ -45,11 +45,15 @@ def warp_pixel_rect(px: int, py: int) -> wp.vec4:
     return wp.vec4(float(warp_min_int(px)), float(warp_max_int(px)), float(warp_min_int(py)), float(warp_max_int(py)))
 
 
-def _launch_bounds(min_blocks_per_sm: int) -> dict:
-    """wp.kernel's arguments for a __launch_bounds__(256 threads, min_blocks_per_sm) request (none for 0)."""
+def _launch_bounds(min_blocks_per_sm: int, block_threads: int = PIXELS_PER_TILE) -> dict:
+    """wp.kernel's arguments for a __launch_bounds__ request that fits `min_blocks_per_sm` 256-thread
+    blocks' worth of threads per SM in the register file, for blocks of `block_threads` (none for 0)."""
     if min_blocks_per_sm < 0:
         raise ValueError(f"min_blocks_per_sm must be >= 0, got {min_blocks_per_sm}")
-    return dict(launch_bounds=(PIXELS_PER_TILE, min_blocks_per_sm)) if min_blocks_per_sm else {}
+    if block_threads <= 0 or PIXELS_PER_TILE % block_threads:
+        raise ValueError(f"block_threads must divide {PIXELS_PER_TILE}, got {block_threads}")
+    blocks = min_blocks_per_sm * (PIXELS_PER_TILE // block_threads)
+    return dict(launch_bounds=(block_threads, blocks)) if min_blocks_per_sm else {}
 
 
 @functools.cache
@@ -139,7 +143,7 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per
 
 @functools.cache
 def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool = False,
-                                     min_blocks_per_sm: int = 0) -> wp.Kernel:
+                                     min_blocks_per_sm: int = 0, block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
     """Forward compositing as composite_tiles_batched_kernel, with every warp walking its batch converged.
 
     Each lane takes every record of the batch (a saturated pixel through flags, not an early exit), so a
@@ -152,10 +156,10 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool
     batch, each lane tests one against the warp's 16 x 2 pixel strip (record_touches_rect) and a ballot
     gives the warp the ones to walk; the id comes from the record itself. A tile's records are binned
     against the whole 16 x 16 tile, so most of them miss any one strip. `min_blocks_per_sm` as in
-    composite_tiles_batched_kernel."""
+    composite_tiles_batched_kernel; `block_threads` is the launch's block width (a 16 x 16 tile is
+    PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows)."""
     Channels = channel_vector(num_channels)
-    lanes_per_chunk = 32 if culled else 1  # records per ballot on CUDA (one per lane); 1: no chunks
-
+    
     def composite_tiles_converged(
         ranges: wp.array2d(dtype=wp.int32),
         sorted_ids: wp.array(dtype=wp.int32),
@@ -261,7 +265,8 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool
             out_final_transmittance[pixel] = transmittance
             out_last_index[pixel] = last
 
-    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique", **_launch_bounds(min_blocks_per_sm))
+    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique",
+                     **_launch_bounds(min_blocks_per_sm, block_threads))
 
 
 @functools.cache
@@ -300,7 +305,8 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
                                         appearance: bool = True, streamlined: bool = False,
-                                        min_blocks_per_sm: int = 0, culled: bool = False) -> wp.Kernel:
+                                        min_blocks_per_sm: int = 0, culled: bool = False,
+                                        block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
@@ -312,7 +318,8 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks per SM in the register file,
     trading registers for occupancy; 0 leaves the register count to the compiler. `culled` walks only
     the records that can reach the warp's pixel strip, as in composite_tiles_converged_kernel (exact: a
-    record no lane reaches changes no lane's state), with the ids taken from the records."""
+    record no lane reaches changes no lane's state), with the ids taken from the records; `block_threads`
+    as there."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -484,4 +491,4 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                                             wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
 
     return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique",
-                     **_launch_bounds(min_blocks_per_sm))
+                     **_launch_bounds(min_blocks_per_sm, block_threads))
