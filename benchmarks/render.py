@@ -219,7 +219,7 @@ def main(argv=None) -> int:
     parser.add_argument("--ncu-run", action="store_true",
                         help="only run three forward + backward passes of the last size (to run under ncu)")
     parser.add_argument("--batched-forward-channels", type=int, default=None,
-                        help="override rasterize.MAX_BATCHED_FORWARD_CHANNELS (widest render using the batched forward)")
+                        help="override every batched variant's max_forward_channels (widest render using the batched forward)")
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     cuda = device.type == "cuda"
@@ -235,7 +235,9 @@ def main(argv=None) -> int:
         return 0
     import wsplat.rasterize as rasterize
     if args.batched_forward_channels is not None:
-        rasterize.MAX_BATCHED_FORWARD_CHANNELS = args.batched_forward_channels
+        from dataclasses import replace
+        for name, variant in rasterize.BATCHED_VARIANTS.items():
+            rasterize.BATCHED_VARIANTS[name] = replace(variant, max_forward_channels=args.batched_forward_channels)
     if args.profile:
         profile_case(sizes[-1], width, height, 0, device)
         return 0

@@ -22,7 +22,7 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
-from .kernels.composite_batched import (composite_tiles_batched_kernel, composite_tiles_converged_kernel,
+from .kernels.composite_batched import (composite_tiles_batched_kernel, composite_tiles_culled_kernel,
                                        composite_tiles_warp_backward_kernel)
 from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord,
                                     gather_splat_records_kernel)
@@ -50,85 +50,55 @@ class BatchedVariant:
     """How a variant compositing from tile-ordered records runs (composite_batched.py).
 
     Attributes:
-        converged_forward: the forward whose warps walk each batch together (composite_tiles_converged_kernel:
-            warp-reduced visibility, no per-pixel reads of it) instead of each pixel on its own.
-        reduction: the backward's warp sum, one of composite_batched.REDUCTIONS.
-        streamlined: the backward skips records no lane of a warp reaches with one vote, and divides by a
-            reciprocal (composite_tiles_warp_backward_kernel).
-        backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request (0: the compiler's
-            register count).
-        forward_min_blocks_per_sm: the same for the forward.
         culled: each warp walks only the records that can reach its own 16 x 2 pixel strip (a ballot per 32
-            records; composite_tiles_converged_kernel and composite_tiles_warp_backward_kernel); implies
-            the converged forward.
+            records): the forward is composite_tiles_culled_kernel, the backward culls the same way; else
+            the forward is the per-pixel composite_tiles_batched_kernel and the backward walks every record.
+        reduction: the backward's warp sum, one of composite_batched.REDUCTIONS.
+        backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request, in 256-thread blocks'
+            worth of threads per SM (0: the compiler's register count).
+        forward_min_blocks_per_sm: the same for the forward.
         batch: records per shared-memory batch on CUDA (fewer when records are wide): each batch ends in a
             block-wide barrier, where warps that walked few records wait for the one that walked most.
         block_threads: threads per block on CUDA (a divisor of 256): a tile is 256 / block_threads blocks,
             each loading the tile's records for its own rows; fewer warps wait at each barrier, at the
-            price of reading every record once per block. Occupancy requests stay in 256-thread blocks.
+            price of reading every record once per block.
+        max_forward_channels: the batched forward is used up to this many composited channels (wider
+            renders composite forward with the simple kernel; the batched backward is used at any width).
     """
 
-    converged_forward: bool
-    reduction: str
-    streamlined: bool
+    culled: bool
+    reduction: str = "transposed"
     backward_min_blocks_per_sm: int = 0
     forward_min_blocks_per_sm: int = 0
-    culled: bool = False
     batch: int = 256
     block_threads: int = 256
+    max_forward_channels: int = 4
 
     def __post_init__(self) -> None:
-        if self.block_threads != 256 and not self.converged_forward:
-            raise ValueError("block_threads other than 256 needs the converged forward (the per-pixel one is built for 256)")
+        if self.block_threads != 256 and not self.culled:
+            raise ValueError("block_threads other than 256 needs the culled forward (the per-pixel one is built for 256)")
 
 
 BATCHED_VARIANTS = {
-    "warp": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
-                           backward_min_blocks_per_sm=3),
-    "warp_unbounded": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False),
-    "warp_converged": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=True),
-    "warp_converged_forward": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False),
-    "warp_streamlined": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=True),
-    "warp_lane0": BatchedVariant(converged_forward=False, reduction="lane0", streamlined=False),
-    # Not yet measured (ncu at 3M: the forward has 62 registers, 50 % theoretical occupancy, 55 % of cycles
-    # with no eligible warp and 16 cycles per issued instruction): 48 and 40 registers.
-    "warp_forward5": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
-                                    backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5),
-    "warp_forward6": BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False,
-                                    backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6),
-    "warp_culled": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                  backward_min_blocks_per_sm=3, culled=True),
-    "warp_culled_unbounded": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                            culled=True),
-    "warp_culled_forward6": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                           backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True),
-    "warp_culled_b512": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                       backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
-                                       batch=512),
-    "warp_culled_b1024": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                        backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
-                                        batch=1024),
-    "warp_culled_forward5_b1024": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                                 backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5,
-                                                 culled=True, batch=1024),
-    "warp_culled_t128": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                       backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
-                                       block_threads=128),
-    "warp_culled_t64": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                      backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
-                                      block_threads=64),
-    "warp_culled_t32": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                      backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=4, culled=True,
-                                      block_threads=32),
-    "warp_culled_t64_b512": BatchedVariant(converged_forward=True, reduction="transposed", streamlined=False,
-                                           backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6, culled=True,
-                                           block_threads=64, batch=512),
+    "warp": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5, batch=1024,
+                           max_forward_channels=6),
+    "warp_culled_b256": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6,
+                                       max_forward_channels=6),
+    "warp_culled_t128": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6,
+                                       block_threads=128, max_forward_channels=6),
+    "warp_unculled": BatchedVariant(culled=False, backward_min_blocks_per_sm=3),
+    "warp_unbounded": BatchedVariant(culled=False),
+    "warp_lane0": BatchedVariant(culled=False, reduction="lane0"),
 }
-"""The variants compositing from tile-ordered records. 'warp_unbounded' is the form timed at commit 043e515
-(docs/benchmarks.md); 'warp' is it with the backward's registers capped so that three blocks fit an SM
-(95 -> 80 registers, 25 -> 37.5 % occupancy: 8 % less fwd+bwd time at 3M on an H200, 2026-12-16); the
-'converged' and 'streamlined' forms were slower or level there and are kept for comparison; 'warp_lane0'
-is the one before 043e515, with five shuffles per gradient value."""
+"""The variants compositing from tile-ordered records, 'warp' the default on CUDA. On an H100 (2026-12-16,
+room scene, fwd+bwd, docs/benchmarks.md) it takes 2.62 / 6.06 ms at 1M / 3M against the unculled
+kernels' 3.21 / 7.99: culling, 1024-record batches (fewer barriers for the warps of a block to wait at)
+and register caps for occupancy (forward 5, backward 3 blocks per SM). 'warp_culled_b256' and
+'warp_culled_t128' are culled kernels with 256-record batches (and 128-thread blocks), 6.2-7.2 ms at 3M;
+'warp_unculled' is the default before culling (commit cd30472), 'warp_unbounded' the one timed at commit
+043e515 (no register caps), 'warp_lane0' the one before it (five shuffles per gradient value). The
+converged forward without culling and the vote-skipping backward ('streamlined') measured level or
+slower (H200, 2026-12-16) and were removed."""
 
 BOUNDED_BACKWARD_MAX_CHANNELS = 3
 """The backward's occupancy request applies up to this many composited channels: with three features
@@ -147,12 +117,6 @@ SHARED_BUDGET_BYTES = 46 * 1024
 """Shared memory one tile's batch of records may take; beyond it (many feature channels) the batch
 shrinks, and below MIN_BATCH records per batch the simple kernel is used instead."""
 MIN_BATCH = 32
-
-MAX_BATCHED_FORWARD_CHANNELS = 4
-"""The batched forward is used up to this many channels. Measured on an H200 (2026-12-12, room scene,
-1M Gaussians, 1200 x 680): with colour only it beats the simple forward (2.5 vs 2.7 ms), with three
-features it is three times slower (8.7 vs 3.0 ms), so wider renders composite forward with the simple
-kernel (the batched backward is faster at every width)."""
 
 MAX_INTERSECTIONS = 2**31 - 1
 """Tile-Gaussian intersections are counted and indexed in int32."""
@@ -558,10 +522,10 @@ class Rasterization:
             self._view(self.final_transmittance), self._view(self.last_index), self._view(images.visibility),
         ]
         variant = BATCHED_VARIANTS.get(self._variant())
-        if variant is not None and s.num_channels <= MAX_BATCHED_FORWARD_CHANNELS:
-            if variant.converged_forward:
-                kernel = composite_tiles_converged_kernel(s.num_channels, self._batch_size(), variant.culled,
-                                                          variant.forward_min_blocks_per_sm, variant.block_threads)
+        if variant is not None and s.num_channels <= variant.max_forward_channels:
+            if variant.culled:
+                kernel = composite_tiles_culled_kernel(s.num_channels, self._batch_size(),
+                                                       variant.forward_min_blocks_per_sm, variant.block_threads)
             else:
                 kernel = composite_tiles_batched_kernel(s.num_channels, self._batch_size(),
                                                         variant.forward_min_blocks_per_sm)
@@ -619,7 +583,7 @@ class Rasterization:
         variant = BATCHED_VARIANTS.get(self._variant())
         if variant is not None:
             kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
-                                                          self.need_appearance, variant.streamlined,
+                                                          self.need_appearance,
                                                           backward_min_blocks(variant, s.num_channels), variant.culled,
                                                           variant.block_threads)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])

@@ -14,14 +14,14 @@ def _ptx(kernel, tmp_path) -> str:
 
 
 def test_bounded_backward_asks_for_three_blocks_per_sm(tmp_path):
-    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False, min_blocks_per_sm=3)
+    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, min_blocks_per_sm=3)
     text = _ptx(kernel, tmp_path)
     assert ".maxntid 256, 1, 1" in text
     assert ".minnctapersm 3" in text
 
 
 def test_unbounded_backward_leaves_registers_to_the_compiler(tmp_path):
-    text = _ptx(composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False), tmp_path)
+    text = _ptx(composite_tiles_warp_backward_kernel(3, 256, "transposed", True), tmp_path)
     assert ".entry" in text and ".minnctapersm" not in text
 
 
@@ -49,16 +49,16 @@ def test_negative_occupancy_request_is_refused():
 
 def test_narrow_blocks_keep_the_register_cap_of_the_same_threads_per_sm(tmp_path):
     """Three 256-thread blocks' worth of threads per SM is twelve 64-thread blocks: the same register cap."""
-    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, False, min_blocks_per_sm=3, culled=True,
+    kernel = composite_tiles_warp_backward_kernel(3, 256, "transposed", True, min_blocks_per_sm=3, culled=True,
                                                   block_threads=64)
     text = _ptx(kernel, tmp_path)
     assert ".maxntid 64, 1, 1" in text and ".minnctapersm 12" in text
 
 
 def test_block_width_must_divide_a_tile():
-    from wsplat.kernels.composite_batched import composite_tiles_converged_kernel
+    from wsplat.kernels.composite_batched import composite_tiles_culled_kernel
 
     with pytest.raises(ValueError, match="block_threads"):
-        composite_tiles_converged_kernel(3, 256, culled=True, min_blocks_per_sm=6, block_threads=96)
-    with pytest.raises(ValueError, match="converged forward"):
-        rasterize.BatchedVariant(converged_forward=False, reduction="transposed", streamlined=False, block_threads=64)
+        composite_tiles_culled_kernel(3, 256, min_blocks_per_sm=6, block_threads=96)
+    with pytest.raises(ValueError, match="culled forward"):
+        rasterize.BatchedVariant(culled=False, block_threads=64)

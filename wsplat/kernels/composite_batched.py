@@ -16,7 +16,7 @@ from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minim
 from .splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, RECORD_ID,
                             SplatRecord)
 from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, fast_exp, float_bits_as_int, highest_set_bit,
-                          lowest_set_bit, reciprocal, transposed_sum_snippet, warp_any, warp_ballot, warp_lane,
+                          lowest_set_bit, transposed_sum_snippet, warp_any, warp_ballot, warp_lane,
                           warp_max_int, warp_max_nonnegative, warp_min_int, warp_sum, warp_width)
 
 
@@ -142,25 +142,23 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per
 
 
 @functools.cache
-def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool = False,
-                                     min_blocks_per_sm: int = 0, block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
-    """Forward compositing as composite_tiles_batched_kernel, with every warp walking its batch converged.
+def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_sm: int = 0,
+                                  block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
+    """Forward compositing over shared-memory batches in which each warp walks only the records that can
+    reach its own pixels: per 32 records of a batch, each lane tests one against the warp's 16 x 2 pixel
+    strip (record_touches_rect) and a ballot gives the warp the ones to walk. A tile's records are binned
+    against the whole 16 x 16 tile, so most of them miss any one strip (at 3M room Gaussians, 64 % of the
+    warp-record steps are culled).
 
-    Each lane takes every record of the batch (a saturated pixel through flags, not an early exit), so a
-    record's visibility is reduced over the warp (one integer max instruction) and added by one lane with
-    one atomic: no per-pixel read of the visibility buffer, and no per-pixel loads of the record's id
-    (the batch's ids sit in shared memory with the records). A warp stops when all its pixels are
-    saturated, the block when all its warps are.
-
-    With `culled`, a warp walks only the records that can reach its own pixels: per 32 records of the
-    batch, each lane tests one against the warp's 16 x 2 pixel strip (record_touches_rect) and a ballot
-    gives the warp the ones to walk; the id comes from the record itself. A tile's records are binned
-    against the whole 16 x 16 tile, so most of them miss any one strip. `min_blocks_per_sm` as in
+    The warp walks converged (a saturated pixel through flags, not an early exit), so a record's visibility
+    is reduced over the warp (one integer max instruction) and added by one lane with one atomic, and the
+    record's id comes from the record itself: no per-pixel loads of either. A warp stops when all its
+    pixels are saturated, the block when all its warps are. `min_blocks_per_sm` as in
     composite_tiles_batched_kernel; `block_threads` is the launch's block width (a 16 x 16 tile is
     PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows)."""
     Channels = channel_vector(num_channels)
-    
-    def composite_tiles_converged(
+
+    def composite_tiles_culled(
         ranges: wp.array2d(dtype=wp.int32),
         sorted_ids: wp.array(dtype=wp.int32),
         records: wp.array(dtype=SplatRecord),
@@ -196,36 +194,25 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool
         alive = int(0)
         if inside:
             alive = 1
-        rect = wp.vec4()
-        chunk_width = int(1)
-        if wp.static(culled):
-            rect = warp_pixel_rect(px, py)
-            chunk_width = warp_width()
+        rect = warp_pixel_rect(px, py)
+        chunk_width = warp_width()
         num_batches = (end - start + batch - 1) / batch
         for b in range(num_batches):
             base = start + b * batch
             recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
             chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
-            if wp.static(not culled):
-                ids = wp.tile_load(sorted_ids, shape=batch, offset=base, storage="shared")
             count = wp.min(batch, end - base)
             if warp_any(alive) != 0:
                 for chunk_index in range((count + chunk_width - 1) / chunk_width):
                     chunk = chunk_index * chunk_width
-                    mask = int(1)
-                    if wp.static(culled):
-                        mine = chunk + warp_lane()
-                        touches = int(0)
-                        if mine < count:
-                            touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
-                        mask = warp_ballot(touches)
-                    bit = int(0)
-                    while mask != 0:  # front to back over the chunk's records the warp walks (one when not culled)
-                        if wp.static(culled):
-                            bit = lowest_set_bit(mask)
-                            mask = clear_bit(mask, bit)
-                        else:
-                            mask = 0
+                    mine = chunk + warp_lane()
+                    touches = int(0)
+                    if mine < count:
+                        touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
+                    mask = warp_ballot(touches)
+                    while mask != 0:  # front to back over the chunk's records that can reach the warp
+                        bit = lowest_set_bit(mask)
+                        mask = clear_bit(mask, bit)
                         j = chunk + bit
                         r = wp.tile_extract(recs, j)
                         s = record_s(r, fx, fy)
@@ -246,10 +233,7 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool
                         if warp_any(int(weight > 0.0)) != 0:
                             most = warp_max_nonnegative(weight)
                             if warp_lane() == 0:
-                                if wp.static(culled):
-                                    atomic_max_nonnegative(out_visibility, float_bits_as_int(r[RECORD_ID]), most)
-                                else:
-                                    atomic_max_nonnegative(out_visibility, wp.tile_extract(ids, j), most)
+                                atomic_max_nonnegative(out_visibility, float_bits_as_int(r[RECORD_ID]), most)
                         if warp_any(alive) == 0:
                             break
                     if warp_any(alive) == 0:
@@ -265,7 +249,7 @@ def composite_tiles_converged_kernel(num_channels: int, batch: int, culled: bool
             out_final_transmittance[pixel] = transmittance
             out_last_index[pixel] = last
 
-    return wp.kernel(composite_tiles_converged, enable_backward=False, module="unique",
+    return wp.kernel(composite_tiles_culled, enable_backward=False, module="unique",
                      **_launch_bounds(min_blocks_per_sm, block_threads))
 
 
@@ -304,22 +288,18 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
-                                        appearance: bool = True, streamlined: bool = False,
-                                        min_blocks_per_sm: int = 0, culled: bool = False,
+                                        appearance: bool = True, min_blocks_per_sm: int = 0, culled: bool = False,
                                         block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
     contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]; without
     `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed.
-    `streamlined` skips a record with one warp vote as soon as no lane of the warp can reach it (before the
-    exponential and the state updates), and divides through one correctly rounded reciprocal instead of two
-    IEEE divisions; it measured level or slower (docs/benchmarks.md) and is kept for comparison. `min_blocks_per_sm` > 0
-    asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks per SM in the register file,
-    trading registers for occupancy; 0 leaves the register count to the compiler. `culled` walks only
-    the records that can reach the warp's pixel strip, as in composite_tiles_converged_kernel (exact: a
-    record no lane reaches changes no lane's state), with the ids taken from the records; `block_threads`
-    as there."""
+    `min_blocks_per_sm` > 0 asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks'
+    worth of threads per SM in the register file, trading registers for occupancy; 0 leaves the register
+    count to the compiler. `culled` walks only the records that can reach the warp's pixel strip, as in
+    composite_tiles_culled_kernel (exact: a record no lane reaches changes no lane's state), with the ids
+    taken from the records; `block_threads` as there."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -417,9 +397,6 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
                         opacity = r[5]
                         candidate = k <= last and s <= S_CUTOFF
-                        if wp.static(streamlined):
-                            if warp_any(int(candidate)) == 0:
-                                continue  # no lane of this warp can reach the record: nothing below changes
                         # exp only where the record can reach this pixel: most of a tile's records don't.
                         e = float(0.0)
                         alpha = float(0.0)
@@ -434,12 +411,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                         adj_conic = wp.vec3()
                         if reaches:
                             one_minus = 1.0 - alpha
-                            inv_one_minus = float(0.0)
-                            if wp.static(streamlined):
-                                inv_one_minus = reciprocal(one_minus)
-                                transmittance = transmittance * inv_one_minus
-                            else:
-                                transmittance = transmittance / one_minus
+                            transmittance = transmittance / one_minus
                             weight = alpha * transmittance
                             color = wp.tile_extract(chans, j)
                             z = r[6]
@@ -452,10 +424,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                             prev_c = color
                             prev_d = z
                             adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
-                            if wp.static(streamlined):
-                                adj_alpha += (t_final * inv_one_minus) * (adj_a - adj_background)
-                            else:
-                                adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
+                            adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
                             if opacity * e < ALPHA_MAX:
                                 if wp.static(appearance):
                                     adj_op = adj_alpha * e

@@ -260,20 +260,6 @@ def block_any(flag: int) -> int:
 @wp.func_native(
     """
 #if defined(__CUDA_ARCH__)
-    return __frcp_rn(x);
-#else
-    return 1.0f / x;
-#endif
-"""
-)
-def reciprocal(x: float) -> float:
-    """1 / x, correctly rounded, without the slow path of an IEEE division (a few instructions on CUDA)."""
-    ...
-
-
-@wp.func_native(
-    """
-#if defined(__CUDA_ARCH__)
     return __expf(x);
 #else
     return expf(x);
