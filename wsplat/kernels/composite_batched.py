@@ -3,7 +3,9 @@
 The 256 threads of a tile's block load the next BATCH records of the tile's depth-sorted list together
 (contiguous, coalesced: records were gathered into tile order), then every thread walks the batch from
 shared memory. One global-memory round trip per batch instead of two dependent ones per Gaussian.
-On the CPU a block is one thread, so the same code runs with each pixel loading its own batches.
+The culled forms (the default) let each warp walk only the batch's records that can reach its own pixels.
+On the CPU a block is one thread (and a warp one lane), so the same code runs with each pixel loading its
+own batches.
 """
 
 import functools
