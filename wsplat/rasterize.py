@@ -321,6 +321,7 @@ class Rasterization:
         self.means2d = _empty(dev, cn, 2)
         self.conics = _empty(dev, cn, 3)
         self.depths = _empty(dev, cn)
+        self.gaussian_records = _empty(dev, cn, 8)  # written where a Gaussian touches a tile; read only there
         self.radii_px = _empty(dev, cn, dtype=torch.int32)
         self.tile_counts = _empty(dev, cn, dtype=torch.int32)
         # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
@@ -389,6 +390,7 @@ class Rasterization:
                 self._view(self.means2d, dtype=wp.vec2), self._view(self.conics, dtype=wp.vec3),
                 self._view(self.depths), self._view(self.radii_px), self._view(self.tile_counts),
                 self._view(self.sort_depths), self._view(self.sort_ids),
+                self._view(self.gaussian_records, SplatRecord),
             ],
             self._wp_device,
         )
@@ -442,8 +444,7 @@ class Rasterization:
         launcher.launch(
             gather_splat_records_kernel(s.num_channels),
             (total,),
-            [self._view(sorted_keys), self._view(self.sorted_ids), self._view(self.means2d, wp.vec2),
-                    self._view(self.conics, wp.vec3), self._view(self.depths), self.views["opacities"],
+            [self._view(sorted_keys), self._view(self.sorted_ids), self._view(self.gaussian_records, SplatRecord),
                     self.views["channels"], s.num_gaussians, total],
             [self._view(self.records, SplatRecord), self._view(self.record_channels, self._channel_type),
              self._view(self.ranges)],

@@ -15,8 +15,8 @@ import warp as wp
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
 from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minimum, tile_pixel
-from .splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY, RECORD_ID,
-                            SplatRecord)
+from .record import RECORD_ID, SplatRecord
+from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY
 from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, fast_exp, float_bits_as_int, highest_set_bit,
                           lowest_set_bit, transposed_sum_snippet, warp_any, warp_ballot, warp_lane,
                           warp_max_int, warp_max_nonnegative, warp_min_int, warp_sum, warp_width)

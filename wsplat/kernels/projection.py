@@ -8,6 +8,8 @@ ellipse touches. The backward recomputes the forward's intermediates instead of 
 import warp as wp
 
 from .constants import BLUR_PX2, TILE_SIZE
+from .record import SplatRecord
+from .warp_reduce import int_bits_as_float
 from .geometry import (
     binning_cutoff,
     fov_limits,
@@ -97,9 +99,12 @@ def project_gaussians(
     out_tile_counts: wp.array(dtype=wp.int32),
     out_sort_depths: wp.array(dtype=float),
     out_sort_ids: wp.array(dtype=wp.int32),
+    out_records: wp.array(dtype=SplatRecord),
 ):
     """Project Gaussian g into camera c; culled ones get zero tiles, zero radius and a sort depth of +inf.
-    out_sort_ids gets ci itself: the values the depth sort carries along."""
+    out_sort_ids gets ci itself: the values the depth sort carries along. out_records gets the
+    compositing record of every Gaussian that touches a tile (left unwritten for the others, which no
+    intersection refers to), so the gather copies one 32-byte record instead of reading five arrays."""
     c, g = wp.tid()
     ci = c * num_gaussians + g
     out_sort_ids[ci] = ci
@@ -158,6 +163,8 @@ def project_gaussians(
     out_means2d[ci] = mean2d
     out_conics[ci] = conic
     out_depths[ci] = p[2]
+    out_records[ci] = SplatRecord(mean2d[0], mean2d[1], conic[0], conic[1], conic[2], opacity, p[2],
+                                  int_bits_as_float(ci))
 
 
 @wp.func

@@ -6,28 +6,20 @@ import warp as wp
 
 from .binning import find_tile_range
 from .channels import channel_vector
-from .warp_reduce import int_bits_as_float
-
-SplatRecord = wp.types.vector(length=8, dtype=wp.float32)
-"""(mean x, mean y, conic a, conic b, conic c, opacity, depth, id): 32 bytes, one aligned load. The id is
-the (camera, Gaussian) row C*n + g as int bits (warp_reduce.int_bits_as_float; read back with
-float_bits_as_int), so compositing finds a record's gradient row without a second, dependent load."""
-RECORD_ID = wp.constant(7)
+from .record import SplatRecord
 
 
 @functools.cache
 def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
-    """Kernel copying each sorted intersection's record and channels next to its neighbours, and finding
-    the tile ranges on the way (binning.find_tile_range: one launch less per render)."""
+    """Kernel copying each sorted intersection's record (the projection's, per camera and Gaussian) and
+    channels next to its neighbours, and finding the tile ranges on the way (binning.find_tile_range:
+    one launch less per render)."""
     Channels = channel_vector(num_channels)
 
     def gather_splat_records(
         sorted_keys: wp.array(dtype=wp.int32),
         sorted_ids: wp.array(dtype=wp.int32),
-        means2d: wp.array(dtype=wp.vec2),
-        conics: wp.array(dtype=wp.vec3),
-        depths: wp.array(dtype=float),
-        opacities: wp.array(dtype=float),
+        gaussian_records: wp.array(dtype=SplatRecord),
         channels: wp.array(dtype=Channels),
         num_gaussians: int,
         num_intersections: int,
@@ -38,11 +30,8 @@ def gather_splat_records_kernel(num_channels: int) -> wp.Kernel:
         k = wp.tid()
         find_tile_range(sorted_keys, num_intersections, k, out_ranges)
         ci = sorted_ids[k]
-        g = ci % num_gaussians
-        m = means2d[ci]
-        q = conics[ci]
-        out_records[k] = SplatRecord(m[0], m[1], q[0], q[1], q[2], opacities[g], depths[ci], int_bits_as_float(ci))
-        out_channels[k] = channels[g]
+        out_records[k] = gaussian_records[ci]  # written by the projection, id included
+        out_channels[k] = channels[ci % num_gaussians]
 
     return wp.kernel(gather_splat_records, enable_backward=False, module="unique")
 
