@@ -46,6 +46,8 @@ def main(argv=None) -> int:
         composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_batched_kernel(ch, 256, min_blocks_per_sm=5),
         composite_tiles_culled_kernel(ch, 1024, min_blocks_per_sm=5),
         composite_tiles_culled_kernel(ch, 256, min_blocks_per_sm=6, block_threads=128),
+        composite_tiles_culled_kernel(ch, 1024, min_blocks_per_sm=5, compact_warps=True),
+        composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True, compact_warps=True),
         composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 1024, "transposed", appearance=False, min_blocks_per_sm=3, culled=True),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3, culled=True, block_threads=128),

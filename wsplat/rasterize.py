@@ -64,6 +64,8 @@ class BatchedVariant:
             price of reading every record once per block.
         max_forward_channels: the batched forward is used up to this many composited channels (wider
             renders composite forward with the simple kernel; the batched backward is used at any width).
+        compact_warps: (culled only) each warp composites an 8 x 4 block of its tile instead of a 16 x 2
+            strip, so a small Gaussian reaches fewer warps (geometry.tile_pixel_compact).
     """
 
     culled: bool
@@ -73,8 +75,11 @@ class BatchedVariant:
     batch: int = 256
     block_threads: int = 256
     max_forward_channels: int = 4
+    compact_warps: bool = False
 
     def __post_init__(self) -> None:
+        if self.compact_warps and not self.culled:
+            raise ValueError("compact_warps needs the culled kernels")
         if self.block_threads != 256 and not self.culled:
             raise ValueError("block_threads other than 256 needs the culled forward (the per-pixel one is built for 256)")
 
@@ -82,6 +87,8 @@ class BatchedVariant:
 BATCHED_VARIANTS = {
     "warp": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5, batch=1024,
                            max_forward_channels=6),
+    "warp_compact": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=5, batch=1024,
+                                   max_forward_channels=6, compact_warps=True),
     "warp_culled_b256": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6,
                                        max_forward_channels=6),
     "warp_culled_t128": BatchedVariant(culled=True, backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=6,
@@ -526,7 +533,8 @@ class Rasterization:
         if variant is not None and s.num_channels <= variant.max_forward_channels:
             if variant.culled:
                 kernel = composite_tiles_culled_kernel(s.num_channels, self._batch_size(),
-                                                       variant.forward_min_blocks_per_sm, variant.block_threads)
+                                                       variant.forward_min_blocks_per_sm, variant.block_threads,
+                                                       variant.compact_warps)
             else:
                 kernel = composite_tiles_batched_kernel(s.num_channels, self._batch_size(),
                                                         variant.forward_min_blocks_per_sm)
@@ -586,7 +594,7 @@ class Rasterization:
             kernel = composite_tiles_warp_backward_kernel(s.num_channels, self._batch_size(), variant.reduction,
                                                           self.need_appearance,
                                                           backward_min_blocks(variant, s.num_channels), variant.culled,
-                                                          variant.block_threads)
+                                                          variant.block_threads, variant.compact_warps)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])
             return
         # Parts past the first add into rows of their own, summed after: CPU atomics are plain adds.

@@ -14,7 +14,7 @@ import warp as wp
 
 from .channels import channel_vector
 from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
-from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minimum, tile_pixel
+from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minimum, tile_pixel, tile_pixel_compact
 from .record import RECORD_ID, SplatRecord
 from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY
 from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, fast_exp, float_bits_as_int, highest_set_bit,
@@ -42,8 +42,8 @@ def record_touches_rect(r: SplatRecord, x0: float, x1: float, y0: float, y1: flo
 
 @wp.func
 def warp_pixel_rect(px: int, py: int) -> wp.vec4:
-    """(x0, x1, y0, y1): the pixel-centre rectangle spanned by the warp's lanes (a 16 x 2 strip of a tile on
-    CUDA, the lane's own pixel on the CPU). Every lane of the warp must call it."""
+    """(x0, x1, y0, y1): the pixel-centre rectangle spanned by the warp's lanes (a 16 x 2 strip or an 8 x 4
+    block of a tile on CUDA, the lane's own pixel on the CPU). Every lane of the warp must call it."""
     return wp.vec4(float(warp_min_int(px)), float(warp_max_int(px)), float(warp_min_int(py)), float(warp_max_int(py)))
 
 
@@ -145,7 +145,7 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per
 
 @functools.cache
 def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_sm: int = 0,
-                                  block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
+                                  block_threads: int = PIXELS_PER_TILE, compact_warps: bool = False) -> wp.Kernel:
     """Forward compositing over shared-memory batches in which each warp walks only the records that can
     reach its own pixels: per 32 records of a batch, each lane tests one against the warp's 16 x 2 pixel
     strip (record_touches_rect) and a ballot gives the warp the ones to walk. A tile's records are binned
@@ -157,7 +157,9 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
     record's id comes from the record itself: no per-pixel loads of either. A warp stops when all its
     pixels are saturated, the block when all its warps are. `min_blocks_per_sm` as in
     composite_tiles_batched_kernel; `block_threads` is the launch's block width (a 16 x 16 tile is
-    PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows)."""
+    PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows).
+    `compact_warps` gives each warp an 8 x 4 block of the tile instead of a 16 x 2 strip
+    (geometry.tile_pixel_compact): fewer warps per small Gaussian."""
     Channels = channel_vector(num_channels)
 
     def composite_tiles_culled(
@@ -180,7 +182,11 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
         block, lane = wp.tid()
         flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        where = wp.vec3i()
+        if wp.static(compact_warps):
+            where = tile_pixel_compact(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        else:
+            where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]
         py = where[2]
@@ -291,7 +297,7 @@ values, one atomic instruction per row) or 'lane0' (five shuffles per value, lan
 @functools.cache
 def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
                                         appearance: bool = True, min_blocks_per_sm: int = 0, culled: bool = False,
-                                        block_threads: int = PIXELS_PER_TILE) -> wp.Kernel:
+                                        block_threads: int = PIXELS_PER_TILE, compact_warps: bool = False) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
     warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
     branches), so the warp is converged where it sums and adds. A warp starts at its own last
@@ -301,7 +307,8 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     worth of threads per SM in the register file, trading registers for occupancy; 0 leaves the register
     count to the compiler. `culled` walks only the records that can reach the warp's pixel strip, as in
     composite_tiles_culled_kernel (exact: a record no lane reaches changes no lane's state), with the ids
-    taken from the records; `block_threads` as there."""
+    taken from the records; `block_threads` and `compact_warps` as there (any forward may go with any
+    backward: they meet only through per-pixel buffers indexed by the pixel itself)."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
     Channels = channel_vector(num_channels)
@@ -329,7 +336,11 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
         block, lane = wp.tid()
         flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        where = wp.vec3i()
+        if wp.static(compact_warps):
+            where = tile_pixel_compact(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        else:
+            where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]
         py = where[2]

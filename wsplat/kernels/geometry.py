@@ -134,6 +134,22 @@ def is_finite3(v: wp.vec3) -> bool:
 
 
 @wp.func
+def tile_pixel_compact(camera_tile: int, in_tile: int, tiles_x: int, tiles_per_camera: int) -> wp.vec3i:
+    """(camera, x, y) of pixel `in_tile` of tile `camera_tile`, each run of 32 (one CUDA warp) an 8 x 4
+    block of the tile (the blocks row-major, two across): a warp's pixels as compact as 32 can be, so a
+    small Gaussian reaches fewer warps than a 16 x 2 strip would give it."""
+    c = camera_tile / tiles_per_camera
+    tile = camera_tile - c * tiles_per_camera
+    ty = tile / tiles_x
+    tx = tile - ty * tiles_x
+    warp = in_tile / 32
+    lane = in_tile - warp * 32
+    x = (warp % 2) * 8 + lane % 8
+    y = (warp / 2) * 4 + lane / 8
+    return wp.vec3i(c, tx * TILE_SIZE + x, ty * TILE_SIZE + y)
+
+
+@wp.func
 def tile_pixel(camera_tile: int, in_tile: int, tiles_x: int, tiles_per_camera: int) -> wp.vec3i:
     """(camera, x, y) of pixel `in_tile` (row-major in its 16 x 16 tile) of tile `camera_tile`."""
     c = camera_tile / tiles_per_camera
