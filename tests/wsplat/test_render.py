@@ -215,3 +215,47 @@ def test_transposed_warp_sum_snippet_text_adds_every_column_once(num_values):
     assert sorted(col for col, _ in adds) == list(range(num_values))
     totals = dict(adds)
     assert torch.allclose(torch.tensor([totals[c] for c in range(num_values)], dtype=torch.float64), values.sum(0))
+
+
+def test_gradient_rows_prepared_in_forward_only_when_a_backward_is_expected(device, monkeypatch):
+    """The backward's zero-filled gradient rows are made during the forward's host read when autograd is
+    recording (and used by the backward), and not at all under no_grad; gradients are the same."""
+    import wsplat.rasterize as rasterize
+
+    made = []
+    original = rasterize.Rasterization._new_gradient_rows
+
+    def counting(self):
+        rows = original(self)
+        made.append(("forward" if getattr(self, "images", None) is None else "backward", rows.shape))
+        return rows
+
+    monkeypatch.setattr(rasterize.Rasterization, "_new_gradient_rows", counting)
+    scene = make_scene(n=40, width=48, height=32, isotropic=True).to(torch.device(device))
+    params = [scene.means.clone().requires_grad_(True), scene.opacities.clone().requires_grad_(True)]
+    kwargs = dict(scene.kwargs)
+    with torch.no_grad():
+        wsplat.render(params[0], params[1], scene.colors, scene.camera_from_world, scene.K, scene.width,
+                      scene.height, **kwargs)
+    assert made == []
+    out = wsplat.render(params[0], params[1], scene.colors, scene.camera_from_world, scene.K, scene.width,
+                        scene.height, **kwargs)
+    assert [where for where, _ in made] == ["forward"] and made[0][1][0] == 40
+    (out.color.sum() + out.depth.sum()).backward()
+    assert len(made) == 1  # the backward used the prepared rows
+    prepared = [p.grad.clone() for p in params]
+    for p in params:
+        p.grad = None
+    monkeypatch.setattr(rasterize.Rasterization, "__init__", _without_expectation(rasterize.Rasterization.__init__))
+    out = wsplat.render(params[0], params[1], scene.colors, scene.camera_from_world, scene.K, scene.width,
+                        scene.height, **kwargs)
+    (out.color.sum() + out.depth.sum()).backward()
+    assert [where for where, _ in made[1:]] == ["backward"]
+    for p, g in zip(params, prepared):
+        assert torch.equal(p.grad, g) or float((p.grad - g).norm() / g.norm()) < 1e-6
+
+
+def _without_expectation(init):
+    def wrapped(self, scene, *, expect_backward=False):
+        init(self, scene, expect_backward=False)
+    return wrapped
