@@ -98,7 +98,7 @@ BATCHED_VARIANTS = {
     "warp_lane0": BatchedVariant(culled=False, reduction="lane0"),
 }
 """The variants compositing from tile-ordered records, 'warp' the default on CUDA. On an H100 (2026-12-16,
-room scene, fwd+bwd, docs/benchmarks.md) it takes ~2.8 / ~5.5 ms at 1M / 3M against the unculled
+room scene, fwd+bwd, docs/benchmarks.md) it takes 2.5-3.0 / 5.3-5.7 ms at 1M / 3M against the unculled
 kernels' 3.2-3.3 / 8.0-8.1: culling, warps of 8 x 4 pixels, 1024-record batches (fewer barriers for the
 warps of a block to wait at) and register caps for occupancy (forward 4, backward 3 blocks per SM).
 'warp_strips' is it with 16 x 2 warps (and the forward bound 5), ~6.1 ms at 3M; 'warp_culled_b256' and
@@ -295,9 +295,7 @@ def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> w
 class Rasterization:
     """One render: runs the forward launches, records the backward on a wp.Tape, and runs it on demand."""
 
-    def __init__(self, scene: Scene, *, expect_backward: bool = False):
-        """`expect_backward`: a backward will probably follow (autograd is recording); its zero-filled
-        gradient rows are then allocated during the forward's host read, when the GPU would idle."""
+    def __init__(self, scene: Scene):
         self.scene = scene
         self.device = scene.means.device
         self.tape = wp.Tape()
@@ -305,8 +303,6 @@ class Rasterization:
         self._wp_device = launcher.warp_device(self.device)
         self._views: dict = {}
         self.num_intersections = 0
-        self._expect_backward = expect_backward
-        self._gradient_rows: torch.Tensor | None = None
 
     def _view(self, t: torch.Tensor, dtype=None):
         """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
@@ -362,7 +358,7 @@ class Rasterization:
         self._composite(images)
         self.images = images
         # Only what the backward reads stays alive while it is pending (mapping keeps several renders).
-        for name in ("sort_depths", "sort_ids"):
+        for name in ("sort_depths", "sort_ids", "gaussian_records"):
             self.__dict__.pop(name, None)
         # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
@@ -420,8 +416,6 @@ class Rasterization:
         # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).
         # Issued before the host read below, so the GPU scans while the host waits.
         torch.cumsum(sorted_counts, 0, dtype=torch.int32, out=offsets)
-        if self._expect_backward:  # the backward's zero fill, done while the host waits for the count
-            self._gradient_rows = self._new_gradient_rows()
         # The one host read of a render: the intersection count that sizes the sort buffers, summed in
         # int64 so that an overflowing int32 scan is caught rather than wrapped.
         total = int(self.tile_counts.sum(dtype=torch.int64).item())
@@ -578,8 +572,8 @@ class Rasterization:
 
     def _backward_composite(self) -> None:
         s = self.scene
-        rows = self._gradient_rows if self._gradient_rows is not None else self._new_gradient_rows()
-        self._gradient_rows = None
+        # One gradient row per (camera, Gaussian), the adjoint of its record (splat_records.GRAD_*).
+        rows = _zeros(self.device, s.num_cameras * s.num_gaussians, GRAD_CHANNELS + s.num_channels)
         self.adj_means2d = rows[:, GRAD_MEAN:GRAD_MEAN + 2]
         self.adj_conics = rows[:, GRAD_CONIC:GRAD_CONIC + 3]
         self.adj_depths = rows[:, GRAD_DEPTH]
@@ -589,11 +583,6 @@ class Rasterization:
         self.adj_opacities = per_camera[0, :, GRAD_OPACITY] if s.num_cameras == 1 else per_camera[..., GRAD_OPACITY].sum(0)
         self.adj_channels = (per_camera[0, :, GRAD_CHANNELS:] if s.num_cameras == 1
                              else per_camera[..., GRAD_CHANNELS:].sum(0))
-
-    def _new_gradient_rows(self) -> torch.Tensor:
-        """One zeroed gradient row per (camera, Gaussian), the adjoint of its record (splat_records.GRAD_*)."""
-        s = self.scene
-        return _zeros(self.device, s.num_cameras * s.num_gaussians, GRAD_CHANNELS + s.num_channels)
 
     def _launch_composite_backward(self, rows: torch.Tensor) -> None:
         s = self.scene

@@ -132,13 +132,10 @@ def render(
     def contiguous(t):
         return None if t is None else t.contiguous()
 
-    # Inside RenderFunction.forward grad mode is off and needs_input_grad ignores no_grad: decide here.
-    expect_backward = torch.is_grad_enabled() and any(
-        t is not None and t.requires_grad for t in (means, radii, scales, quats, opacities, channels, camera_from_world))
     flat_channels, depth, alpha, visibility, radii_px = RenderFunction.apply(
         means.contiguous(), contiguous(radii), contiguous(scales), contiguous(quats), opacities.contiguous(),
         channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
-        width, height, float(near), float(far), expect_backward,
+        width, height, float(near), float(far),
     )
     # Reshaped with views only: a view's backward is free, while a slice or an index ([0]) allocates
     # and zero-fills a full-size gradient in backward, several per render.

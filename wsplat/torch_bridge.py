@@ -13,10 +13,10 @@ class RenderFunction(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
-                width, height, near, far, expect_backward):
+                width, height, near, far):
         scene = Scene(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
                       width, height, near, far)
-        raster = Rasterization(scene, expect_backward=expect_backward)
+        raster = Rasterization(scene)
         with warp_on_torch_stream(means.device):
             images: Images = raster.forward()
         ctx.raster = raster
@@ -38,4 +38,4 @@ class RenderFunction(torch.autograd.Function):
         with warp_on_torch_stream(adj_channels.device):
             g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, appearance=appearance)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
-                None, None, None, None, None, None, None)
+                None, None, None, None, None, None)
