@@ -312,6 +312,16 @@ class Rasterization:
             self._views[key] = (_view(t, dtype), t)  # keeps t alive, so its address is not reused
         return self._views[key][0]
 
+    def _forget(self, t: torch.Tensor | None) -> None:
+        """Drops the cached views of tensor t and of slices of it (they keep its memory alive), so that it
+        is freed when nothing else holds it."""
+        if t is None or t.numel() == 0:
+            return
+        storage = t.untyped_storage().data_ptr()
+        for key in [k for k, (_, held) in self._views.items()
+                    if held.numel() and held.untyped_storage().data_ptr() == storage]:
+            del self._views[key]
+
     def _optional(self, t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype):
         if t is None:
             return _optional(None, like, cols, dtype)
@@ -357,9 +367,10 @@ class Rasterization:
             self._bin_and_sort()
         self._composite(images)
         self.images = images
-        # Only what the backward reads stays alive while it is pending (mapping keeps several renders).
-        for name in ("sort_depths", "sort_ids", "gaussian_records"):
-            self.__dict__.pop(name, None)
+        # Only what the backward reads stays alive while it is pending (mapping keeps several renders):
+        # the sort buffers, the sorted keys and the per-Gaussian records go, with their cached views.
+        for name in ("sort_depths", "sort_ids", "gaussian_records", "sorted_keys"):
+            self._forget(self.__dict__.pop(name, None))
         # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])
@@ -439,6 +450,7 @@ class Rasterization:
         key_bits = max(1, int(s.num_cameras * s.tiles_per_camera).bit_length())  # spare key included
         _radix_sort_pairs(keys, values, total, self._wp_device, key_bits)
         self.sorted_ids = values[:total]
+        self.sorted_keys = keys  # forward-only: forgotten at the end of the forward
         if self._variant() in BATCHED_VARIANTS:
             self._gather_records(keys, total)  # finds the tile ranges too
         else:

@@ -216,3 +216,43 @@ def test_transposed_warp_sum_snippet_text_adds_every_column_once(num_values):
     totals = dict(adds)
     assert torch.allclose(torch.tensor([totals[c] for c in range(num_values)], dtype=torch.float64), values.sum(0))
 
+
+
+def test_forward_only_buffers_are_freed_before_the_backward(device, monkeypatch):
+    """While a backward is pending, the render holds what the backward reads and not the sort buffers,
+    the sorted keys or the per-Gaussian records (cached kernel views used to keep them alive)."""
+    import gc
+    import weakref
+
+    import wsplat.rasterize as rasterize
+    from wsplat.rasterize import Rasterization, Scene
+
+    sorted_buffers, records = [], []
+    sort = rasterize._radix_sort_pairs
+    empty = rasterize._empty
+
+    def recording_sort(keys, values, count, dev, end_bit=None):
+        sorted_buffers.append((weakref.ref(keys), weakref.ref(values)))
+        return sort(keys, values, count, dev, end_bit)
+
+    def recording_empty(dev, *shape, dtype=torch.float32):
+        t = empty(dev, *shape, dtype=dtype)
+        if shape == (60, 8):
+            records.append(weakref.ref(t))
+        return t
+
+    monkeypatch.setattr(rasterize, "_radix_sort_pairs", recording_sort)
+    monkeypatch.setattr(rasterize, "_empty", recording_empty)
+    scene = make_scene(n=60, width=48, height=32, isotropic=True).to(torch.device(device))
+    K = scene.K
+    raster = Rasterization(Scene(
+        scene.means, scene.kwargs["radii"], None, None, scene.opacities, scene.colors, scene.camera_from_world[None],
+        torch.stack([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])[None], torch.zeros(3, device=scene.means.device),
+        scene.width, scene.height, 0.01, 1e4))
+    raster.forward()
+    gc.collect()
+    assert raster.num_intersections > 60 and len(sorted_buffers) == 2 and records
+    (depth_keys, depth_ids), (tile_keys, tile_values) = sorted_buffers
+    assert depth_keys() is None and depth_ids() is None and tile_keys() is None
+    assert all(r() is None for r in records)
+    assert tile_values() is not None  # the sorted ids: the unculled backward reads them
