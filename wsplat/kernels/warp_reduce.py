@@ -77,21 +77,14 @@ def atomic_max_nonnegative(arr: wp.array(dtype=float), i: int, value: float):
     ...
 
 
-@wp.func_native(
-    """
-#if defined(__CUDA_ARCH__)
-    int v = x;
-    v = max(v, __shfl_xor_sync(0xffffffffu, v, 16));
-    v = max(v, __shfl_xor_sync(0xffffffffu, v, 8));
-    v = max(v, __shfl_xor_sync(0xffffffffu, v, 4));
-    v = max(v, __shfl_xor_sync(0xffffffffu, v, 2));
-    v = max(v, __shfl_xor_sync(0xffffffffu, v, 1));
-    return v;
-#else
-    return x;
-#endif
-"""
-)
+def _butterfly_int_snippet(op: str) -> str:
+    """CUDA/C++ reducing the int x over the warp with `op` (min or max) in five xor shuffles; the CPU's
+    one-lane warp returns x."""
+    steps = "".join(f"    v = {op}(v, __shfl_xor_sync(0xffffffffu, v, {offset}));\n" for offset in (16, 8, 4, 2, 1))
+    return f"\n#if defined(__CUDA_ARCH__)\n    int v = x;\n{steps}    return v;\n#else\n    return x;\n#endif\n"
+
+
+@wp.func_native(_butterfly_int_snippet("max"))
 def warp_max_int(x: int) -> int:
     """Largest x over the 32 lanes of the warp, returned to every lane."""
     ...
@@ -122,21 +115,7 @@ def warp_max_nonnegative(x: float) -> float:
     ...
 
 
-@wp.func_native(
-    """
-#if defined(__CUDA_ARCH__)
-    int v = x;
-    v = min(v, __shfl_xor_sync(0xffffffffu, v, 16));
-    v = min(v, __shfl_xor_sync(0xffffffffu, v, 8));
-    v = min(v, __shfl_xor_sync(0xffffffffu, v, 4));
-    v = min(v, __shfl_xor_sync(0xffffffffu, v, 2));
-    v = min(v, __shfl_xor_sync(0xffffffffu, v, 1));
-    return v;
-#else
-    return x;
-#endif
-"""
-)
+@wp.func_native(_butterfly_int_snippet("min"))
 def warp_min_int(x: int) -> int:
     """Smallest x over the 32 lanes of the warp, returned to every lane."""
     ...
