@@ -176,6 +176,12 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     return metrics
 
 
+def _ms_per_iteration(row: dict, stage: str) -> float | None:
+    """One frame's ms per `stage` ('tracking' or 'mapping') iteration; None where the stage did not run."""
+    iterations = row[f"{stage}_iterations"]
+    return 1e3 * row[f"{stage}_s"] / iterations if iterations > 0 else None
+
+
 def frame_time_medians(per_frame: list[dict]) -> dict:
     """Median over frames of each frame's ms per tracking and per mapping iteration (None without any).
 
@@ -184,8 +190,7 @@ def frame_time_medians(per_frame: list[dict]) -> dict:
     the two.
     """
     def median_ms(stage: str) -> float | None:
-        values = [1e3 * row[f"{stage}_s"] / row[f"{stage}_iterations"] for row in per_frame
-                  if row[f"{stage}_iterations"] > 0]
+        values = [v for v in (_ms_per_iteration(row, stage) for row in per_frame) if v is not None]
         return float(np.median(values)) if values else None
     return {"tracking_ms_per_iter_median": median_ms("tracking"), "mapping_ms_per_iter_median": median_ms("mapping")}
 
@@ -194,11 +199,10 @@ def timings_csv(per_frame: list[dict]) -> str:
     """timings.csv: one row per frame with its tracking and mapping ms per iteration, iterations and map size."""
     lines = ["frame,tracking_iterations,tracking_ms_per_iter,mapping_iterations,mapping_ms_per_iter,num_gaussians"]
     for row in per_frame:
-        def per_iter(stage: str) -> str:
-            n = row[f"{stage}_iterations"]
-            return f"{1e3 * row[f'{stage}_s'] / n:.3f}" if n else ""
-        lines.append(f"{row['position']},{row['tracking_iterations']},{per_iter('tracking')},"
-                     f"{row['mapping_iterations']},{per_iter('mapping')},{row['num_gaussians']}")
+        ms = {stage: _ms_per_iteration(row, stage) for stage in ("tracking", "mapping")}
+        cells = {stage: "" if value is None else f"{value:.3f}" for stage, value in ms.items()}
+        lines.append(f"{row['position']},{row['tracking_iterations']},{cells['tracking']},"
+                     f"{row['mapping_iterations']},{cells['mapping']},{row['num_gaussians']}")
     return "\n".join(lines) + "\n"
 
 

@@ -50,8 +50,8 @@ class BatchedVariant:
     """How a variant compositing from tile-ordered records runs (composite_batched.py).
 
     Attributes:
-        culled: each warp walks only the records that can reach its own 16 x 2 pixel strip (a ballot per 32
-            records): the forward is composite_tiles_culled_kernel, the backward culls the same way; else
+        culled: each warp walks only the records that can reach its own pixels (a 16 x 2 strip, or 8 x 4
+            with compact_warps; a ballot per 32 records): the forward is composite_tiles_culled_kernel, the backward culls the same way; else
             the forward is the per-pixel composite_tiles_batched_kernel and the backward walks every record.
         reduction: the backward's warp sum, one of composite_batched.REDUCTIONS.
         backward_min_blocks_per_sm: the backward's __launch_bounds__ occupancy request, in 256-thread blocks'

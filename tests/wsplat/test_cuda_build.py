@@ -60,5 +60,7 @@ def test_block_width_must_divide_a_tile():
 
     with pytest.raises(ValueError, match="block_threads"):
         composite_tiles_culled_kernel(3, 256, min_blocks_per_sm=6, block_threads=96)
+    with pytest.raises(ValueError, match="multiple of 32"):
+        composite_tiles_culled_kernel(3, 250)
     with pytest.raises(ValueError, match="culled forward"):
         rasterize.BatchedVariant(culled=False, block_threads=64)

@@ -47,6 +47,24 @@ def warp_pixel_rect(px: int, py: int) -> wp.vec4:
     return wp.vec4(float(warp_min_int(px)), float(warp_max_int(px)), float(warp_min_int(py)), float(warp_max_int(py)))
 
 
+@wp.func
+def chunk_mask(mine: SplatRecord, valid: bool, rect: wp.vec4) -> int:
+    """The warp's culling mask for a chunk of 32 records: bit i set where lane i's record `mine` (valid:
+    within the batch's count) can reach the warp's rectangle `rect` (warp_pixel_rect). Lanes test one
+    record each, so a warp culls 32 records with one test apiece. Every lane of the warp must call it;
+    `mine` is read even where not valid (a stale shared-memory slot of the batch, never used)."""
+    touches = int(0)
+    if valid:
+        touches = record_touches_rect(mine, rect[0], rect[1], rect[2], rect[3])
+    return warp_ballot(touches)
+
+
+def _check_culled_batch(batch: int) -> None:
+    """Culling reads a whole chunk of 32 records of the batch (chunk_mask), so the batch must hold whole chunks."""
+    if batch <= 0 or batch % 32:
+        raise ValueError(f"batch must be a positive multiple of 32 for the culled kernels, got {batch}")
+
+
 def _launch_bounds(min_blocks_per_sm: int, block_threads: int = PIXELS_PER_TILE) -> dict:
     """wp.kernel's arguments for a __launch_bounds__ request that fits `min_blocks_per_sm` 256-thread
     blocks' worth of threads per SM in the register file, for blocks of `block_threads` (none for 0)."""
@@ -147,8 +165,8 @@ def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per
 def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_sm: int = 0,
                                   block_threads: int = PIXELS_PER_TILE, compact_warps: bool = False) -> wp.Kernel:
     """Forward compositing over shared-memory batches in which each warp walks only the records that can
-    reach its own pixels: per 32 records of a batch, each lane tests one against the warp's 16 x 2 pixel
-    strip (record_touches_rect) and a ballot gives the warp the ones to walk. A tile's records are binned
+    reach its own pixels: per 32 records of a batch, each lane tests one against the rectangle of the
+    warp's pixels (chunk_mask) and a ballot gives the warp the ones to walk. A tile's records are binned
     against the whole 16 x 16 tile, so most of them miss any one strip (at 3M room Gaussians, 64 % of the
     warp-record steps are culled).
 
@@ -159,8 +177,11 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
     composite_tiles_batched_kernel; `block_threads` is the launch's block width (a 16 x 16 tile is
     PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows).
     `compact_warps` gives each warp an 8 x 4 block of the tile instead of a 16 x 2 strip
-    (geometry.tile_pixel_compact): fewer warps per small Gaussian."""
+    (geometry.tile_pixel_compact): fewer warps per small Gaussian. `sorted_ids` is not read (the ids
+    travel in the records); it stays in the signature shared by the batched kernels."""
+    _check_culled_batch(batch)
     Channels = channel_vector(num_channels)
+    pixel_of = tile_pixel_compact if compact_warps else tile_pixel
 
     def composite_tiles_culled(
         ranges: wp.array2d(dtype=wp.int32),
@@ -182,11 +203,7 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
         block, lane = wp.tid()
         flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        where = wp.vec3i()
-        if wp.static(compact_warps):
-            where = tile_pixel_compact(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
-        else:
-            where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        where = wp.static(pixel_of)(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]
         py = where[2]
@@ -213,11 +230,7 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
             if warp_any(alive) != 0:
                 for chunk_index in range((count + chunk_width - 1) / chunk_width):
                     chunk = chunk_index * chunk_width
-                    mine = chunk + warp_lane()
-                    touches = int(0)
-                    if mine < count:
-                        touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
-                    mask = warp_ballot(touches)
+                    mask = chunk_mask(wp.tile_extract(recs, chunk + warp_lane()), chunk + warp_lane() < count, rect)
                     while mask != 0:  # front to back over the chunk's records that can reach the warp
                         bit = lowest_set_bit(mask)
                         mask = clear_bit(mask, bit)
@@ -311,8 +324,11 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
     backward: they meet only through per-pixel buffers indexed by the pixel itself)."""
     if reduction not in REDUCTIONS:
         raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
+    if culled:
+        _check_culled_batch(batch)
     Channels = channel_vector(num_channels)
     add_row = record_gradient_adder(num_channels, appearance)
+    pixel_of = tile_pixel_compact if compact_warps else tile_pixel
     transposed = reduction == "transposed"
 
     def composite_tiles_warp_backward(
@@ -336,11 +352,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
         block, lane = wp.tid()
         flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
         camera_tile = flat / PIXELS_PER_TILE
-        where = wp.vec3i()
-        if wp.static(compact_warps):
-            where = tile_pixel_compact(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
-        else:
-            where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
+        where = wp.static(pixel_of)(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
         c = where[0]
         px = where[1]
         py = where[2]
@@ -390,11 +402,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                     chunk = (num_chunks - 1 - chunk_index) * chunk_width
                     mask = int(1)
                     if wp.static(culled):
-                        mine = chunk + warp_lane()
-                        touches = int(0)
-                        if mine < count:
-                            touches = record_touches_rect(wp.tile_extract(recs, mine), rect[0], rect[1], rect[2], rect[3])
-                        mask = warp_ballot(touches)
+                        mask = chunk_mask(wp.tile_extract(recs, chunk + warp_lane()), chunk + warp_lane() < count, rect)
                     bit = int(0)
                     while mask != 0:  # back to front over the chunk's records the warp walks (one when not culled)
                         if wp.static(culled):
