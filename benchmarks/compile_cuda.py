@@ -54,7 +54,9 @@ def main(argv=None) -> int:
         composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3),
         composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
         composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
-        gather_splat_records_kernel(ch))]
+        gather_splat_records_kernel(ch),
+        *(projection.project_gaussians_backward_kernel(camera, gaussians)
+          for camera, gaussians in ((True, True), (False, True), (True, False))))]
     # The SLAM's fused steps (tiled kernels whose CUDA form differs from the CPU one the tests run).
     modules += [wp.get_module(m.__name__) for m in (tracking_loss, mapping_loss, adam, pose)]
     print(f"{'module':<60} " + " ".join(f"{k:>14}" for k in PATTERNS))

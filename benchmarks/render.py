@@ -5,6 +5,7 @@
     python benchmarks/render.py --profile          # per-kernel CUDA times of one forward + backward
     python benchmarks/render.py --host             # host-side cost per render (a tiny scene)
     python benchmarks/render.py --timeline         # when each step of one render is issued and done (CUDA)
+    python benchmarks/render.py --camera-grad both # fwd+bwd with and without a camera_from_world gradient
     python benchmarks/render.py --ncu-run --sizes 3000000   # three forward + backward, nothing timed: for ncu
 
 Prints a table; --json PATH also writes the numbers.
@@ -59,8 +60,11 @@ def make_case(n: int, width: int, height: int, feature_dim: int, device: torch.d
     return params, torch.eye(4, device=device), K, cot
 
 
-def run_case(n, width, height, feature_dim, device, warmup, repeats):
+def run_case(n, width, height, feature_dim, device, warmup, repeats, camera_grad: bool = False):
+    """Median forward and forward + backward ms of one case; with camera_grad, camera_from_world needs a
+    gradient too (tracking's or pose refinement's case: the projection backward then sums it)."""
     params, view, K, cot = make_case(n, width, height, feature_dim, device)
+    view = view.clone().requires_grad_(camera_grad)
 
     def forward():
         return wsplat.render(params["means"], params["opacities"], params["colors"], view, K, width, height,
@@ -148,6 +152,8 @@ def timeline(n, width, height, feature_dim, device):
     the host issued it, how long the host took, and when the GPU finished it (CUDA events), all in ms
     from the start. Where the GPU finishes a step just after the host issued it, the GPU waits on the host."""
     import warp as wp
+
+    from wsplat import launcher
     params, view, K, cot = make_case(n, width, height, feature_dim, device)
 
     def step():
@@ -177,6 +183,7 @@ def timeline(n, width, height, feature_dim, device):
         return original
 
     originals = [
+        (launcher, "launch", wrap(launcher, "launch", lambda k: getattr(k, "key", "launch")[:40])),
         (wp, "launch", wrap(wp, "launch", lambda k: getattr(k, "key", "launch")[:40])),
         (wp, "launch_tiled", wrap(wp, "launch_tiled", lambda k: getattr(k, "key", "launch_tiled")[:40])),
         (wp.utils, "radix_sort_pairs", wrap(wp.utils, "radix_sort_pairs", lambda _: "radix_sort_pairs")),
@@ -214,6 +221,8 @@ def main(argv=None) -> int:
     parser.add_argument("--variants", default=None,
                         help="comma-separated compositing variants to compare (simple,warp); default: the library's")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--camera-grad", choices=("no", "yes", "both"), default="no",
+                        help="whether camera_from_world needs a gradient (tracking); both: a row for each, alternated")
     parser.add_argument("--host", action="store_true", help="measure the host-side cost per render instead")
     parser.add_argument("--timeline", action="store_true", help="print when each step of one render is issued and done")
     parser.add_argument("--ncu-run", action="store_true",
@@ -247,16 +256,20 @@ def main(argv=None) -> int:
     name = torch.cuda.get_device_name(device) if cuda else "CPU"
     print(f"wsplat.render room scene, {width} x {height}, {name}, median of {args.repeats} after {args.warmup} warm-up")
     variants = args.variants.split(",") if args.variants else [None]  # None: the device's default
-    print(f"{'N':>10} {'channels':>18} {'variant':>8} {'forward ms':>11} {'fwd+bwd ms':>11} {'coverage':>9}")
+    camera_grads = {"no": [False], "yes": [True], "both": [False, True]}[args.camera_grad]
+    print(f"{'N':>10} {'channels':>18} {'variant':>8} {'camera grad':>11} {'forward ms':>11} {'fwd+bwd ms':>11} "
+          f"{'coverage':>9}")
     rows = []
     for n in sizes:
         for feature_dim, label in ((0, "color+depth+alpha"), (3, "+3 features")):
             for variant in variants:
-                rasterize.COMPOSITE_VARIANT = variant
-                r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats)
-                rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name, variant=variant, **r))
-                print(f"{n:>10} {label:>18} {variant or 'default':>8} {r['forward']:>11.3f} {r['forward_backward']:>11.3f} "
-                      f"{r['coverage']:>9.2f}", flush=True)
+                for camera_grad in camera_grads:
+                    rasterize.COMPOSITE_VARIANT = variant
+                    r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats, camera_grad)
+                    rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name,
+                                     variant=variant, camera_grad=camera_grad, **r))
+                    print(f"{n:>10} {label:>18} {variant or 'default':>8} {'yes' if camera_grad else 'no':>11} "
+                          f"{r['forward']:>11.3f} {r['forward_backward']:>11.3f} {r['coverage']:>9.2f}", flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     return 0

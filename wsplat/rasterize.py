@@ -27,7 +27,7 @@ from .kernels.composite_batched import (composite_tiles_batched_kernel, composit
 from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord,
                                     gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
-from .kernels.projection import project_gaussians, project_gaussians_backward
+from .kernels.projection import project_gaussians, project_gaussians_backward_kernel
 
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
@@ -567,16 +567,18 @@ class Rasterization:
     # ----------------------------------------------------------------------------------------------
     # backward
     def backward(self, adj_channels: torch.Tensor, adj_depth: torch.Tensor, adj_alpha: torch.Tensor, *,
-                 geometry: bool = True, appearance: bool = True) -> SceneGradients:
+                 geometry: bool = True, camera: bool = True, appearance: bool = True) -> SceneGradients:
         """Gradients of the inputs given those of the flattened images ([C*H*W, Ch], [C*H*W], [C*H*W]).
 
-        With geometry=False (only opacities/colours/features need gradients) the projection backward is
-        skipped and the geometric gradients are returned as zeros. With appearance=False (only the
-        geometry or the camera needs gradients, as in tracking) the opacity and channel gradients may be
-        left as zeros, which saves the compositing backward a third of its reductions.
+        What is not asked for may be returned as zeros: with geometry=False the Gaussians' means, radii,
+        scales and quaternions, with camera=False camera_from_world (the projection backward then skips
+        its block-wide camera reduction), with both False the projection backward is skipped. With
+        appearance=False (only the geometry or the camera needs gradients, as in tracking) the opacity and
+        channel gradients, which saves the compositing backward a third of its reductions.
         """
         self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
         self.need_geometry = geometry
+        self.need_camera = camera
         self.need_appearance = appearance
         self.tape.backward()
         self.tape.reset()
@@ -631,12 +633,12 @@ class Rasterization:
         ))
         grads = SceneGradients(opacities=self.adj_opacities, channels=self.adj_channels, **geometry)
         self.gradients = grads
-        if n == 0 or not self.need_geometry:
+        if n == 0 or not (self.need_geometry or self.need_camera):
             return
         block = CUDA_REDUCTION_BLOCK if dev.type == "cuda" else 1
         v = self.views
         launcher.launch(
-            project_gaussians_backward,
+            project_gaussians_backward_kernel(self.need_camera, self.need_geometry),
             (s.num_cameras, (n + block - 1) // block),
             [
                 v["means"], v["radii"], v["scales"], v["quats"], v["camera_from_world"], v["intrinsics"],

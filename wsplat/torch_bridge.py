@@ -33,9 +33,10 @@ class RenderFunction(torch.autograd.Function):
         ctx.raster = None  # frees this render's buffers once the gradients are out
         ctx.saved_tensors  # noqa: B018 -- raises if an input was modified in place since forward
         needs = ctx.needs_input_grad
-        geometry = any(needs[i] for i in (0, 1, 2, 3, 6))  # means, radii, scales, quats, camera_from_world
+        geometry = any(needs[i] for i in (0, 1, 2, 3))  # means, radii, scales, quats
         appearance = needs[4] or needs[5]  # opacities, channels (colours and features)
         with warp_on_torch_stream(adj_channels.device):
-            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, appearance=appearance)
+            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, camera=needs[6],
+                                appearance=appearance)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
                 None, None, None, None, None, None)

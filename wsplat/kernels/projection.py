@@ -5,6 +5,8 @@ conic (inverse 2D covariance), the camera-frame depth, the screen extent and the
 ellipse touches. The backward recomputes the forward's intermediates instead of storing them.
 """
 
+import functools
+
 import warp as wp
 
 from .constants import BLUR_PX2, TILE_SIZE
@@ -219,93 +221,108 @@ def quat_gradient(quat: wp.vec4, adj_rot: wp.mat33) -> wp.vec4:
     return (dq - q * wp.dot(q, dq)) / n
 
 
-@wp.kernel(enable_backward=False)
-def project_gaussians_backward(
-    means: wp.array(dtype=wp.vec3),
-    radii: wp.array(dtype=float),
-    scales: wp.array(dtype=wp.vec3),
-    quats: wp.array(dtype=wp.vec4),
-    camera_from_world: wp.array(dtype=wp.mat44),
-    intrinsics: wp.array(dtype=wp.vec4),
-    tile_counts: wp.array(dtype=wp.int32),
-    conics: wp.array(dtype=wp.vec3),
-    adj_means2d: wp.array(dtype=wp.vec2),
-    adj_conics: wp.array(dtype=wp.vec3),
-    adj_depths: wp.array(dtype=float),
-    num_gaussians: int,
-    isotropic: int,
-    width: int,
-    height: int,
-    adj_means: wp.array(dtype=wp.vec3),
-    adj_radii: wp.array(dtype=float),
-    adj_scales: wp.array(dtype=wp.vec3),
-    adj_quats: wp.array(dtype=wp.vec4),
-    adj_camera_from_world: wp.array(dtype=wp.mat44),
-):
-    """Chain the screen-space gradients back to the Gaussian parameters and to camera_from_world.
+@functools.cache
+def project_gaussians_backward_kernel(camera_gradient: bool = True, gaussian_gradient: bool = True) -> wp.Kernel:
+    """The projection backward; each flag, when False, compiles its gradient out (static, not a branch).
 
-    Launched tiled (one camera per grid row, block_dim threads per block): each block sums its
-    Gaussians' contributions to the camera gradient in shared memory and adds it once, instead of N
-    atomics on the same 16 floats.
+    Without `camera_gradient` (mapping, a renderer user's scene fit: the camera has no requires_grad) the
+    block-wide camera reduction goes: ncu put 41.5 % of this kernel's stall samples at its barrier at 3M
+    Gaussians on an H100. Without `gaussian_gradient` (tracking: only the pose is optimised) the
+    per-Gaussian gradient atomics go. The launch is the same either way (tiled, one camera per grid row).
     """
-    c, block, lane = wp.tid()
-    g = block * wp.block_dim() + lane
-    adj_view = wp.mat44()
-    if g < num_gaussians:
-        ci = c * num_gaussians + g
-        if tile_counts[ci] > 0:  # reached some tile; an internal buffer, not the user's radii_px
-            view = camera_from_world[c]
-            rot = rotation_part(view)
-            mean = means[g]
-            p = rot * mean + translation_part(view)
-            radius = float(0.0)
-            scale = wp.vec3()
-            quat = wp.vec4()
-            if isotropic != 0:
-                radius = radii[g]
-            else:
-                scale = scales[g]
-                quat = quats[g]
-            cov_world = world_covariance(isotropic, radius, scale, quat)
-            cov_camera = rot * cov_world * wp.transpose(rot)
-            intr = intrinsics[c]
-            lim = fov_limits(width, height, intr)
-            jac = projection_jacobian(p, intr, lim)
-            # conic = inverse(cov2d): d cov2d = -Q dQ Q
-            conic = conics[ci]
-            q3 = wp.mat33(conic[0], conic[1], 0.0, conic[1], conic[2], 0.0, 0.0, 0.0, 0.0)
-            adj_cov2d = -(q3 * symmetric_gradient_conic(adj_conics[ci]) * q3)
-            # cov2d = J cov_camera J^T
-            adj_cov_camera = wp.transpose(jac) * adj_cov2d * jac
-            adj_jac = 2.0 * adj_cov2d * jac * cov_camera
-            # p: through the Jacobian, the pixel mean and the depth
-            adj_p = jacobian_point_gradient(p, intr, lim, adj_jac)
-            am = adj_means2d[ci]
-            iz = 1.0 / p[2]
-            adj_p += wp.vec3(intr[0] * iz * am[0], intr[1] * iz * am[1], -(intr[0] * p[0] * am[0] + intr[1] * p[1] * am[1]) * iz * iz)
-            adj_p[2] += adj_depths[ci]
-            # cov_camera = R cov_world R^T, p = R mean + t
-            adj_cov_world = wp.transpose(rot) * adj_cov_camera * rot
-            adj_rot = 2.0 * adj_cov_camera * rot * cov_world + wp.outer(adj_p, mean)
-            wp.atomic_add(adj_means, g, wp.transpose(rot) * adj_p)
-            if isotropic != 0:
-                wp.atomic_add(adj_radii, g, 2.0 * radius * wp.trace(adj_cov_world))
-            else:
-                rq = rotation_from_wxyz(quat)
-                m = rq * wp.diag(scale)
-                adj_m = 2.0 * adj_cov_world * m
-                adj_scale = wp.vec3(
-                    adj_m[0, 0] * rq[0, 0] + adj_m[1, 0] * rq[1, 0] + adj_m[2, 0] * rq[2, 0],
-                    adj_m[0, 1] * rq[0, 1] + adj_m[1, 1] * rq[1, 1] + adj_m[2, 1] * rq[2, 1],
-                    adj_m[0, 2] * rq[0, 2] + adj_m[1, 2] * rq[1, 2] + adj_m[2, 2] * rq[2, 2],
-                )
-                wp.atomic_add(adj_scales, g, adj_scale)
-                wp.atomic_add(adj_quats, g, quat_gradient(quat, adj_m * wp.diag(scale)))
-            adj_view = wp.mat44(
-                adj_rot[0, 0], adj_rot[0, 1], adj_rot[0, 2], adj_p[0],
-                adj_rot[1, 0], adj_rot[1, 1], adj_rot[1, 2], adj_p[1],
-                adj_rot[2, 0], adj_rot[2, 1], adj_rot[2, 2], adj_p[2],
-                0.0, 0.0, 0.0, 0.0,
-            )
-    block_sum = wp.tile_sum(wp.tile(adj_view, preserve_type=True))
-    wp.tile_atomic_add(adj_camera_from_world, block_sum, offset=c)
+
+    def project_gaussians_backward(
+        means: wp.array(dtype=wp.vec3),
+        radii: wp.array(dtype=float),
+        scales: wp.array(dtype=wp.vec3),
+        quats: wp.array(dtype=wp.vec4),
+        camera_from_world: wp.array(dtype=wp.mat44),
+        intrinsics: wp.array(dtype=wp.vec4),
+        tile_counts: wp.array(dtype=wp.int32),
+        conics: wp.array(dtype=wp.vec3),
+        adj_means2d: wp.array(dtype=wp.vec2),
+        adj_conics: wp.array(dtype=wp.vec3),
+        adj_depths: wp.array(dtype=float),
+        num_gaussians: int,
+        isotropic: int,
+        width: int,
+        height: int,
+        adj_means: wp.array(dtype=wp.vec3),
+        adj_radii: wp.array(dtype=float),
+        adj_scales: wp.array(dtype=wp.vec3),
+        adj_quats: wp.array(dtype=wp.vec4),
+        adj_camera_from_world: wp.array(dtype=wp.mat44),
+    ):
+        """Chain the screen-space gradients back to the Gaussian parameters and to camera_from_world.
+
+        Launched tiled (one camera per grid row, block_dim threads per block): each block sums its
+        Gaussians' contributions to the camera gradient in shared memory and adds it once, instead of N
+        atomics on the same 16 floats.
+        """
+        c, block, lane = wp.tid()
+        g = block * wp.block_dim() + lane
+        adj_view = wp.mat44()
+        if g < num_gaussians:
+            ci = c * num_gaussians + g
+            if tile_counts[ci] > 0:  # reached some tile; an internal buffer, not the user's radii_px
+                view = camera_from_world[c]
+                rot = rotation_part(view)
+                mean = means[g]
+                p = rot * mean + translation_part(view)
+                radius = float(0.0)
+                scale = wp.vec3()
+                quat = wp.vec4()
+                if isotropic != 0:
+                    radius = radii[g]
+                else:
+                    scale = scales[g]
+                    quat = quats[g]
+                cov_world = world_covariance(isotropic, radius, scale, quat)
+                cov_camera = rot * cov_world * wp.transpose(rot)
+                intr = intrinsics[c]
+                lim = fov_limits(width, height, intr)
+                jac = projection_jacobian(p, intr, lim)
+                # conic = inverse(cov2d): d cov2d = -Q dQ Q
+                conic = conics[ci]
+                q3 = wp.mat33(conic[0], conic[1], 0.0, conic[1], conic[2], 0.0, 0.0, 0.0, 0.0)
+                adj_cov2d = -(q3 * symmetric_gradient_conic(adj_conics[ci]) * q3)
+                # cov2d = J cov_camera J^T
+                adj_cov_camera = wp.transpose(jac) * adj_cov2d * jac
+                adj_jac = 2.0 * adj_cov2d * jac * cov_camera
+                # p: through the Jacobian, the pixel mean and the depth
+                adj_p = jacobian_point_gradient(p, intr, lim, adj_jac)
+                am = adj_means2d[ci]
+                iz = 1.0 / p[2]
+                adj_p += wp.vec3(intr[0] * iz * am[0], intr[1] * iz * am[1],
+                                 -(intr[0] * p[0] * am[0] + intr[1] * p[1] * am[1]) * iz * iz)
+                adj_p[2] += adj_depths[ci]
+                # cov_camera = R cov_world R^T, p = R mean + t
+                if wp.static(gaussian_gradient):
+                    adj_cov_world = wp.transpose(rot) * adj_cov_camera * rot
+                    wp.atomic_add(adj_means, g, wp.transpose(rot) * adj_p)
+                    if isotropic != 0:
+                        wp.atomic_add(adj_radii, g, 2.0 * radius * wp.trace(adj_cov_world))
+                    else:
+                        rq = rotation_from_wxyz(quat)
+                        m = rq * wp.diag(scale)
+                        adj_m = 2.0 * adj_cov_world * m
+                        adj_scale = wp.vec3(
+                            adj_m[0, 0] * rq[0, 0] + adj_m[1, 0] * rq[1, 0] + adj_m[2, 0] * rq[2, 0],
+                            adj_m[0, 1] * rq[0, 1] + adj_m[1, 1] * rq[1, 1] + adj_m[2, 1] * rq[2, 1],
+                            adj_m[0, 2] * rq[0, 2] + adj_m[1, 2] * rq[1, 2] + adj_m[2, 2] * rq[2, 2],
+                        )
+                        wp.atomic_add(adj_scales, g, adj_scale)
+                        wp.atomic_add(adj_quats, g, quat_gradient(quat, adj_m * wp.diag(scale)))
+                if wp.static(camera_gradient):
+                    adj_rot = 2.0 * adj_cov_camera * rot * cov_world + wp.outer(adj_p, mean)
+                    adj_view = wp.mat44(
+                        adj_rot[0, 0], adj_rot[0, 1], adj_rot[0, 2], adj_p[0],
+                        adj_rot[1, 0], adj_rot[1, 1], adj_rot[1, 2], adj_p[1],
+                        adj_rot[2, 0], adj_rot[2, 1], adj_rot[2, 2], adj_p[2],
+                        0.0, 0.0, 0.0, 0.0,
+                    )
+        if wp.static(camera_gradient):
+            block_sum = wp.tile_sum(wp.tile(adj_view, preserve_type=True))
+            wp.tile_atomic_add(adj_camera_from_world, block_sum, offset=c)
+
+    return wp.kernel(project_gaussians_backward, enable_backward=False, module="unique")
