@@ -115,6 +115,30 @@ def ncu_run(n, width, height, device, iterations: int = 3):
     torch.cuda.synchronize(device)
 
 
+def _time_to_first_launch(fn, iterations: int) -> float:
+    """Median microseconds from calling fn() to its first wsplat kernel launch being issued."""
+    from wsplat import launcher
+    original = launcher.launch
+    first = []
+
+    def stamped(*args, **kwargs):
+        if not first:
+            first.append(time.perf_counter())
+        return original(*args, **kwargs)
+
+    launcher.launch = stamped
+    delays = []
+    try:
+        for _ in range(iterations):
+            first.clear()
+            t0 = time.perf_counter()
+            fn()
+            delays.append((first[0] - t0) * 1e6)
+    finally:
+        launcher.launch = original
+    return statistics.median(delays)
+
+
 def host_overhead(device, iterations: int = 200):
     """Per-call time of a render too small for the GPU to matter (20 Gaussians, 32 x 32): the host-side
     cost of one forward and of one forward + backward, then the Python functions that take it."""
@@ -139,6 +163,8 @@ def host_overhead(device, iterations: int = 200):
             fn()
         torch.cuda.synchronize() if device.type == "cuda" else None
         print(f"host overhead, {fn.__name__}: {(time.perf_counter() - t0) / iterations * 1e6:.0f} us per call")
+    print(f"host time from render() to its first kernel launch (the GPU idles for it in a timed render): "
+          f"{_time_to_first_launch(forward, iterations):.0f} us, median")
     profiler = cProfile.Profile()
     profiler.enable()
     for _ in range(iterations):

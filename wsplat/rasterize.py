@@ -334,7 +334,10 @@ class Rasterization:
         s = self.scene
         dev = self.device
         cn = s.num_cameras * s.num_gaussians
-        pixels = s.num_cameras * s.height * s.width
+        # The projection is launched first, with only what it needs: every buffer made before it is host
+        # time during which the GPU idles (a timed render starts on an idle GPU), while everything made
+        # after it overlaps the projection and the depth sort.
+        self.views = self._scene_views()
         # project_gaussians writes every element of these, so no zero-fill.
         self.means2d = _empty(dev, cn, 2)
         self.conics = _empty(dev, cn, 3)
@@ -342,28 +345,14 @@ class Rasterization:
         self.gaussian_records = _empty(dev, cn, 8)  # written where a Gaussian touches a tile; read only there
         self.radii_px = _empty(dev, cn, dtype=torch.int32)
         self.tile_counts = _empty(dev, cn, dtype=torch.int32)
-        # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
-        # The ranges and the visibility share one zero-filled block (zero bits are 0.0 too): one fill.
-        range_rows = s.num_cameras * s.tiles_per_camera + 1
-        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
-        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
-        visibility = zeroed[2 * range_rows:].view(torch.float32)
+        if cn > 0:
+            self._project()
+        images = self._allocate_images()
         # Empty until binning finds intersections (a scene that reaches nothing composites empty lists).
         self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
         self.records = _empty(dev, 0, 8)
         self.record_channels = _empty(dev, 0, s.num_channels)
-        self.views = self._scene_views()
-        images = Images(
-            channels=_empty(dev, pixels, s.num_channels),
-            depth=_empty(dev, pixels),
-            alpha=_empty(dev, pixels),
-            visibility=visibility,
-            radii_px=self.radii_px,
-        )
-        self.final_transmittance = _empty(dev, pixels)
-        self.last_index = _empty(dev, pixels, dtype=torch.int32)
         if cn > 0:
-            self._project()
             self._bin_and_sort()
         self._composite(images)
         self.images = images
@@ -375,6 +364,28 @@ class Rasterization:
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])
         return images
+
+    def _allocate_images(self) -> Images:
+        """The output images and per-pixel state, and the tile ranges (zeroed: a tile no Gaussian reaches
+        keeps an empty range)."""
+        s = self.scene
+        dev = self.device
+        cn = s.num_cameras * s.num_gaussians
+        pixels = s.num_cameras * s.height * s.width
+        # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
+        # The ranges and the visibility share one zero-filled block (zero bits are 0.0 too): one fill.
+        range_rows = s.num_cameras * s.tiles_per_camera + 1
+        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
+        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
+        self.final_transmittance = _empty(dev, pixels)
+        self.last_index = _empty(dev, pixels, dtype=torch.int32)
+        return Images(
+            channels=_empty(dev, pixels, s.num_channels),
+            depth=_empty(dev, pixels),
+            alpha=_empty(dev, pixels),
+            visibility=zeroed[2 * range_rows:].view(torch.float32),
+            radii_px=self.radii_px,
+        )
 
     def _scene_views(self) -> dict[str, wp.array]:
         s = self.scene
