@@ -17,7 +17,7 @@ stage() { echo "=== $1 $(date +%T)"; }
 if has quicktests; then
   stage quicktests
   timeout 300 python -m pytest tests/wsplat -q -x -p no:cacheprovider \
-    -k "cuda and (every_variant or variants_agree or geometry_only or forms_match or test_gradients_match_dense)" 2>&1 | tee "$OUT/pytest_quick.log" | tail -3
+    -k "cuda and (every_variant or variants_agree or geometry_only or forms_match or left_out or freed or test_gradients_match_dense)" 2>&1 | tee "$OUT/pytest_quick.log" | tail -3
 fi
 if has fusedtests; then
   stage fusedtests

@@ -115,8 +115,9 @@ def ncu_run(n, width, height, device, iterations: int = 3):
     torch.cuda.synchronize(device)
 
 
-def _time_to_first_launch(fn, iterations: int) -> float:
-    """Median microseconds from calling fn() to its first wsplat kernel launch being issued."""
+def _time_to_first_launch(fn, iterations: int, prepare=lambda: None) -> float:
+    """Median microseconds from calling fn(prepare()) to its first wsplat kernel launch being issued
+    (prepare's own time and launches not counted)."""
     from wsplat import launcher
     original = launcher.launch
     first = []
@@ -126,14 +127,16 @@ def _time_to_first_launch(fn, iterations: int) -> float:
             first.append(time.perf_counter())
         return original(*args, **kwargs)
 
-    launcher.launch = stamped
     delays = []
     try:
         for _ in range(iterations):
+            argument = prepare()
+            launcher.launch = stamped
             first.clear()
             t0 = time.perf_counter()
-            fn()
+            fn(argument)
             delays.append((first[0] - t0) * 1e6)
+            launcher.launch = original
     finally:
         launcher.launch = original
     return statistics.median(delays)
@@ -164,7 +167,14 @@ def host_overhead(device, iterations: int = 200):
         torch.cuda.synchronize() if device.type == "cuda" else None
         print(f"host overhead, {fn.__name__}: {(time.perf_counter() - t0) / iterations * 1e6:.0f} us per call")
     print(f"host time from render() to its first kernel launch (the GPU idles for it in a timed render): "
-          f"{_time_to_first_launch(forward, iterations):.0f} us, median")
+          f"{_time_to_first_launch(lambda _: forward(), iterations):.0f} us, median")
+
+    def loss():
+        out = wsplat.render(params["means"], params["opacities"], params["colors"], view, K, 32, 32, radii=params["radii"])
+        return (out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()
+
+    print(f"host time from loss.backward() to the backward's first kernel launch: "
+          f"{_time_to_first_launch(lambda value: value.backward(), iterations, loss):.0f} us, median")
     profiler = cProfile.Profile()
     profiler.enable()
     for _ in range(iterations):
@@ -180,6 +190,7 @@ def timeline(n, width, height, feature_dim, device):
     import warp as wp
 
     from wsplat import launcher
+    from wsplat.rasterize import Rasterization
     params, view, K, cot = make_case(n, width, height, feature_dim, device)
 
     def step():
@@ -216,7 +227,13 @@ def timeline(n, width, height, feature_dim, device):
         (wp.utils, "array_scan", wrap(wp.utils, "array_scan", lambda _: "array_scan")),
         (torch.Tensor, "item", wrap(torch.Tensor, "item", lambda _: "host read (.item)")),
         (torch.Tensor, "backward", wrap(torch.Tensor, "backward", lambda _: "loss.backward() returns")),
+        (wsplat, "render", wrap(wsplat, "render", lambda _: "wsplat.render")),
     ]
+    # wsplat's host-side steps, so that the host's path between launches can be read off too.
+    originals += [(Rasterization, name, wrap(Rasterization, name, lambda _, name=name: f"Rasterization.{name}"))
+                  for name in ("forward", "_project", "_allocate_images", "_bin_and_sort", "_composite", "backward",
+                               "_backward_composite", "_launch_composite_backward", "_backward_projection")
+                  if hasattr(Rasterization, name)]
     start = torch.cuda.Event(enable_timing=True)
     start.record()
     t_start = time.perf_counter()
@@ -229,7 +246,7 @@ def timeline(n, width, height, feature_dim, device):
         setattr(owner, name, original)
     print(f"timeline of one forward + backward, N = {n}, {feature_dim} features (ms from the start)")
     print(f"{'step':<42} {'host issued':>12} {'host took':>10} {'GPU done':>9}")
-    for label, t0, t1, event in log:
+    for label, t0, t1, event in sorted(log, key=lambda entry: entry[1]):  # by when the host entered it
         print(f"{label:<42} {(t0 - t_start) * 1e3:>12.3f} {(t1 - t0) * 1e3:>10.3f} {start.elapsed_time(event):>9.3f}")
     print(f"{'end':<42} {(t_end - t_start) * 1e3:>12.3f} {'':>10} {start.elapsed_time(end):>9.3f}")
 

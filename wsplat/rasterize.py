@@ -308,19 +308,19 @@ class Rasterization:
         """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
         views to its launches, many of the same buffers, and each from_torch costs microseconds."""
         key = (t.data_ptr(), tuple(t.shape), t.stride(), dtype)
-        if key not in self._views:
-            self._views[key] = (_view(t, dtype), t)  # keeps t alive, so its address is not reused
-        return self._views[key][0]
+        entry = self._views.get(key)
+        if entry is None:
+            # Holds t, so that its address is not reused, and its storage's address, for _forget.
+            storage = t.untyped_storage().data_ptr() if t.numel() else None
+            entry = self._views[key] = (_view(t, dtype), t, storage)
+        return entry[0]
 
-    def _forget(self, t: torch.Tensor | None) -> None:
-        """Drops the cached views of tensor t and of slices of it (they keep its memory alive), so that it
-        is freed when nothing else holds it."""
-        if t is None or t.numel() == 0:
-            return
-        storage = t.untyped_storage().data_ptr()
-        for key in [k for k, (_, held) in self._views.items()
-                    if held.numel() and held.untyped_storage().data_ptr() == storage]:
-            del self._views[key]
+    def _forget(self, tensors: list[torch.Tensor | None]) -> None:
+        """Drops the cached views of these tensors and of slices of them (they keep their memory alive),
+        so that each is freed when nothing else holds it."""
+        storages = {t.untyped_storage().data_ptr() for t in tensors if t is not None and t.numel()}
+        if storages:
+            self._views = {key: entry for key, entry in self._views.items() if entry[2] not in storages}
 
     def _optional(self, t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype):
         if t is None:
@@ -358,8 +358,8 @@ class Rasterization:
         self.images = images
         # Only what the backward reads stays alive while it is pending (mapping keeps several renders):
         # the sort buffers, the sorted keys and the per-Gaussian records go, with their cached views.
-        for name in ("sort_depths", "sort_ids", "gaussian_records", "sorted_keys"):
-            self._forget(self.__dict__.pop(name, None))
+        self._forget([self.__dict__.pop(name, None)
+                      for name in ("sort_depths", "sort_ids", "gaussian_records", "sorted_keys")])
         # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])

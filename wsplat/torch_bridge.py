@@ -8,6 +8,24 @@ from .launcher import warp_on_torch_stream
 from .rasterize import Images, Rasterization, Scene
 
 
+_ZERO_CACHE_SIZE = 8
+_zero_gradients: dict[tuple, torch.Tensor] = {}
+
+
+def _zeros_if_none(gradient: torch.Tensor | None, output: torch.Tensor) -> torch.Tensor:
+    """`gradient`, or for an output the loss did not use a zero one of its shape: made once per shape,
+    dtype and device and shared, since the backward kernels only read image gradients."""
+    if gradient is not None:
+        return gradient
+    key = (output.shape, output.dtype, output.device)
+    zeros = _zero_gradients.get(key)
+    if zeros is None:
+        if len(_zero_gradients) >= _ZERO_CACHE_SIZE:
+            _zero_gradients.pop(next(iter(_zero_gradients)))
+        zeros = _zero_gradients[key] = torch.zeros_like(output)
+    return zeros
+
+
 class RenderFunction(torch.autograd.Function):
     """Differentiable rasterisation: inputs are a Scene's tensors, outputs the flattened Images."""
 
@@ -20,6 +38,10 @@ class RenderFunction(torch.autograd.Function):
         with warp_on_torch_stream(means.device):
             images: Images = raster.forward()
         ctx.raster = raster
+        # An output the loss does not use gets None, not a zero-filled gradient: visibility and radii_px
+        # never have one, and alpha often not (a fill and an allocation each per backward, at 3M Gaussians
+        # 24 MB of them for the two per-Gaussian outputs).
+        ctx.set_materialize_grads(False)
         # Saved so that autograd reports an in-place change of an input before backward.
         ctx.save_for_backward(means, radii, scales, quats, opacities, channels, camera_from_world)
         ctx.mark_non_differentiable(images.visibility, images.radii_px)
@@ -35,6 +57,10 @@ class RenderFunction(torch.autograd.Function):
         needs = ctx.needs_input_grad
         geometry = any(needs[i] for i in (0, 1, 2, 3))  # means, radii, scales, quats
         appearance = needs[4] or needs[5]  # opacities, channels (colours and features)
+        images = raster.images
+        adj_channels = _zeros_if_none(adj_channels, images.channels)
+        adj_depth = _zeros_if_none(adj_depth, images.depth)
+        adj_alpha = _zeros_if_none(adj_alpha, images.alpha)
         with warp_on_torch_stream(adj_channels.device):
             g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, camera=needs[6],
                                 appearance=appearance)

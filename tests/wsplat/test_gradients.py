@@ -203,3 +203,22 @@ def test_projection_backward_forms_match_full(device, asked):
             continue
         assert float(full[name].norm()) > 0
         assert float((leaf.grad - full[name]).norm() / full[name].norm()) < 1e-5, name
+
+
+def test_outputs_left_out_of_the_loss_count_as_zero_gradients(device):
+    """Outputs the loss does not use reach the backward as None (no zero-filled gradients are made):
+    the gradients must equal those of a loss that uses them with weight zero, twice in a row (the
+    shared zero gradients must stay zero)."""
+    import wsplat.torch_bridge as bridge
+
+    scene = make_scene(n=60, feature_dim=2).to(device)
+    for _ in range(2):
+        _, only_depth = _loss_and_grads(wsplat.render, scene, {"color": 0.0, "depth": 1.0, "alpha": 0.0, "features": 0.0})
+        leaves = {k: v.detach().clone().requires_grad_(True) for k, v in
+                  {"means": scene.means, "opacities": scene.opacities, "colors": scene.colors}.items()}
+        out = wsplat.render(leaves["means"], leaves["opacities"], leaves["colors"], scene.camera_from_world, scene.K,
+                            scene.width, scene.height, **scene.kwargs)
+        out.depth.sum().backward()
+        for name, leaf in leaves.items():
+            assert torch.allclose(leaf.grad, only_depth[name], rtol=1e-5, atol=1e-7), name
+    assert bridge._zero_gradients and all(float(z.abs().sum()) == 0 for z in bridge._zero_gradients.values())
