@@ -98,25 +98,53 @@ def _check_dims(kernel, dims: list, args: list) -> None:
             raise ValueError(f"{kernel.key}: argument {arg.label!r} expects a {ndim}-d array, got a {value.ndim}-d one")
 
 
+class _Replay:
+    """A recorded launch command and what a replay needs to know of its kernel's arguments, worked out
+    once: which are arrays (and of which dimensionality), and the last launch dimensions."""
+
+    __slots__ = ("command", "kernel", "dims", "array_slots", "full_dim")
+
+    def __init__(self, command, kernel, dims: list, full_dim: tuple):
+        self.command = command
+        self.kernel = kernel
+        self.dims = dims
+        self.array_slots = [(index, ndim) for index, ndim in enumerate(dims) if ndim is not None]
+        self.full_dim = full_dim
+
+    def set_args(self, args: list, full_dim: tuple) -> None:
+        """Swaps in a call's arguments (and its dimensions, when they changed: Warp rebuilds and
+        re-validates the launch bounds on every set_dim)."""
+        if len(args) != len(self.dims):
+            raise ValueError(f"{self.kernel.key}: expected {len(self.dims)} arguments, got {len(args)}")
+        for index, ndim in self.array_slots:
+            value = args[index]
+            if type(value) is _array_t and value.ndim != ndim:
+                _check_dims(self.kernel, self.dims, args)  # raises, naming the argument
+        if full_dim != self.full_dim:
+            self.command.set_dim(full_dim)
+            self.full_dim = full_dim
+        _set_args(self.command, args)
+
+
 def _set_args(command, args: list) -> None:
     params = command.params
     addresses = command.params_addr
     for index, value in enumerate(args, start=1):  # params[0] is the launch bounds
-        if isinstance(value, ctypes.Structure):
+        if type(value) is _array_t or isinstance(value, ctypes.Structure):
             params[index] = value
             if addresses:  # CUDA takes an array of argument addresses
-                addresses[index] = ctypes.c_void_p(ctypes.addressof(value))
+                addresses[index] = ctypes.addressof(value)
         elif isinstance(value, (int, float)) and params[index] is not None:
             params[index].__init__(value)
         else:
             command.set_param_at_index(index - 1, value)
 
 
-def _release_arrays(command) -> None:
-    params = command.params
-    for index in range(1, len(params)):
-        if isinstance(params[index], ctypes.Structure):
-            params[index] = None  # every argument is set again before the next launch
+def _release_arrays(replay: _Replay) -> None:
+    params = replay.command.params
+    for index, _ in replay.array_slots:
+        if isinstance(params[index + 1], ctypes.Structure):
+            params[index + 1] = None  # every argument is set again before the next launch
 
 
 def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim: int = 0, tiled: bool = False,
@@ -138,8 +166,8 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         return  # wp.launch does nothing for an empty grid either
     key = _key(kernel, device, block_dim, slot)
     args = [*inputs, *outputs]
-    entry = _commands.get(key)
-    if entry is None:
+    replay = _commands.get(key)
+    if replay is None:
         dims = _array_dims(kernel)
         _check_dims(kernel, dims, args)
         kwargs = dict(block_dim=block_dim) if block_dim else {}
@@ -150,16 +178,13 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         # capture would record stale pointers instead of failing loudly.
         command.fwd_args = None
         command.adj_args = None
-        _commands[key] = (command, dims)
+        replay = _commands[key] = _Replay(command, kernel, dims, full_dim)
     else:
-        command, dims = entry
-        _check_dims(kernel, dims, args)
-        command.set_dim(full_dim)
-        _set_args(command, args)
+        replay.set_args(args, full_dim)
     try:
-        command.launch()
+        replay.command.launch()
     finally:
-        _release_arrays(command)
+        _release_arrays(replay)
 
 
 _warp_streams: dict[tuple[int, int], wp.Stream] = {}

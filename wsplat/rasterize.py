@@ -285,11 +285,20 @@ def _zeros_parts(device: torch.device, shapes: dict[str, tuple[int, ...] | None]
     return {k: None if v is None else parts[k].view(v) for k, v in shapes.items()}
 
 
+_absent_views: dict[tuple, tuple] = {}
+
+
 def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> wp.array:
-    """A Warp view of an optional input, or an empty array of the kernel's type when absent."""
-    if t is None:
-        t = like.new_empty((0, cols) if cols > 1 else (0,))
-    return _view(t, dtype)
+    """A Warp view of an optional input, or when absent an empty array of the kernel's type, made once
+    per device and type (no kernel reads an absent input, and a CUDA allocation per render costs)."""
+    if t is not None:
+        return _view(t, dtype)
+    key = (like.device, cols, dtype)
+    entry = _absent_views.get(key)
+    if entry is None:
+        empty = like.new_empty((0, cols) if cols > 1 else (0,))
+        entry = _absent_views[key] = (_view(empty, dtype), empty)
+    return entry[0]
 
 
 class Rasterization:
@@ -348,12 +357,12 @@ class Rasterization:
         if cn > 0:
             self._project()
         images = self._allocate_images()
-        # Empty until binning finds intersections (a scene that reaches nothing composites empty lists).
-        self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
-        self.records = _empty(dev, 0, 8)
-        self.record_channels = _empty(dev, 0, s.num_channels)
         if cn > 0:
             self._bin_and_sort()
+        if self.num_intersections == 0:  # a scene that reaches nothing composites empty lists
+            self.sorted_ids = _zeros(dev, 0, dtype=torch.int32)
+            self.records = _empty(dev, 0, 8)
+            self.record_channels = _empty(dev, 0, s.num_channels)
         self._composite(images)
         self.images = images
         # Only what the backward reads stays alive while it is pending (mapping keeps several renders):

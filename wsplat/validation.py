@@ -15,9 +15,10 @@ def check_tensor(name: str, value, shape: tuple, *, dtype: torch.dtype = torch.f
         raise ValueError(f"{name} must be a torch.Tensor, got {type(value).__name__}")
     if value.dtype != dtype:
         raise ValueError(f"{name} must have dtype {dtype}, got {value.dtype}")
-    expected = "[" + ", ".join("*" if s is None else str(s) for s in shape) + "]"
-    if value.dim() != len(shape) or any(s is not None and s != v for s, v in zip(shape, value.shape)):
-        raise ValueError(f"{name} must have shape {expected}, got {list(value.shape)}")
+    actual = value.shape
+    if len(actual) != len(shape) or any(s is not None and s != v for s, v in zip(shape, actual)):
+        expected = "[" + ", ".join("*" if s is None else str(s) for s in shape) + "]"  # only when raising
+        raise ValueError(f"{name} must have shape {expected}, got {list(actual)}")
     return value
 
 

@@ -31,10 +31,11 @@ def _expected(x, scale, offset):
 
 
 def test_replays_match_fresh_arguments(device):
-    """Each replay uses its own buffers, sizes and scalars: results equal the formula every time."""
+    """Each replay uses its own buffers, sizes and scalars: results equal the formula every time, with
+    the size repeated (a replay keeps the last launch bounds) and changed back."""
     wp_device = launcher.warp_device(device)
     view = launcher.array_view
-    for n, scale, offset in ((5, 1.0, 0), (17, -2.5, 3), (1, 0.5, -7)):
+    for n, scale, offset in ((5, 1.0, 0), (17, -2.5, 3), (17, 2.0, 1), (1, 0.5, -7), (5, 3.0, 2)):
         x = torch.randn(n, 3, device=device)
         out = torch.full((n,), float("nan"), device=device)
         with launcher.warp_on_torch_stream(device):
