@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
+import struct
 
 import torch
 import warp as wp
@@ -32,6 +33,12 @@ except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch se
     _array_t = None
 
 _commands: dict = {}
+
+# array_t's memory layout (data, grad, shape[4], strides[4], ndim, flags), so that a one-dimensional
+# descriptor (most of a render's ~45) is one struct.pack instead of array_t's Python constructor.
+_ONE_DIM = struct.Struct("=QQi12xi12xHH4x")
+_PACKED = (_array_t is not None and ctypes.sizeof(_array_t) == _ONE_DIM.size
+           and (_array_t.shape.offset, _array_t.strides.offset, _array_t.ndim.offset) == (16, 32, 48))
 
 WARP_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32}
 _layouts: dict = {}
@@ -65,12 +72,14 @@ def array_view(t: torch.Tensor, dtype=None):
     if dtype is None:
         dtype = WARP_SCALARS.get(t.dtype)
     if _array_t is not None and dtype is not None:
-        scalar_bytes, inner, inner_strides, torch_dtype = _layout(dtype)
+        scalar_bytes, inner, inner_strides, torch_dtype = _layouts.get(dtype) or _layout(dtype)
         shape = t.shape
         stride = t.stride()
         outer = len(shape) - len(inner)
-        if t.dtype == torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
-            if outer == 0:
+        if t.dtype is torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
+            if outer == 1 and _PACKED:
+                descriptor = _array_t.from_buffer_copy(_ONE_DIM.pack(t.data_ptr(), 0, shape[0], stride[0] * scalar_bytes, 1, 0))
+            elif outer == 0:
                 descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
             else:
                 descriptor = _array_t(t.data_ptr(), 0, outer, shape[:outer], [x * scalar_bytes for x in stride[:outer]])

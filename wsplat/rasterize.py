@@ -276,13 +276,26 @@ def _zeros(device: torch.device, *shape, dtype=torch.float32) -> torch.Tensor:
     return torch.zeros(shape, dtype=dtype, device=device)
 
 
+def _carve(flat: torch.Tensor, shapes: list[tuple[int, ...]]) -> list[torch.Tensor]:
+    """Consecutive contiguous views of the given shapes over the 1-d tensor `flat` (exactly filled): one
+    allocation for buffers that share a lifetime, since a render's host time is mostly small steps."""
+    views, start = [], 0
+    for shape in shapes:
+        size = math.prod(shape)
+        views.append(flat[start:start + size].view(shape))
+        start += size
+    if start != flat.numel():
+        raise ValueError(f"_carve: shapes {shapes} hold {start} elements, the buffer {flat.numel()}")
+    return views
+
+
 def _zeros_parts(device: torch.device, shapes: dict[str, tuple[int, ...] | None]) -> dict[str, torch.Tensor | None]:
     """Zeroed float32 tensors of the given shapes (None stays None), carved out of one allocation: one
-    fill instead of one per buffer, since a backward's host time is mostly such small launches."""
-    sizes = {k: math.prod(v) for k, v in shapes.items() if v is not None}
-    flat = torch.zeros(sum(sizes.values()), dtype=torch.float32, device=device)
-    parts = dict(zip(sizes, torch.split(flat, list(sizes.values()))))
-    return {k: None if v is None else parts[k].view(v) for k, v in shapes.items()}
+    fill instead of one per buffer."""
+    present = {k: v for k, v in shapes.items() if v is not None}
+    flat = torch.zeros(sum(math.prod(v) for v in present.values()), dtype=torch.float32, device=device)
+    parts = dict(zip(present, _carve(flat, list(present.values()))))
+    return {k: parts.get(k) for k in shapes}
 
 
 _absent_views: dict[tuple, tuple] = {}
@@ -348,9 +361,9 @@ class Rasterization:
         # after it overlaps the projection and the depth sort.
         self.views = self._scene_views()
         # project_gaussians writes every element of these, so no zero-fill.
-        self.means2d = _empty(dev, cn, 2)
-        self.conics = _empty(dev, cn, 3)
-        self.depths = _empty(dev, cn)
+        # One allocation for the three that live until the backward (host time per allocation counts);
+        # means2d first, so that its 8-byte rows stay 8-byte aligned.
+        self.means2d, self.conics, self.depths = _carve(_empty(dev, 6 * cn), [(cn, 2), (cn, 3), (cn,)])
         self.gaussian_records = _empty(dev, cn, 8)  # written where a Gaussian touches a tile; read only there
         self.radii_px = _empty(dev, cn, dtype=torch.int32)
         self.tile_counts = _empty(dev, cn, dtype=torch.int32)
@@ -386,8 +399,9 @@ class Rasterization:
         range_rows = s.num_cameras * s.tiles_per_camera + 1
         zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
         self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
-        self.final_transmittance = _empty(dev, pixels)
-        self.last_index = _empty(dev, pixels, dtype=torch.int32)
+        per_pixel = _empty(dev, 2 * pixels, dtype=torch.int32)  # the backward reads both: one allocation
+        self.final_transmittance = per_pixel[:pixels].view(torch.float32)
+        self.last_index = per_pixel[pixels:]
         return Images(
             channels=_empty(dev, pixels, s.num_channels),
             depth=_empty(dev, pixels),
@@ -415,8 +429,9 @@ class Rasterization:
         v = self.views
         cn = s.num_cameras * s.num_gaussians
         # The radix sort needs room for twice the count in keys and values.
-        self.sort_depths = _empty(self.device, 2 * cn)
-        self.sort_ids = _empty(self.device, 2 * cn, dtype=torch.int32)
+        sort_buffers = _empty(self.device, 4 * cn, dtype=torch.int32)  # forward-only, both: one allocation
+        self.sort_depths = sort_buffers[:2 * cn].view(torch.float32)
+        self.sort_ids = sort_buffers[2 * cn:]
         launcher.launch(
             project_gaussians,
             (s.num_cameras, s.num_gaussians),
@@ -440,8 +455,7 @@ class Rasterization:
         cn = s.num_cameras * s.num_gaussians
         _radix_sort_pairs(self.sort_depths, self.sort_ids, cn, self._wp_device)
         depth_order = self._view(self.sort_ids[:cn])
-        sorted_counts = _empty(dev, cn, dtype=torch.int32)
-        offsets = _empty(dev, cn, dtype=torch.int32)
+        sorted_counts, offsets = _carve(_empty(dev, 2 * cn, dtype=torch.int32), [(cn,), (cn,)])
         launcher.launch(gather_tile_counts, (cn,), [depth_order, self._view(self.tile_counts)],
                         [self._view(sorted_counts)], self._wp_device)
         # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).
