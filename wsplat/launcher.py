@@ -78,7 +78,12 @@ def array_view(t: torch.Tensor, dtype=None):
         outer = len(shape) - len(inner)
         if t.dtype is torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
             if outer == 1 and _PACKED:
-                descriptor = _array_t.from_buffer_copy(_ONE_DIM.pack(t.data_ptr(), 0, shape[0], stride[0] * scalar_bytes, 1, 0))
+                try:
+                    packed = _ONE_DIM.pack(t.data_ptr(), 0, shape[0], stride[0] * scalar_bytes, 1, 0)
+                except struct.error:  # Warp's array shapes and byte strides are int32
+                    raise ValueError(f"a tensor of shape {list(shape)} and strides {list(stride)} exceeds Warp's "
+                                     f"int32 array shape or byte stride") from None
+                descriptor = _array_t.from_buffer_copy(packed)
             elif outer == 0:
                 descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
             else:

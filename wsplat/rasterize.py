@@ -329,7 +329,8 @@ class Rasterization:
     def _view(self, t: torch.Tensor, dtype=None):
         """The kernel-argument view of one of this render's tensors, made once: a render passes ~70
         views to its launches, many of the same buffers, and each from_torch costs microseconds."""
-        key = (t.data_ptr(), tuple(t.shape), t.stride(), dtype)
+        # The tensor's own dtype too: carved buffers are viewed both as int32 and as float32.
+        key = (t.data_ptr(), t.dtype, tuple(t.shape), t.stride(), dtype)
         entry = self._views.get(key)
         if entry is None:
             # Holds t, so that its address is not reused, and its storage's address, for _forget.
@@ -379,9 +380,9 @@ class Rasterization:
         self._composite(images)
         self.images = images
         # Only what the backward reads stays alive while it is pending (mapping keeps several renders):
-        # the sort buffers, the sorted keys and the per-Gaussian records go, with their cached views.
+        # the sort and scan buffers, the sorted keys and the per-Gaussian records go, with their cached views.
         self._forget([self.__dict__.pop(name, None)
-                      for name in ("sort_depths", "sort_ids", "gaussian_records", "sorted_keys")])
+                      for name in ("sort_depths", "sort_ids", "scan_buffers", "gaussian_records", "sorted_keys")])
         # The tape replays in reverse: projection first here, so its backward runs after compositing's.
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])
@@ -455,7 +456,9 @@ class Rasterization:
         cn = s.num_cameras * s.num_gaussians
         _radix_sort_pairs(self.sort_depths, self.sort_ids, cn, self._wp_device)
         depth_order = self._view(self.sort_ids[:cn])
-        sorted_counts, offsets = _carve(_empty(dev, 2 * cn, dtype=torch.int32), [(cn,), (cn,)])
+        # Forward-only (forgotten at the end of the forward, with the sort buffers).
+        self.scan_buffers = _empty(dev, 2 * cn, dtype=torch.int32)
+        sorted_counts, offsets = _carve(self.scan_buffers, [(cn,), (cn,)])
         launcher.launch(gather_tile_counts, (cn,), [depth_order, self._view(self.tile_counts)],
                         [self._view(sorted_counts)], self._wp_device)
         # torch's scan: stream-ordered through its caching allocator (Warp's allocates a temporary per call).

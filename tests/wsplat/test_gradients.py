@@ -184,18 +184,22 @@ def test_two_renders_then_one_backward(device):
     assert torch.allclose(means.grad, batched.grad, rtol=1e-4, atol=1e-6)
 
 
-@pytest.mark.parametrize("asked", [("camera_from_world",), ("scales", "quats"), ("means", "camera_from_world")])
+@pytest.mark.parametrize("asked", [("camera_from_world",), ("scales", "quats"), ("means", "camera_from_world"),
+                                   ("radii",), ("means", "radii", "camera_from_world")])
 def test_projection_backward_forms_match_full(device, asked):
     """The projection backward compiles the camera reduction or the per-Gaussian gradients out when they
     are not asked for (mapping has no camera gradient, tracking only one): what is asked must equal a
-    full backward's, on anisotropic Gaussians and two cameras (both block reductions and all atomics)."""
-    scene = make_scene(n=60, isotropic=False, cameras=2).to(device)
+    full backward's, on two cameras (both block reductions and all atomics), isotropic where radii are
+    asked and anisotropic otherwise."""
+    isotropic = "radii" in asked
+    scene = make_scene(n=60, isotropic=isotropic, cameras=2).to(device)
     cot = {k: v.to(device) for k, v in _cotangents(scene, 0, 2).items()}
     _, full = _loss_and_grads(wsplat.render, scene, cot)
     values = {"means": scene.means, "camera_from_world": scene.camera_from_world, **scene.kwargs}
-    leaves = {k: values[k].detach().clone().requires_grad_(k in asked) for k in ("means", "camera_from_world", "scales", "quats")}
+    shape_names = ("radii",) if isotropic else ("scales", "quats")
+    leaves = {k: values[k].detach().clone().requires_grad_(k in asked) for k in ("means", "camera_from_world", *shape_names)}
     out = wsplat.render(leaves["means"], scene.opacities, scene.colors, leaves["camera_from_world"], scene.K,
-                        scene.width, scene.height, scales=leaves["scales"], quats=leaves["quats"])
+                        scene.width, scene.height, **{k: leaves[k] for k in shape_names})
     ((out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum() + (out.alpha * cot["alpha"]).sum()).backward()
     for name, leaf in leaves.items():
         if name not in asked:

@@ -60,10 +60,21 @@ def test_wrong_dimensionality_is_refused():
     cpu = launcher.warp_device(torch.device("cpu"))
     x = torch.randn(4, 3)
     out = torch.zeros(2, 2)
+    slot = 54321  # a key of its own: the first launch records the command, the ones below replay it
+    launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(torch.zeros(4))],
+                    cpu, slot=slot)
     with pytest.raises(ValueError, match="'out' expects a 1-d array"):
-        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu)
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu,
+                        slot=slot)
     with pytest.raises(ValueError, match="expected 4 arguments"):
-        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0], [launcher.array_view(out)], cpu)
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0], [launcher.array_view(out)], cpu,
+                        slot=slot)
+    with pytest.raises(ValueError, match="'out' expects a 1-d array"):  # and when recording (an unused key)
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0, 0], [launcher.array_view(out)], cpu,
+                        slot=slot + 1)
+    with pytest.raises(ValueError, match="expected 4 arguments"):
+        launcher.launch(scaled_rows, (4,), [launcher.array_view(x, wp.vec3), 1.0], [launcher.array_view(out)], cpu,
+                        slot=slot + 2)
 
 
 def test_launch_keeps_no_buffer_alive():

@@ -231,14 +231,20 @@ def test_forward_only_buffers_are_freed_before_the_backward(device, monkeypatch)
     sort = rasterize._radix_sort_pairs
     empty = rasterize._empty
 
+    forward_only_storages = []
+
     def recording_sort(keys, values, count, dev, end_bit=None):
         sorted_buffers.append((weakref.ref(keys), weakref.ref(values)))
+        forward_only_storages.append(keys.untyped_storage().data_ptr())  # the depth sort's ids share it
         return sort(keys, values, count, dev, end_bit)
 
     def recording_empty(dev, *shape, dtype=torch.float32):
         t = empty(dev, *shape, dtype=dtype)
         if shape == (60, 8):
             records.append(weakref.ref(t))
+            forward_only_storages.append(t.untyped_storage().data_ptr())
+        if shape == (2 * 60,) and dtype == torch.int32:  # the scan's counts and offsets
+            forward_only_storages.append(t.untyped_storage().data_ptr())
         return t
 
     monkeypatch.setattr(rasterize, "_radix_sort_pairs", recording_sort)
@@ -256,3 +262,9 @@ def test_forward_only_buffers_are_freed_before_the_backward(device, monkeypatch)
     assert depth_keys() is None and depth_ids() is None and tile_keys() is None
     assert all(r() is None for r in records)
     assert tile_values() is not None  # the sorted ids: the unculled backward reads them
+    # The views are gone, and no cached view holds their memory either (buffers are carved out of shared
+    # allocations, and a slice of one would keep all of it).
+    held = {storage for _, _, storage in raster._views.values()}
+    assert tile_values().untyped_storage().data_ptr() in held
+    assert not {"sort_depths", "sort_ids", "scan_buffers", "gaussian_records", "sorted_keys"} & set(vars(raster))
+    assert not held & set(forward_only_storages)
