@@ -128,12 +128,9 @@ class _Replay:
     def set_args(self, args: list, full_dim: tuple) -> None:
         """Swaps in a call's arguments (and its dimensions, when they changed: Warp rebuilds and
         re-validates the launch bounds on every set_dim)."""
-        if len(args) != len(self.dims):
-            raise ValueError(f"{self.kernel.key}: expected {len(self.dims)} arguments, got {len(args)}")
-        for index, ndim in self.array_slots:
-            value = args[index]
-            if type(value) is _array_t and value.ndim != ndim:
-                _check_dims(self.kernel, self.dims, args)  # raises, naming the argument
+        if len(args) != len(self.dims) or any(type(args[index]) is _array_t and args[index].ndim != ndim
+                                               for index, ndim in self.array_slots):
+            _check_dims(self.kernel, self.dims, args)  # raises, naming the argument
         if full_dim != self.full_dim:
             self.command.set_dim(full_dim)
             self.full_dim = full_dim

@@ -301,11 +301,9 @@ def _zeros_parts(device: torch.device, shapes: dict[str, tuple[int, ...] | None]
 _absent_views: dict[tuple, tuple] = {}
 
 
-def _optional(t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype) -> wp.array:
-    """A Warp view of an optional input, or when absent an empty array of the kernel's type, made once
-    per device and type (no kernel reads an absent input, and a CUDA allocation per render costs)."""
-    if t is not None:
-        return _view(t, dtype)
+def _absent_view(like: torch.Tensor, cols: int, dtype) -> wp.array:
+    """The kernel argument of an absent optional input: an empty array of the kernel's type on like's
+    device, made once per device and type (no kernel reads it, and a CUDA allocation per render costs)."""
     key = (like.device, cols, dtype)
     entry = _absent_views.get(key)
     if entry is None:
@@ -347,7 +345,7 @@ class Rasterization:
 
     def _optional(self, t: torch.Tensor | None, like: torch.Tensor, cols: int, dtype):
         if t is None:
-            return _optional(None, like, cols, dtype)
+            return _absent_view(like, cols, dtype)
         return self._view(t, dtype)
 
     # ----------------------------------------------------------------------------------------------
