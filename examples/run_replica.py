@@ -31,9 +31,17 @@ DEFAULT_SCENE_ARGS = {"frames": 45, "width": 240, "height": 180, "seed": 0}
 
 
 def synthetic_scene(path: Path = DEFAULT_SCENE) -> Path:
-    """The default synthetic scene's folder, written on first use (into a temporary folder, then renamed)."""
-    if (path / "camera.yaml").is_file():
+    """The default synthetic scene's folder, written on first use (into a temporary folder, then renamed).
+
+    A folder cached before the scene had instance maps and the simulated features' parameters (which
+    the synthetic preset's semantics read) is written again."""
+    from neds_slam.datasets.synthetic import SIM_FEATURES_FILE
+
+    if (path / "camera.yaml").is_file() and (path / SIM_FEATURES_FILE).is_file():
         return path
+    if path.exists():
+        print(f"{path} predates the instance maps and simulated features; writing it again")
+        shutil.rmtree(path)
     from neds_slam.datasets.synthetic import write_synthetic_scene
 
     tmp = path.with_name(path.name + ".partial")

@@ -74,7 +74,7 @@ def backproject(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.T
 
 def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                               world_from_camera: torch.Tensor, mask: torch.Tensor, config: MapConfig,
-                              semantics: torch.Tensor | None = None) -> int:
+                              semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None) -> int:
     """Append one Gaussian per masked pixel; returns how many were added.
 
     Args:
@@ -86,6 +86,7 @@ def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: tor
         mask: [H, W] bool of candidate pixels.
         config: initial opacity and radius scale.
         semantics: [H, W] int64 class ids, stored as labels when the map has labels.
+        codes: [H, W, D] per-pixel semantic codes, the new Gaussians' features (zeros when None).
     """
     mask = mask & (depth > 0)
     means = backproject(depth, K, world_from_camera, mask)
@@ -99,20 +100,22 @@ def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: tor
     labels = None
     if gmap.labels is not None:
         labels = semantics[mask].to(torch.int64) if semantics is not None else torch.full_like(z, -1, dtype=torch.int64)
-    gmap.append(means, radii, opacities, color[mask], None, labels)
+    features = codes[mask] if codes is not None else None
+    gmap.append(means, radii, opacities, color[mask], features, labels)
     return count
 
 
 def initialise_map(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
-                   world_from_camera: torch.Tensor, config: MapConfig, semantics: torch.Tensor | None = None) -> int:
+                   world_from_camera: torch.Tensor, config: MapConfig, semantics: torch.Tensor | None = None,
+                   codes: torch.Tensor | None = None) -> int:
     """Seed an empty map from the first frame: a Gaussian per `init_pixel_stride`-th valid-depth pixel."""
     mask = stride_mask(*depth.shape, config.init_pixel_stride, depth.device)
-    return add_gaussians_from_pixels(gmap, color, depth, K, world_from_camera, mask, config, semantics)
+    return add_gaussians_from_pixels(gmap, color, depth, K, world_from_camera, mask, config, semantics, codes)
 
 
 def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                   camera_from_world: torch.Tensor, config: DensifyConfig, map_config: MapConfig,
-                  semantics: torch.Tensor | None = None) -> int:
+                  semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None) -> int:
     """Render the map at the frame's pose and add Gaussians where Eq. 5 says; returns how many were added.
 
     Args:
@@ -124,6 +127,7 @@ def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K
         config: Eq. 5's thresholds.
         map_config: initial opacity and radius of new Gaussians.
         semantics: [H, W] class ids for the new Gaussians' labels (when the map has labels).
+        codes: [H, W, D] per-pixel codes for the new Gaussians' features.
     """
     height, width = depth.shape
     if gmap.num_gaussians == 0:
@@ -134,4 +138,4 @@ def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K
             out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world.detach(), K, width, height, radii=g.radii)
         mask = densify_mask(out.depth, out.alpha, depth, config)
     return add_gaussians_from_pixels(gmap, color, depth, K, invert_rigid(camera_from_world.detach()), mask, map_config,
-                                     semantics)
+                                     semantics, codes)

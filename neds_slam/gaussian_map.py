@@ -59,13 +59,18 @@ class GaussianMap:
         device: where the storage lives.
         dtype: floating dtype of the parameters.
         capacity: initial number of storage rows.
+        feature_range: (lo, hi) the optimiser keeps every feature in (semantic codes in [0, 1]), or None.
     """
 
     def __init__(self, feature_dim: int = 0, *, with_labels: bool = False, device: torch.device | str = "cpu",
-                 dtype: torch.dtype = torch.float32, capacity: int = _MIN_CAPACITY):
+                 dtype: torch.dtype = torch.float32, capacity: int = _MIN_CAPACITY,
+                 feature_range: tuple[float, float] | None = None):
         if feature_dim < 0:
             raise ValueError(f"feature_dim: must be >= 0, got {feature_dim}")
+        if feature_range is not None and not feature_range[0] < feature_range[1]:
+            raise ValueError(f"feature_range: expected (lo, hi) with lo < hi, got {feature_range}")
         self._feature_dim = int(feature_dim)
+        self._feature_range = None if feature_range is None else (float(feature_range[0]), float(feature_range[1]))
         self._with_labels = bool(with_labels)
         self._num = 0
         device = torch.device(device)
@@ -111,6 +116,11 @@ class GaussianMap:
     @property
     def feature_dim(self) -> int:
         return self._feature_dim
+
+    @property
+    def feature_range(self) -> tuple[float, float] | None:
+        """The (lo, hi) the optimiser clamps features to, or None."""
+        return self._feature_range
 
     @property
     def device(self) -> torch.device:
@@ -206,6 +216,7 @@ class GaussianMap:
         if n == 0:
             return
         step = self._store["adam_step"][:n]
+        clamps = {"colors": (0.0, 1.0), "features": self._feature_range}
         for name in self.param_names:
             grad, lr = grads.get(name), float(lrs.get(name, 0.0))
             if grad is None or lr == 0.0:
@@ -215,7 +226,7 @@ class GaussianMap:
             # One kernel per quantity (neds_slam.fused): the torch form was ~12 small operations each.
             adam_rows_step(self._store[name][:n], self._store[f"exp_avg/{name}"][:n], self._store[f"exp_avg_sq/{name}"][:n],
                            step, grad.contiguous(), lr=lr, betas=betas, eps=eps,
-                           clamp=(0.0, 1.0) if name == "colors" else None)
+                           clamp=clamps.get(name))
         step += 1.0
 
     # ------------------------------------------------------------------------------------- add/remove
@@ -314,6 +325,7 @@ class GaussianMap:
         if include_optimizer:
             names = list(self._store)
         return {"format_version": _FORMAT_VERSION, "feature_dim": self._feature_dim, "with_labels": self._with_labels,
+                "feature_range": None if self._feature_range is None else list(self._feature_range),
                 "num_gaussians": self._num, "tensors": {n: self._store[n][: self._num].detach().cpu() for n in names}}
 
     @classmethod
@@ -324,8 +336,10 @@ class GaussianMap:
         tensors = state["tensors"]
         n = int(state["num_gaussians"])
         device = torch.device(device) if device is not None else torch.device("cpu")
+        feature_range = state.get("feature_range")
         gmap = cls(int(state["feature_dim"]), with_labels=bool(state["with_labels"]), device=device,
-                   dtype=tensors["means"].dtype, capacity=max(n, 1))
+                   dtype=tensors["means"].dtype, capacity=max(n, 1),
+                   feature_range=None if feature_range is None else tuple(feature_range))
         for name, rows in gmap._store.items():
             if name in tensors:
                 if tensors[name].shape[0] != n:

@@ -6,7 +6,7 @@ current pose, and count for each keyframe how many land inside its image and in 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -24,7 +24,9 @@ class View:
         color: [H, W, 3] RGB in [0, 1].
         depth: [H, W] metres, 0 = invalid.
         camera_from_world: [4, 4] the frame's estimated pose.
-        semantics: [H, W] int64 class ids, or None.
+        semantics: [H, W] int64 class ids (the segmentation head's, 0 = unlabeled), or None.
+        codes: [H, W, D] float32 per-pixel semantic codes for new Gaussians (the current frame only;
+            keyframes drop them), or None.
     """
 
     frame_index: int
@@ -32,6 +34,7 @@ class View:
     depth: torch.Tensor
     camera_from_world: torch.Tensor
     semantics: torch.Tensor | None = None
+    codes: torch.Tensor | None = None
 
     def images_to(self, device: torch.device) -> "View":
         """This view with its images on `device` (itself when they are there already). Copies from pinned
@@ -41,16 +44,17 @@ class View:
 
         def move(t: torch.Tensor | None) -> torch.Tensor | None:
             return None if t is None else t.to(device, non_blocking=True)
-        return View(self.frame_index, move(self.color), move(self.depth), self.camera_from_world, move(self.semantics))
+        return replace(self, color=move(self.color), depth=move(self.depth), semantics=move(self.semantics),
+                       codes=move(self.codes))
 
     def images_to_host(self) -> "View":
-        """This view with its images copied into pinned host memory (from a GPU; a CPU view is returned
-        as it is): a keyframe waiting for its next mapping window costs no GPU memory.
+        """This view with its images copied into pinned host memory (from a GPU; a CPU view keeps its
+        images) and without its codes: a keyframe waiting for its next mapping window costs no GPU memory.
 
         Colour and depth share one pinned block: torch's pinned allocator rounds each block up to a power
         of two, so one 13 MB block (1200 x 680) takes 16.8 MB where two separate ones took 21 MB."""
         if self.depth.device.type != "cuda":
-            return self
+            return replace(self, codes=None)
         # The copies are ordered before any later use of the sources' memory on this stream.
         block = torch.empty(self.color.numel() + self.depth.numel(), dtype=torch.float32, pin_memory=True)
         color = block[: self.color.numel()].view(self.color.shape).copy_(self.color, non_blocking=True)
@@ -59,7 +63,7 @@ class View:
         if self.semantics is not None:
             semantics = torch.empty(self.semantics.shape, dtype=self.semantics.dtype, pin_memory=True)
             semantics.copy_(self.semantics, non_blocking=True)
-        return View(self.frame_index, color, depth, self.camera_from_world, semantics)
+        return replace(self, color=color, depth=depth, semantics=semantics, codes=None)
 
 
 def sample_world_points(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.Tensor, samples: int,

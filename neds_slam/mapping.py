@@ -5,7 +5,7 @@ with the poses fixed, then prune it through the pruning rules (the hook where VC
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Sequence
+from typing import Protocol, Sequence
 
 import torch
 
@@ -17,6 +17,18 @@ from neds_slam.keyframes import View
 from neds_slam.fused import fused_mapping_loss
 from neds_slam.losses import mapping_loss
 from neds_slam.pruning import PruningContext, PruningRule, prune
+
+
+class SemanticTerm(Protocol):
+    """The semantic part of the mapping loss (Eq. 8's lambda_s L_CE; neds_slam.semantics.SemanticSystem)."""
+
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        """The weighted term for one view: rendered features [H, W, D], head labels [H, W] int64."""
+        ...
+
+    def after_mapping_step(self) -> None:
+        """Called after each map update (the decoder's own optimiser step)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -38,7 +50,7 @@ class MappingStats:
 
 def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, config: MappingConfig, *,
                  generator: torch.Generator, rules: Sequence[PruningRule] = (),
-                 context: PruningContext | None = None) -> tuple[torch.Tensor, int]:
+                 context: PruningContext | None = None, semantics: SemanticTerm | None = None) -> tuple[torch.Tensor, int]:
     """`config.iterations` Adam steps on the map against views drawn from the window (poses fixed).
 
     The first iteration uses the window's first view (the current frame); later ones draw uniformly. With
@@ -51,6 +63,7 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         config: iterations, learning rates and loss weights.
         generator: CPU generator for the view draws.
         rules, context: pruning applied mid-optimisation (see `prune_every`).
+        semantics: adds its term on the rendered features of views that carry head labels.
 
     Returns:
         (the last loss as a 0-d tensor on the map's device, Gaussians pruned mid-optimisation).
@@ -73,8 +86,12 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
                             features=g.features)
         loss = loss_fn(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
                        depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
+        if semantics is not None and view.semantics is not None and out.features is not None:
+            loss = loss + semantics.mapping_term(out.features, view.semantics)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
+        if semantics is not None:
+            semantics.after_mapping_step()
         last_loss = loss.detach()
         if config.prune_every and context is not None and (iteration + 1) % config.prune_every == 0 \
                 and iteration + 1 < config.iterations:
@@ -96,6 +113,7 @@ class Mapper:
         map_config: new Gaussians' opacity and radius.
         rules: pruning rules run on the window after the optimisation (and every `mapping.prune_every`).
         seed: seed of the window draws.
+        semantics: the semantic loss term, or None without semantics.
     """
 
     mapping: MappingConfig
@@ -103,6 +121,7 @@ class Mapper:
     map_config: MapConfig
     rules: Sequence[PruningRule] = ()
     seed: int = 0
+    semantics: SemanticTerm | None = None
     generator: torch.Generator = field(init=False)
 
     def __post_init__(self) -> None:
@@ -123,12 +142,12 @@ class Mapper:
             raise ValueError("window: needs at least the current view")
         current = window[0]
         added = densify_frame(gmap, current.color, current.depth, K, current.camera_from_world, self.densify,
-                              self.map_config, current.semantics)
+                              self.map_config, current.semantics, current.codes)
         height, width = current.depth.shape
         context = PruningContext(window, K, width, height, scene_radius_m)
         config = self.mapping if iterations is None else replace(self.mapping, iterations=iterations)
         loss, pruned = optimise_map(gmap, window, K, config, generator=self.generator, rules=self.rules,
-                                    context=context)
+                                    context=context, semantics=self.semantics)
         pruned += prune(gmap, self.rules, context)
         return MappingStats(added, pruned, config.iterations, float(loss))
 
@@ -140,6 +159,7 @@ class Mapper:
         height, width = keyframes[0].depth.shape
         context = PruningContext(keyframes, K, width, height, scene_radius_m)
         config = replace(self.mapping, iterations=iterations)
-        loss, pruned = optimise_map(gmap, keyframes, K, config, generator=self.generator, rules=self.rules, context=context)
+        loss, pruned = optimise_map(gmap, keyframes, K, config, generator=self.generator, rules=self.rules, context=context,
+                                    semantics=self.semantics)
         pruned += prune(gmap, self.rules, context)
         return MappingStats(0, pruned, iterations, float(loss))

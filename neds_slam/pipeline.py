@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from neds_slam.keyframes import KeyframeStore, View
 from neds_slam.mapping import Mapper
 from neds_slam.poses import invert_rigid, predict_constant_velocity
 from neds_slam.pruning import default_rules
+from neds_slam.semantics.fusion import SemanticSystem
 from neds_slam.tracking import track_frame
 from neds_slam.warmup import warm_up
 
@@ -39,6 +40,8 @@ class Timers:
     frames: int = 0
     refine_s: float = 0.0
     warmup_s: float = 0.0
+    #: The semantic 2D path (head, features, codes, SCFF training), outside the mapping time.
+    semantic_s: float = 0.0
     per_frame: list[dict] = field(default_factory=list)
     """One row per processed frame: position, tracking and mapping seconds and iterations, map size
     (the run folder's timings.csv)."""
@@ -61,10 +64,12 @@ class Slam:
     Args:
         config: the resolved configuration.
         K: [3, 3] intrinsics in pixels, on the device the system runs on.
+        semantics: the run's semantic system (labels, codes, SCFF), or None without semantics.
     """
 
     config: SlamConfig
     K: torch.Tensor
+    semantics: SemanticSystem | None = None
     gmap: GaussianMap = field(init=False)
     poses: list[torch.Tensor] = field(init=False, default_factory=list)
     timestamps: list[float] = field(init=False, default_factory=list)
@@ -77,20 +82,29 @@ class Slam:
 
     def __post_init__(self) -> None:
         cfg = self.config
-        self.gmap = GaussianMap(cfg.map.feature_dim, with_labels=cfg.map.with_labels, device=self.K.device)
+        self.gmap = new_map(cfg, self.K.device, self.semantics)
         self.keyframes = KeyframeStore(cfg.keyframes, seed=cfg.run.seed)
-        self.mapper = Mapper(cfg.mapping, cfg.densify, cfg.map, default_rules(cfg.pruning), seed=cfg.run.seed)
+        self.mapper = Mapper(cfg.mapping, cfg.densify, cfg.map, default_rules(cfg.pruning), seed=cfg.run.seed,
+                             semantics=self.semantics)
 
     @property
     def device(self) -> torch.device:
         return self.K.device
 
     def view_of(self, position: int, frame, camera_from_world: torch.Tensor) -> View:
-        """A dataset Frame as a View on this system's device."""
+        """A dataset Frame as a View on this system's device (its GT labels ride along only for a map
+        with per-Gaussian labels; `with_semantics` adds the head's)."""
         def to(a: np.ndarray | None, dtype=torch.float32):
             return None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(self.device, dtype)
-        return View(position, to(frame.color), to(frame.depth), camera_from_world,
-                    to(frame.semantics, torch.int64) if self.config.map.with_labels else None)
+        labels = to(frame.semantics, torch.int64) if self.config.map.with_labels and self.semantics is None else None
+        return View(position, to(frame.color), to(frame.depth), camera_from_world, labels)
+
+    def with_semantics(self, view: View, frame, *, keyframe: bool) -> View:
+        """The view with the head's labels and the per-pixel codes (SCFF learns first on a keyframe)."""
+        if self.semantics is None:
+            return view
+        inputs = self.semantics.frame_inputs(frame, view.color, view.depth, keyframe=keyframe)
+        return replace(view, semantics=inputs.labels, codes=inputs.codes)
 
     def first_pose(self, frame) -> torch.Tensor:
         """The first camera's pose: its ground truth when known (so the map lives in the GT world), else identity."""
@@ -109,13 +123,17 @@ class Slam:
         loss, diverged = float("nan"), None
         mapped = True
         timing = {"position": position, "tracking_s": 0.0, "tracking_iterations": 0, "mapping_s": 0.0,
-                  "mapping_iterations": 0}
+                  "mapping_iterations": 0, "semantic_s": 0.0}
         if number == 0:
             pose = self.first_pose(frame)
             self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
             view = self.view_of(position, frame, pose)
+            start = _now(self.device)
+            view = self.with_semantics(view, frame, keyframe=True)
+            timing["semantic_s"] = _now(self.device) - start
             self.scene_radius_m = max(float(view.depth.max()) / 2.0, 1e-3)
-            initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics)
+            initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics,
+                           view.codes)
         else:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
             start = _now(self.device)
@@ -129,7 +147,12 @@ class Slam:
                 # The fallback pose is a guess: mapping it would put Gaussians in the wrong place and a
                 # keyframe at a wrong pose into every later window. Track the next frame from it only.
                 mapped = False
-            view = View(view.frame_index, view.color, view.depth, pose, view.semantics)
+            view = replace(view, camera_from_world=pose)
+            due = mapped and (number % self.config.mapping.every == 0 or self.keyframes.is_keyframe(number))
+            if due:
+                start = _now(self.device)
+                view = self.with_semantics(view, frame, keyframe=self.keyframes.is_keyframe(number))
+                timing["semantic_s"] = _now(self.device) - start
         self.poses.append(pose.detach())
         self.timestamps.append(float(frame.timestamp))
         if mapped and number % self.config.mapping.every == 0:
@@ -146,6 +169,7 @@ class Slam:
         self.timers.tracking_iterations += timing["tracking_iterations"]
         self.timers.mapping_s += timing["mapping_s"]
         self.timers.mapping_iterations += timing["mapping_iterations"]
+        self.timers.semantic_s += timing["semantic_s"]
         self.timers.per_frame.append({**timing, "num_gaussians": self.gmap.num_gaussians})
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
@@ -164,11 +188,14 @@ class Slam:
                 "timestamps": list(self.timestamps), "keyframes": self.keyframes.state(),
                 "mapper_generator": self.mapper.generator.get_state(), "divergences": list(self.divergences),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
-                "world_is_ground_truth": self.world_is_ground_truth}
+                "world_is_ground_truth": self.world_is_ground_truth,
+                "semantics": None if self.semantics is None else self.semantics.state_dict()}
 
     def load_state_dict(self, state: dict, dataset) -> None:
         """Restore from `state_dict()` output; keyframe images are re-read from `dataset`."""
         self.gmap = GaussianMap.from_state_dict(state["map"], self.device)
+        if self.semantics is not None:
+            self.semantics.load_state_dict(state["semantics"])
         self.poses = [p.to(self.device) for p in state["poses"]]
         self.timestamps = list(state["timestamps"])
         self.divergences = [tuple(d) for d in state["divergences"]]
@@ -178,8 +205,21 @@ class Slam:
         self.mapper.generator.set_state(state["mapper_generator"])
         kf = state["keyframes"]
         for position, pose in zip(kf["frame_indices"], kf["poses"]):
-            self.keyframes.add(self.view_of(position, dataset[position], pose.to(self.device)))
+            frame = dataset[position]
+            view = self.view_of(position, frame, pose.to(self.device))
+            if self.semantics is not None:  # the head's labels only: its networks are restored already
+                view = replace(view, semantics=torch.from_numpy(self.semantics.head.labels(frame)).to(self.device))
+            self.keyframes.add(view)
         self.keyframes.restore_generator(kf["generator"])
+
+
+def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem | None) -> GaussianMap:
+    """An empty map with the run's per-Gaussian features: the semantic codes when semantics are on
+    (their size and range come from the semantics section), else `map.feature_dim` plain features."""
+    if semantics is None:
+        return GaussianMap(config.map.feature_dim, with_labels=config.map.with_labels, device=device)
+    return GaussianMap(semantics.gaussian_dim, with_labels=config.map.with_labels, device=device,
+                       feature_range=semantics.feature_range)
 
 
 def _now(device: torch.device) -> float:
@@ -203,7 +243,8 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     folder = run_folder.RunFolder(Path(out_dir)).create()
     config_yaml = dump_yaml(config)
     device = torch.device(device)
-    slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device))
+    semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
+    slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)
     start_position = 0
     if resume:
         state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml,

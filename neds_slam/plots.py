@@ -58,23 +58,28 @@ def plot_errors(path: str | Path, per_frame_cm: np.ndarray, frame_numbers: Seque
 
 def plot_render_grid(path: str | Path, frames: Sequence[int], measured_colors: Sequence[np.ndarray],
                      rendered_colors: Sequence[np.ndarray], measured_depths: Sequence[np.ndarray],
-                     rendered_depths: Sequence[np.ndarray]) -> Path:
-    """Columns of frames; rows: measured color, rendered color, measured depth, rendered depth.
+                     rendered_depths: Sequence[np.ndarray], *,
+                     extra_rows: dict[str, Sequence[np.ndarray]] | None = None) -> Path:
+    """Columns of frames; rows: measured color, rendered color, measured depth, rendered depth, then one
+    row per `extra_rows` entry (title -> an [H, W, 3] image per frame: the semantic label colours).
 
     Colors are [H, W, 3] in [0, 1]; depths [H, W] metres, shown on one shared scale per column.
     """
     count = len(frames)
-    figure, axes = plt.subplots(4, count, figsize=(3.2 * count, 9.5), squeeze=False)
-    titles = ("measured color", "rendered color", "measured depth", "rendered depth")
+    extra_rows = extra_rows or {}
+    rows_total = 4 + len(extra_rows)
+    figure, axes = plt.subplots(rows_total, count, figsize=(3.2 * count, 2.4 * rows_total), squeeze=False)
+    titles = ("measured color", "rendered color", "measured depth", "rendered depth", *extra_rows)
     for column, frame in enumerate(frames):
         valid = measured_depths[column][measured_depths[column] > 0]
         vmax = float(valid.max()) if valid.size else 1.0
         images = (np.clip(measured_colors[column], 0, 1), np.clip(rendered_colors[column], 0, 1),
-                  measured_depths[column], rendered_depths[column])
+                  measured_depths[column], rendered_depths[column], *(row[column] for row in extra_rows.values()))
         for row, image in enumerate(images):
             ax = axes[row, column]
-            ax.imshow(image, cmap="viridis" if row >= 2 else None, vmin=0 if row >= 2 else None,
-                      vmax=vmax if row >= 2 else None)
+            is_depth = row in (2, 3)
+            ax.imshow(image, cmap="viridis" if is_depth else None, vmin=0 if is_depth else None,
+                      vmax=vmax if is_depth else None)
             ax.set_xticks([])
             ax.set_yticks([])
             if column == 0:

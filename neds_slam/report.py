@@ -16,11 +16,14 @@ from neds_slam.evaluation import image as image_metrics
 from neds_slam.evaluation import trajectory as trajectory_metrics
 from neds_slam.evaluation import trajectory_io
 from neds_slam.poses import invert_rigid
+from neds_slam.semantics.evaluation import SemanticEvaluation
+from neds_slam.semantics.palette import label_colors
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from neds_slam.pipeline import FrameReport, Slam, Timers
 
-METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
+METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "miou", "miou_head",
+               "tracking_ms_per_iter",
                "tracking_ms_per_iter_median", "mapping_ms_per_iter", "mapping_ms_per_iter_median", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "frames")
 
 
@@ -68,10 +71,12 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_wor
 
 
 @torch.no_grad()
-def render_view(slam: "Slam", camera_from_world: torch.Tensor, width: int, height: int):
-    """The final map rendered at one pose (color [H, W, 3], depth [H, W] un-normalised)."""
+def render_final_map(slam: "Slam", camera_from_world: torch.Tensor, width: int, height: int):
+    """The final map rendered at one pose (color [H, W, 3], depth [H, W] un-normalised, features
+    [H, W, D] when the map has them)."""
     g = slam.gmap.render_tensors()
-    return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, slam.K, width, height, radii=g.radii)
+    return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, slam.K, width, height, radii=g.radii,
+                         features=g.features)
 
 
 def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict]:
@@ -84,13 +89,19 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
     grid_positions = set(np.linspace(0, len(slam.poses) - 1, min(config.grid_frames, len(slam.poses))).round().astype(int).tolist())
     scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": []}
     grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
-                             "rendered_depths": []}
+                             "rendered_depths": [], "semantic_rows": {}}
+    semantics = None
+    if slam.semantics is not None:
+        semantics = SemanticEvaluation(slam.semantics, has_ground_truth=dataset.has_semantics)
     for position in sorted(set(positions) | grid_positions):
         frame = dataset[position]
         color = torch.from_numpy(frame.color).to(slam.device)
         depth = torch.from_numpy(frame.depth).to(slam.device)
-        out = render_view(slam, slam.poses[position], dataset.width, dataset.height)
+        out = render_final_map(slam, slam.poses[position], dataset.width, dataset.height)
         rendered = out.color.clamp(0.0, 1.0)
+        decoded = semantics.decode(out.features) if semantics is not None else None
+        if semantics is not None and position in positions:
+            semantics.add(frame, decoded)
         if position in positions:
             scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
             scores["ssim"].append(float(image_metrics.ssim(rendered, color)))
@@ -104,8 +115,17 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
             grid["rendered_colors"].append(rendered.cpu().numpy())
             grid["measured_depths"].append(frame.depth)
             grid["rendered_depths"].append(out.depth.cpu().numpy())
+            if semantics is not None:
+                count = slam.semantics.num_classes
+                rows = grid["semantic_rows"]
+                rows.setdefault("head labels", []).append(label_colors(slam.semantics.head.labels(frame), count))
+                rows.setdefault("decoded map", []).append(label_colors(decoded, count))
+                if frame.semantics is not None:
+                    rows.setdefault("ground-truth labels", []).append(label_colors(frame.semantics, count))
     metrics = {key: (float(np.mean(values)) if values else None) for key, values in scores.items()}
     metrics["eval_frames"] = len(positions)
+    if semantics is not None:
+        metrics.update(semantics.metrics())
     return metrics, grid
 
 
@@ -142,6 +162,8 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
     slam.gmap.save(folder.map)
+    if slam.semantics is not None:
+        run_folder.torch_save(folder.semantics, slam.semantics.file_state())
     trajectory = trajectory_summary(estimated, gt, same_world=slam.world_is_ground_truth)
     renders, grid = render_summary(slam, dataset, config)
     timers = slam.timers
@@ -150,6 +172,8 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
         "ate_splatam_mean_cm": trajectory.get("ate_splatam_mean_cm"),
         **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips")},
+        **{k: v for k, v in renders.items() if k.startswith(("miou", "semantic_"))},
+        **semantic_timings(slam),
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
@@ -172,8 +196,19 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         plots.plot_errors(folder.error_plot, trajectory["per_frame_cm"])
     if grid["frames"]:
         plots.plot_render_grid(folder.render_grid, grid["frames"], grid["measured_colors"], grid["rendered_colors"],
-                               grid["measured_depths"], grid["rendered_depths"])
+                               grid["measured_depths"], grid["rendered_depths"], extra_rows=grid["semantic_rows"])
     return metrics
+
+
+def semantic_timings(slam: "Slam") -> dict:
+    """The 2D semantic path's cost, kept out of the per-iteration mapping time: ms per mapped frame (head,
+    features, codes) and ms of SCFF training per keyframe; nothing without semantics."""
+    if slam.semantics is None:
+        return {}
+    t = slam.semantics.timers
+    scff_ms = 1e3 * t.scff_s / t.keyframes if t.keyframes else None
+    per_frame_ms = 1e3 * (t.frame_s - t.scff_s) / t.frames if t.frames else None
+    return {"semantic_2d_ms_per_frame": per_frame_ms, "scff_ms_per_keyframe": scff_ms, "semantic_seconds": t.frame_s}
 
 
 def _ms_per_iteration(row: dict, stage: str) -> float | None:

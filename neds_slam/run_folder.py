@@ -45,6 +45,11 @@ class RunFolder:
         return self.root / "map.pt"
 
     @property
+    def semantics(self) -> Path:
+        """The decoder's weights and the class names (neds_slam.semantics.SavedSemantics)."""
+        return self.root / "semantics.pt"
+
+    @property
     def metrics(self) -> Path:
         return self.root / "metrics.json"
 

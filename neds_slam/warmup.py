@@ -43,17 +43,32 @@ def warm_up(config: SlamConfig, device: torch.device | str) -> float:
     start = _now(device)
     color, depth, K = _synthetic_frame(device)
     identity = torch.eye(4, device=device)
-    gmap = GaussianMap(config.map.feature_dim, with_labels=config.map.with_labels, device=device)
-    semantics = torch.zeros(depth.shape, dtype=torch.int64, device=device) if config.map.with_labels else None
-    initialise_map(gmap, color, depth, K, identity, config.map, semantics)
-    view = View(0, color, depth, identity, semantics)
+    with_codes = config.semantics.enabled
+    feature_dim = config.semantics.gaussian_dim if with_codes else config.map.feature_dim
+    gmap = GaussianMap(feature_dim, with_labels=config.map.with_labels, device=device)
+    labels = torch.ones(depth.shape, dtype=torch.int64, device=device) if config.map.with_labels or with_codes else None
+    codes = torch.full((*depth.shape, feature_dim), 0.5, device=device) if feature_dim else None
+    initialise_map(gmap, color, depth, K, identity, config.map, labels, codes)
+    view = View(0, color, depth, identity, labels, codes)
     mapping = replace(config.mapping, iterations=WARMUP_ITERATIONS)
-    mapper = Mapper(mapping, config.densify, config.map, default_rules(config.pruning), seed=config.run.seed)
+    mapper = Mapper(mapping, config.densify, config.map, default_rules(config.pruning), seed=config.run.seed,
+                    semantics=_ZeroSemanticTerm() if with_codes else None)
     mapper.map(gmap, [view], K, scene_radius_m=1.0)
     nudged = identity.clone()
     nudged[0, 3] = 0.01
     track_frame(gmap.render_tensors(), color, depth, K, nudged, replace(config.tracking, iterations=WARMUP_ITERATIONS))
     return _now(device) - start
+
+
+class _ZeroSemanticTerm:
+    """A semantic term of weight zero: the rendered codes get a (zero) gradient, so the renderer's feature
+    backward is compiled as in the run, without the run's networks."""
+
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        return (rendered * 0.0).sum()
+
+    def after_mapping_step(self) -> None:
+        pass
 
 
 def _synthetic_frame(device: torch.device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

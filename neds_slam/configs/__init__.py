@@ -6,7 +6,9 @@ from pathlib import Path
 
 from neds_slam.configs.loader import ConfigError, dump_yaml, from_tree, load_yaml_tree, merge_trees, preset_names, to_tree
 from neds_slam.configs.schema import (DensifyConfig, DepthErrorMode, KeyframeConfig, LearningRates, MapConfig,
-                                      MappingConfig, PruningConfig, RunConfig, SlamConfig, TrackingConfig)
+                                      MappingConfig, PruningConfig, RunConfig, SlamConfig, TrackingConfig,
+                                      FeatureSource, NoisyHeadConfig, SemanticHead, SemanticRepresentation,
+                                      SemanticsConfig, SpatialSource)
 
 
 def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None = None) -> SlamConfig:
@@ -27,6 +29,7 @@ def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None 
     return from_tree(SlamConfig, tree, source=str(name_or_path))
 
 
-__all__ = ["ConfigError", "DensifyConfig", "DepthErrorMode", "KeyframeConfig", "LearningRates", "MapConfig",
+__all__ = ["FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
+           "SpatialSource", "ConfigError", "DensifyConfig", "DepthErrorMode", "KeyframeConfig", "LearningRates", "MapConfig",
            "MappingConfig", "PruningConfig", "RunConfig", "SlamConfig", "TrackingConfig", "dump_yaml", "from_tree",
            "load_config", "preset_names", "to_tree"]

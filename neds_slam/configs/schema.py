@@ -167,6 +167,112 @@ class RunConfig:
     warmup: bool = True
 
 
+class SemanticHead(enum.Enum):
+    """Where the per-frame class labels S_head that supervise the semantics come from."""
+
+    #: The dataset's own labels (synthetic semantic/, a user's semantic/, ScanNet label-filt/, Replica's
+    #: semantic_class/): the paper's main-table setting.
+    GT = "gt"
+    #: Label PNGs written offline by any 2D model, in semantic_pred/ beside the frames.
+    PRED = "pred"
+    #: A seeded, view-inconsistent simulation over the GT labels (a stand-in for Mask2Former).
+    NOISY = "noisy"
+
+
+class FeatureSource(enum.Enum):
+    """The per-frame semantic feature map F_df."""
+
+    #: DINOv2 ViT-S/14 through transformers, from a local directory or the Hugging Face cache only.
+    DINOV2 = "dinov2"
+    #: Precomputed per-frame arrays under features/ (any extractor, run offline).
+    FILES = "files"
+    #: The synthetic room's simulated, view-consistent features (a simulation, labelled so everywhere).
+    SIM = "sim"
+    NONE = "none"
+
+
+class SpatialSource(enum.Enum):
+    """The per-frame spatial (appearance) feature F_ds: relative depth."""
+
+    #: Depth Anything V2 Small through transformers, from a local directory or the Hugging Face cache only.
+    DEPTH_ANYTHING = "depth_anything"
+    #: The frame's sensor depth as normalised relative inverse depth, holes filled (offline default).
+    SENSOR = "sensor"
+    #: No spatial feature: the paper's "SCFF w/o SFE".
+    NONE = "none"
+
+
+class SemanticRepresentation(enum.Enum):
+    """What each Gaussian stores for semantics."""
+
+    #: SCFF features (3-d encoder codes, or the 32-d fused features without the encoder), rendered and
+    #: decoded to class logits by an MLP, trained by cross-entropy (the paper's Eq. 8).
+    CODES = "codes"
+    #: The head's label as a colour per Gaussian, rendered, L1 to the label colours, decoded by the
+    #: nearest palette colour: SGS-SLAM's scheme, the paper's Base_S row.
+    LABEL_COLORS = "label_colors"
+
+
+@dataclass(frozen=True)
+class NoisyHeadConfig:
+    """The simulated view-inconsistent segmentation head (docs/semantics.md has the model)."""
+
+    seed: int = 0
+    #: Per frame, each object instance (or class, without instance maps) takes a confusable class with
+    #: this probability.
+    object_flip_probability: float = 0.3
+    #: Per frame, this many random blobs whose labels flip to a confusable class.
+    region_flips: int = 3
+    #: Each blob's radius as a fraction of the image diagonal.
+    region_radius_fraction: float = 0.08
+    #: Labels within this many pixels (at 320 pixels of width; scaled with the image) of a class boundary
+    #: come from a copy of the label image shifted by that much in a per-frame random direction.
+    boundary_px: float = 3.0
+
+
+@dataclass(frozen=True)
+class SemanticsConfig:
+    """The semantic path: head labels, 2D features, SCFF, the per-Gaussian codes and their decoder."""
+
+    enabled: bool = False
+    head: SemanticHead = SemanticHead.GT
+    features: FeatureSource = FeatureSource.NONE
+    spatial: SpatialSource = SpatialSource.SENSOR
+    representation: SemanticRepresentation = SemanticRepresentation.CODES
+    #: Compress the 32 SCFF channels to `code_dim` by the MLP encoder (the paper); false stores all 32.
+    encoder: bool = True
+    code_dim: int = 3
+    #: lambda_s of Eq. 8: weight of the semantic term in the mapping loss.
+    loss_weight: float = 0.05
+    #: Adam steps of the SCFF network, encoder and decoder on each keyframe's 2D features (the paper: 50).
+    scff_iterations: int = 50
+    scff_lr: float = 0.002
+    #: Adam learning rate of the decoder during mapping (it learns from the rendered codes too).
+    decoder_lr: float = 0.001
+    #: Earlier keyframes whose 2D features are kept and replayed in the SCFF steps (so the networks do not
+    #: forget what they learnt on them); 0 trains on the current keyframe only.
+    replay_keyframes: int = 8
+    decoder_hidden: int = 32
+    #: Class ids are 0 .. num_classes - 1 (0 = unlabeled); null takes the dataset's classes.json.
+    num_classes: int | None = None
+    #: DINOv2: a local directory written by save_pretrained, or a model id already in the Hugging Face
+    #: cache (nothing is downloaded).
+    dinov2_model: str = "facebook/dinov2-small"
+    depth_anything_model: str = "depth-anything/Depth-Anything-V2-Small-hf"
+    #: The `sim` features' patch size in pixels (DINOv2's is 14): features are made per patch, as DINOv2's.
+    sim_patch_px: int = 14
+    noisy: NoisyHeadConfig = field(default_factory=NoisyHeadConfig)
+
+    @property
+    def gaussian_dim(self) -> int:
+        """Channels each Gaussian stores (0 when semantics are off)."""
+        if not self.enabled:
+            return 0
+        if self.representation is SemanticRepresentation.LABEL_COLORS:
+            return 3
+        return self.code_dim if self.encoder else 32
+
+
 @dataclass(frozen=True)
 class SlamConfig:
     """The root of the configuration tree."""
@@ -179,4 +285,5 @@ class SlamConfig:
     keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
     densify: DensifyConfig = field(default_factory=DensifyConfig)
     pruning: PruningConfig = field(default_factory=PruningConfig)
+    semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
     run: RunConfig = field(default_factory=RunConfig)

@@ -25,3 +25,10 @@ keyframes:
   window_size: 8
 run:
   eval_stride: 5
+semantics:
+  # The paper's semantic path on the room's GT labels, with simulated DINOv2-like features (a
+  # simulation: the real model needs local weights, docs/semantics.md) and the sensor's relative depth.
+  enabled: true
+  head: gt
+  features: sim
+  spatial: sensor

@@ -9,7 +9,9 @@ centre, so depth is exact for the pinhole model the loaders assume. Shading is L
 lights, hence view-independent, as the splatting map assumes.
 
 `write_synthetic_scene` writes the Replica layout (results/frame*.jpg, results/depth*.png at 6553.5 units
-per metre, traj.txt) plus semantic/semantic*.png, camera.yaml and classes.json.
+per metre, traj.txt) plus semantic/semantic*.png, camera.yaml and classes.json, and for the simulated
+semantic features (`semantics.features: sim`) instance/instance*.png (object instance ids) and
+semantic_sim.json (the instances' classes and the simulation's parameters).
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ CLASSES = {
     0: "void", 1: "floor", 2: "wall", 3: "ceiling", 4: "rug", 5: "table", 6: "chair", 7: "sofa", 8: "cabinet",
     9: "bookshelf", 10: "lamp", 11: "bin", 12: "ball", 13: "vase", 14: "picture", 15: "door",
 }
+#: What `neds_slam.semantics.features.SimulatedFeatures` reads: the instances' classes and the seed.
+SIM_FEATURES_FILE = "semantic_sim.json"
+SIM_FEATURES_MODEL = "neds-slam simulated DINOv2-like features, v1"
 ROOM_LO = (-3.0, -2.5, 0.0)
 ROOM_HI = (3.0, 2.5, 2.7)
 # 2x2 supersampling offsets of the color rays, in pixels from the pixel centre.
@@ -42,6 +47,8 @@ class Box:
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     class_id: int
+    #: Primitives of one object (a table's top and legs) share an id; -1 makes the primitive its own object.
+    object_id: int = -1
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,7 @@ class Cylinder:
     z0: float
     z1: float
     class_id: int
+    object_id: int = -1
 
 
 @dataclass(frozen=True)
@@ -63,6 +71,7 @@ class Sphere:
     center: tuple[float, float, float]
     radius: float
     class_id: int
+    object_id: int = -1
 
 
 Primitive = Box | Cylinder | Sphere
@@ -90,37 +99,39 @@ class RenderedView:
         color: float32 [H, W, 3] RGB in [0, 1] (2x2 supersampled).
         depth: float32 [H, W] camera-z depth in metres of the ray through each pixel centre.
         labels: int64 [H, W] class ids of the same rays.
+        instances: int64 [H, W] object instance ids of the same rays (see `instance_ids`).
     """
 
     color: np.ndarray
     depth: np.ndarray
     labels: np.ndarray
+    instances: np.ndarray
 
 
 def build_room(seed: int = 0) -> Scene:
     """The furnished room; the layout is fixed (the camera path is known to stay clear of it), the seed
     only varies texture details."""
     table_legs = tuple(
-        Box((x - 0.03, y - 0.03, 0.0), (x + 0.03, y + 0.03, 0.70), 5) for x in (-0.55, 0.55) for y in (-0.35, 0.35)
+        Box((x - 0.03, y - 0.03, 0.0), (x + 0.03, y + 0.03, 0.70), 5, object_id=1) for x in (-0.55, 0.55) for y in (-0.35, 0.35)
     )
     primitives: tuple[Primitive, ...] = (
         Box((-1.4, -1.0, 0.0), (1.4, 1.0, 0.012), 4),  # rug
-        Box((-0.6, -0.4, 0.70), (0.6, 0.4, 0.76), 5),  # table top
+        Box((-0.6, -0.4, 0.70), (0.6, 0.4, 0.76), 5, object_id=1),  # table top
         *table_legs,
-        Box((-1.1, -0.22, 0.0), (-0.7, 0.22, 0.46), 6),  # chair seats and backs
-        Box((-1.1, -0.22, 0.46), (-1.04, 0.22, 0.95), 6),
-        Box((0.7, -0.22, 0.0), (1.1, 0.22, 0.46), 6),
-        Box((1.04, -0.22, 0.46), (1.1, 0.22, 0.95), 6),
-        Box((-1.3, 2.0, 0.0), (1.3, 2.45, 0.45), 7),  # sofa seat and back
-        Box((-1.3, 2.3, 0.45), (1.3, 2.48, 0.9), 7),
+        Box((-1.1, -0.22, 0.0), (-0.7, 0.22, 0.46), 6, object_id=2),  # chair seats and backs
+        Box((-1.1, -0.22, 0.46), (-1.04, 0.22, 0.95), 6, object_id=2),
+        Box((0.7, -0.22, 0.0), (1.1, 0.22, 0.46), 6, object_id=3),
+        Box((1.04, -0.22, 0.46), (1.1, 0.22, 0.95), 6, object_id=3),
+        Box((-1.3, 2.0, 0.0), (1.3, 2.45, 0.45), 7, object_id=4),  # sofa seat and back
+        Box((-1.3, 2.3, 0.45), (1.3, 2.48, 0.9), 7, object_id=4),
         Box((2.45, -1.8, 0.0), (2.95, -0.6, 1.2), 8),  # cabinet
         Box((-2.95, -1.0, 0.0), (-2.6, 1.0, 1.8), 9),  # bookshelf
-        Cylinder(2.4, 1.9, 0.05, 0.0, 1.35, 10),  # lamp pole and shade
-        Cylinder(2.4, 1.9, 0.22, 1.35, 1.65, 10),
+        Cylinder(2.4, 1.9, 0.05, 0.0, 1.35, 10, object_id=5),  # lamp pole and shade
+        Cylinder(2.4, 1.9, 0.22, 1.35, 1.65, 10, object_id=5),
         Cylinder(-2.25, -2.05, 0.18, 0.0, 0.45, 11),  # bin
         Sphere((0.25, 0.1, 0.88), 0.12, 12),  # ball on the table
-        Cylinder(-0.3, -0.12, 0.07, 0.76, 0.98, 13),  # vase and its bulb
-        Sphere((-0.3, -0.12, 1.02), 0.09, 13),
+        Cylinder(-0.3, -0.12, 0.07, 0.76, 0.98, 13, object_id=6),  # vase and its bulb
+        Sphere((-0.3, -0.12, 1.02), 0.09, 13, object_id=6),
         Sphere((2.0, -2.0, 0.25), 0.25, 12),  # a big ball in the corner
         Box((-0.9, -2.5, 1.1), (0.9, -2.47, 2.0), 14),  # picture on the wall
         Box((2.97, 0.4, 0.0), (3.0, 1.35, 2.1), 15),  # door
@@ -134,6 +145,28 @@ def build_room(seed: int = 0) -> Scene:
     phases = rng.uniform(0, 2 * np.pi, size=(len(CLASSES), num_waves, 1))
     waves = np.concatenate([directions * wavenumbers, phases], axis=-1).astype(np.float32)
     return Scene(primitives=primitives, waves=waves)
+
+
+#: Instance ids of the room shell's faces (x-lo, y-lo, z-lo = floor, x-hi, y-hi, z-hi = ceiling); 0 is none.
+_SHELL_INSTANCES = 6
+
+
+def instance_ids(scene: Scene) -> np.ndarray:
+    """int64 [P] the object instance id of each primitive: 1-6 are the shell's faces, furniture objects
+    follow in the order of their first primitive (parts with one `object_id` share an id)."""
+    ids, seen = [], {}
+    for index, primitive in enumerate(scene.primitives):
+        key = ("object", primitive.object_id) if primitive.object_id >= 0 else ("primitive", index)
+        if key not in seen:
+            seen[key] = _SHELL_INSTANCES + 1 + len(seen)
+        ids.append(seen[key])
+    return np.array(ids, dtype=np.int64)
+
+
+def instance_classes(scene: Scene) -> dict[int, int]:
+    """Instance id -> class id, for the shell's faces and every furniture object."""
+    shell = {1: 2, 2: 2, 3: 1, 4: 2, 5: 2, 6: 3}
+    return {**shell, **{int(i): p.class_id for i, p in zip(instance_ids(scene), scene.primitives)}}
 
 
 def default_intrinsics(width: int = 320, height: int = 240) -> CameraIntrinsics:
@@ -310,8 +343,9 @@ def _cast(scene: Scene, rays: _Rays, K: np.ndarray, world_from_camera: np.ndarra
 # --- shading ------------------------------------------------------------------------------------------
 
 
-def _room_class_and_normal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Class ids and inward normals of points on the room shell: the nearest of the six planes."""
+def _room_class_and_normal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Class ids, inward normals and instance ids (1 + face) of points on the room shell: the nearest of
+    the six planes."""
     distances = np.stack([points[:, k] - ROOM_LO[k] for k in range(3)] + [ROOM_HI[k] - points[:, k] for k in range(3)], axis=1)
     face = np.argmin(np.abs(distances), axis=1)
     normals = np.zeros_like(points)
@@ -320,7 +354,7 @@ def _room_class_and_normal(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     classes = np.full(len(points), 2, np.int64)
     classes[face == 2] = 1
     classes[face == 5] = 3
-    return classes, normals
+    return classes, normals, face.astype(np.int64) + 1
 
 
 def _primitive_normal(primitive: Primitive, points: np.ndarray) -> np.ndarray:
@@ -409,8 +443,8 @@ def _shade(normals: np.ndarray) -> np.ndarray:
     return 0.55 + diffuse
 
 
-def _surface(scene: Scene, rays: _Rays) -> tuple[np.ndarray, np.ndarray]:
-    """Class ids [S, H, W] and shaded colors [S, H, W, 3] at every ray's hit."""
+def _surface(scene: Scene, rays: _Rays) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Class ids [S, H, W], shaded colors [S, H, W, 3] and instance ids [S, H, W] at every ray's hit."""
     d = np.stack(rays.d, axis=-1).reshape(-1, 3)
     t = rays.t.reshape(-1)
     hit = rays.hit.reshape(-1)
@@ -418,6 +452,8 @@ def _surface(scene: Scene, rays: _Rays) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(hit.astype(np.int16), kind="stable")  # int16: numpy radix-sorts it
     bounds = np.searchsorted(hit[order], np.arange(-1, len(scene.primitives) + 1))
     classes = np.empty(len(t), np.int64)
+    instances = np.empty(len(t), np.int64)
+    object_ids = instance_ids(scene)
     colors = np.empty((len(t), 3), np.float32)
     for index in range(-1, len(scene.primitives)):
         rays_here = order[bounds[index + 1] : bounds[index + 2]]
@@ -425,17 +461,20 @@ def _surface(scene: Scene, rays: _Rays) -> tuple[np.ndarray, np.ndarray]:
             continue
         points = rays.origin + t[rays_here, None] * d[rays_here]
         if index < 0:
-            group_classes, normals = _room_class_and_normal(points)
+            group_classes, normals, group_instances = _room_class_and_normal(points)
         else:
             group_classes = np.full(len(rays_here), scene.primitives[index].class_id, np.int64)
+            group_instances = np.full(len(rays_here), object_ids[index], np.int64)
             normals = _primitive_normal(scene.primitives[index], points)
         group_colors = np.empty_like(points)
         for class_id in np.unique(group_classes):
             mask = group_classes == class_id
             group_colors[mask] = _albedo(int(class_id), points[mask], scene.waves) * _shade(normals[mask])[:, None]
         classes[rays_here] = group_classes
+        instances[rays_here] = group_instances
         colors[rays_here] = group_colors
-    return classes.reshape(rays.t.shape), np.clip(colors, 0, 1).reshape(rays.t.shape + (3,))
+    return (classes.reshape(rays.t.shape), np.clip(colors, 0, 1).reshape(rays.t.shape + (3,)),
+            instances.reshape(rays.t.shape))
 
 
 def render_view(scene: Scene, K: np.ndarray, world_from_camera: np.ndarray, width: int, height: int) -> RenderedView:
@@ -453,8 +492,9 @@ def render_view(scene: Scene, K: np.ndarray, world_from_camera: np.ndarray, widt
     offsets = [(0.0, 0.0), *_COLOR_OFFSETS]
     rays = _make_rays(np.asarray(K, np.float64), np.asarray(world_from_camera, np.float64), width, height, offsets)
     _cast(scene, rays, K, world_from_camera, width, height)
-    classes, colors = _surface(scene, rays)
-    return RenderedView(color=colors[1:].mean(axis=0).astype(np.float32), depth=rays.t[0].copy(), labels=classes[0])
+    classes, colors, instances = _surface(scene, rays)
+    return RenderedView(color=colors[1:].mean(axis=0).astype(np.float32), depth=rays.t[0].copy(), labels=classes[0],
+                        instances=instances[0])
 
 
 # --- writing ------------------------------------------------------------------------------------------
@@ -499,6 +539,7 @@ def write_synthetic_scene(
     out = Path(out_dir)
     (out / "results").mkdir(parents=True, exist_ok=True)
     (out / "semantic").mkdir(exist_ok=True)
+    (out / "instance").mkdir(exist_ok=True)
     scene = build_room(seed)
     camera = default_intrinsics(width, height)
     poses = camera_trajectory(frames, seed=seed)
@@ -508,7 +549,11 @@ def write_synthetic_scene(
         write_color(out / "results" / f"frame{i:06d}.jpg", view.color, jpeg_quality=98)
         write_depth(out / "results" / f"depth{i:06d}.png", _corrupt_depth(view.depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)
         write_labels(out / "semantic" / f"semantic{i:06d}.png", view.labels)
+        write_labels(out / "instance" / f"instance{i:06d}.png", view.instances)
     np.savetxt(out / "traj.txt", poses.reshape(frames, 16), fmt="%.12f")
+    sim = {"model": SIM_FEATURES_MODEL, "seed": seed,
+           "instance_classes": {str(k): v for k, v in instance_classes(scene).items()}}
+    (out / SIM_FEATURES_FILE).write_text(json.dumps(sim, indent=1))
     write_camera_yaml(out / "camera.yaml", camera)
     (out / "classes.json").write_text(json.dumps({str(k): v for k, v in CLASSES.items()}, indent=1))
     return out

@@ -1,0 +1,58 @@
+"""Scoring a run's semantics: the final map's decoded renders and the head's own labels against the GT.
+
+`miou` is the rendered-and-decoded labels of the final map at the estimated poses against the dataset's
+ground-truth labels, pixels pooled over the evaluated frames, unlabeled GT pixels ignored; `miou_head` is
+the head's labels against the same GT on the same frames, so a reader sees what fusion added.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from neds_slam.evaluation.semantic import MiouAccumulator
+from neds_slam.semantics.fusion import SemanticSystem
+
+
+class SemanticEvaluation:
+    """Accumulates mIoU of the decoded renders and of the head, frame by frame.
+
+    Args:
+        system: the run's semantic system (head, decoder, class names).
+        has_ground_truth: whether the dataset has GT labels (else the metrics are null, with the reason).
+    """
+
+    def __init__(self, system: SemanticSystem, *, has_ground_truth: bool):
+        self.system = system
+        self.has_ground_truth = has_ground_truth
+        self.fused = MiouAccumulator(system.num_classes)
+        self.head = MiouAccumulator(system.num_classes)
+
+    def decode(self, rendered_features: torch.Tensor) -> np.ndarray:
+        """int64 [H, W] classes of one rendered view's features [H, W, D]."""
+        return self.system.decode(rendered_features).cpu().numpy()
+
+    def add(self, frame, decoded: np.ndarray) -> None:
+        """Count one evaluated frame: its decoded render against the frame's GT labels."""
+        if not self.has_ground_truth or frame.semantics is None:
+            return
+        self.fused.add(decoded, frame.semantics)
+        self.head.add(self.system.head.labels(frame), frame.semantics)
+
+    def metrics(self) -> dict:
+        """miou, miou_per_class (by class name), miou_head, and miou_note when they are null."""
+        config = self.system.config
+        source = {"head": config.head.value, "features": config.features.value, "spatial": config.spatial.value,
+                  "representation": config.representation.value, "encoder": config.encoder,
+                  "gaussian_dim": self.system.gaussian_dim, "simulated": self.system.simulated_inputs}
+        out = {"miou": None, "miou_per_class": None, "miou_head": None, "semantic_source": source}
+        if not self.has_ground_truth:
+            out["miou_note"] = "the dataset has no ground-truth labels to score against"
+        elif self.fused.empty:
+            out["miou_note"] = "no evaluated frame has a labelled ground-truth pixel"
+        else:
+            fused = self.fused.result()
+            names = self.system.class_names
+            out.update(miou=fused.miou, miou_head=self.head.result().miou,
+                       miou_per_class={names.get(c, str(c)): iou for c, iou in fused.per_class.items()})
+        return out

@@ -1,0 +1,283 @@
+"""The run's semantic system: per-frame head labels and codes, SCFF's online training, the mapping term,
+and decoding rendered codes to classes.
+
+When things happen (docs/semantics.md has the whole schedule):
+- every mapped frame: the head's labels, the 2D features, and the frame's per-pixel codes from the current
+  networks (new Gaussians take the code of the pixel they are made from);
+- every keyframe, before its codes are made and before mapping: `scff_iterations` Adam steps of the SCFF
+  network, encoder and decoder on cross-entropy against the head's labels, alternating the new keyframe
+  with earlier ones kept in a replay buffer;
+- every mapping iteration: lambda_s x the semantic term on the rendered codes of the drawn view (Eq. 8);
+  its gradient reaches the Gaussians' codes (and, through the render, their geometry) and the decoder,
+  which takes one Adam step per iteration.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from neds_slam.configs import ConfigError, SemanticRepresentation, SemanticsConfig, to_tree
+from neds_slam.datasets.base import Frame
+from neds_slam.semantics.codec import CodeDecoder, CodeEncoder
+from neds_slam.semantics.features import make_feature_source, make_spatial_source
+from neds_slam.semantics.heads import make_head
+from neds_slam.semantics.loss import label_color_l1, labelled_cross_entropy
+from neds_slam.semantics.palette import nearest_label, palette
+from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
+
+SEMANTICS_FILE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class FrameSemantics:
+    """One frame's semantic inputs on the run's device.
+
+    Attributes:
+        labels: [H, W] int64 head labels (0 = unlabeled).
+        codes: [H, W, D] float32 per-pixel codes (or label colours) for new Gaussians.
+    """
+
+    labels: torch.Tensor
+    codes: torch.Tensor
+
+
+@dataclass
+class SemanticTimers:
+    """Seconds spent in the 2D path (device-synchronised): head + features + codes per mapped frame, and
+    the SCFF training per keyframe."""
+
+    frames: int = 0
+    frame_s: float = 0.0
+    keyframes: int = 0
+    scff_s: float = 0.0
+
+
+def read_class_names(root: Path, num_classes: int) -> dict[int, str]:
+    """Class id -> name from `<root>/classes.json` where present, else 'class <id>'; 0 is 'unlabeled'."""
+    names = {i: f"class {i}" for i in range(num_classes)}
+    path = Path(root) / "classes.json"
+    if path.is_file():
+        names.update({int(k): str(v) for k, v in json.loads(path.read_text()).items() if int(k) < num_classes})
+    names[0] = "unlabeled"
+    return names
+
+
+def resolve_num_classes(config: SemanticsConfig, dataset) -> int:
+    """semantics.num_classes, else the dataset's (classes.json); an error naming the key without either."""
+    count = config.num_classes if config.num_classes is not None else dataset.num_classes
+    if count is None:
+        raise ConfigError(f"semantics.num_classes: {dataset.root} states no class count (no classes.json); set it")
+    if count < 2:
+        raise ConfigError(f"semantics.num_classes: need at least 2 (0 = unlabeled), got {count}")
+    return int(count)
+
+
+class SemanticNetworks(torch.nn.Module):
+    """SCFF, the optional encoder and the decoder, as one module (one state dict, one optimiser)."""
+
+    def __init__(self, config: SemanticsConfig, semantic_channels: int | None, spatial: bool, num_classes: int):
+        super().__init__()
+        self.scff = ScffNetwork(semantic_channels, spatial)
+        self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
+        self.decoder = CodeDecoder(config.gaussian_dim, num_classes, config.decoder_hidden)
+
+    def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int]) -> torch.Tensor:
+        """Per-pixel codes [H * W, D]: the encoder's output, or the 32 fused channels without one."""
+        fused = self.scff(semantic, spatial, size).reshape(FUSED_CHANNELS, -1).T
+        return self.encoder(fused) if self.encoder is not None else fused
+
+
+class SemanticSystem:
+    """Everything semantic in one run.
+
+    Args:
+        config: the semantics section (must be enabled).
+        dataset: the opened sequence (for its labels, files and class list).
+        device: where the map lives.
+        seed: seeds the networks' initialisation and the replay draws (the global RNG is untouched).
+    """
+
+    def __init__(self, config: SemanticsConfig, dataset, device: torch.device, *, seed: int = 0):
+        if not config.enabled:
+            raise ValueError("config: semantics.enabled is false")
+        self.config = config
+        self.device = torch.device(device)
+        self.num_classes = resolve_num_classes(config, dataset)
+        self.class_names = read_class_names(dataset.root, self.num_classes)
+        self.head = make_head(config, dataset, self.num_classes, self.class_names)
+        self.timers = SemanticTimers()
+        self._palette = torch.from_numpy(palette(self.num_classes)).to(self.device)
+        self.networks: SemanticNetworks | None = None
+        self.replay: deque = deque(maxlen=max(config.replay_keyframes, 1))
+        self._generator = torch.Generator().manual_seed(seed + 31)
+        self.features = self.spatial = None
+        if config.representation is SemanticRepresentation.CODES:
+            self.features = make_feature_source(config, dataset, self.device)
+            self.spatial = make_spatial_source(config, self.device)
+            if self.features is None and self.spatial is None:
+                raise ConfigError("semantics.features, semantics.spatial: codes need at least one 2D input (both are 'none')")
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(seed)
+                self.networks = SemanticNetworks(config, None if self.features is None else self.features.channels,
+                                                 self.spatial is not None, self.num_classes).to(self.device)
+            self.scff_optimizer = torch.optim.Adam(self.networks.parameters(), lr=config.scff_lr)
+            self.decoder_optimizer = torch.optim.Adam(self.networks.decoder.parameters(), lr=config.decoder_lr)
+
+    # ------------------------------------------------------------------------------------- properties
+    @property
+    def gaussian_dim(self) -> int:
+        return self.config.gaussian_dim
+
+    @property
+    def feature_range(self) -> tuple[float, float] | None:
+        """The range the map keeps each Gaussian's codes in: [0, 1] for encoder codes and label colours."""
+        if self.config.representation is SemanticRepresentation.LABEL_COLORS or self.config.encoder:
+            return (0.0, 1.0)
+        return None
+
+    @property
+    def simulated_inputs(self) -> list[str]:
+        """Which inputs are simulations (for metrics.json and tables)."""
+        out = ["head"] if getattr(self.head, "simulated", False) else []
+        return out + (["features"] if self.features is not None and self.features.simulated else [])
+
+    # -------------------------------------------------------------------------------------- per frame
+    def frame_inputs(self, frame: Frame, color: torch.Tensor, depth: torch.Tensor, *, keyframe: bool) -> FrameSemantics:
+        """The frame's head labels and per-pixel codes; on a keyframe, SCFF learns from it first."""
+        start = _now(self.device)
+        labels = torch.from_numpy(self.head.labels(frame)).to(self.device)
+        if self.networks is None:
+            codes = self._palette[labels]
+        else:
+            size = tuple(depth.shape)
+            semantic = None if self.features is None else self.features.features(frame, color)
+            spatial = None if self.spatial is None else self.spatial.spatial(frame, color, depth)
+            if keyframe:
+                self.replay.append((semantic, spatial, labels.to(torch.int16)))
+                scff_start = _now(self.device)
+                self._train_scff()
+                self.timers.scff_s += _now(self.device) - scff_start
+                self.timers.keyframes += 1
+            with torch.no_grad():
+                codes = self.networks.codes(semantic, spatial, size).reshape(*size, -1)
+        self.timers.frames += 1
+        self.timers.frame_s += _now(self.device) - start
+        return FrameSemantics(labels, codes.contiguous())
+
+    def _train_scff(self) -> None:
+        """`scff_iterations` Adam steps on the newest keyframe (even steps) and replayed ones (odd steps)."""
+        assert self.networks is not None
+        self.networks.train()
+        for iteration in range(self.config.scff_iterations):
+            pick = len(self.replay) - 1
+            if iteration % 2 == 1 and len(self.replay) > 1:
+                pick = int(torch.randint(len(self.replay) - 1, (1,), generator=self._generator))
+            semantic, spatial, labels = self.replay[pick]
+            size = tuple(labels.shape)
+            logits = self.networks.decoder(self.networks.codes(semantic, spatial, size))
+            loss = labelled_cross_entropy(logits, labels.reshape(-1).long())
+            self.scff_optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.scff_optimizer.step()
+        self.networks.eval()
+
+    # -------------------------------------------------------------------------------------- mapping
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+        """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W]."""
+        if self.networks is None:
+            return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
+        logits = self.networks.decoder(rendered.reshape(-1, rendered.shape[-1]))
+        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1))
+
+    def after_mapping_step(self) -> None:
+        """The decoder's Adam step on what the mapping term gave it (nothing for label colours)."""
+        if self.networks is not None:
+            self.decoder_optimizer.step()
+            self.decoder_optimizer.zero_grad(set_to_none=True)
+
+    # -------------------------------------------------------------------------------------- decoding
+    @torch.no_grad()
+    def decode(self, rendered: torch.Tensor) -> torch.Tensor:
+        """Class ids [...] of rendered codes or label colours [..., D]."""
+        if self.networks is None:
+            return nearest_label(rendered, self.num_classes)
+        return self.networks.decoder.classes(rendered)
+
+    # -------------------------------------------------------------------------------- state and files
+    def state_dict(self) -> dict:
+        """Networks, optimisers, replay buffer (CPU) and timers, for checkpoints."""
+        state: dict = {"timers": vars(self.timers).copy(), "generator": self._generator.get_state()}
+        if self.networks is not None:
+            state.update(networks=self.networks.state_dict(), scff_optimizer=self.scff_optimizer.state_dict(),
+                         decoder_optimizer=self.decoder_optimizer.state_dict(),
+                         replay=[tuple(None if t is None else t.cpu() for t in item) for item in self.replay])
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.timers = SemanticTimers(**state["timers"])
+        self._generator.set_state(state["generator"])
+        if self.networks is not None:
+            self.networks.load_state_dict(state["networks"])
+            self.scff_optimizer.load_state_dict(state["scff_optimizer"])
+            self.decoder_optimizer.load_state_dict(state["decoder_optimizer"])
+            self.replay.clear()
+            self.replay.extend(tuple(None if t is None else t.to(self.device) for t in item) for item in state["replay"])
+
+    def file_state(self) -> dict:
+        """What `semantics.pt` keeps so a saved map can be decoded later (see `SavedSemantics`)."""
+        return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
+                "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
+                "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
+                "decoder_hidden": self.config.decoder_hidden,
+                "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
+
+
+@dataclass
+class SavedSemantics:
+    """A run's `semantics.pt`: decodes codes (or label colours) into classes without the run's dataset."""
+
+    representation: SemanticRepresentation
+    num_classes: int
+    class_names: dict[int, str]
+    gaussian_dim: int
+    decoder: CodeDecoder | None = field(default=None)
+
+    @classmethod
+    def load(cls, path: str | Path, device: torch.device | str = "cpu") -> "SavedSemantics":
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        if state.get("format_version") != SEMANTICS_FILE_VERSION:
+            raise ValueError(f"{path}: unsupported semantics file version {state.get('format_version')!r}")
+        representation = SemanticRepresentation(state["representation"])
+        decoder = None
+        if representation is SemanticRepresentation.CODES:
+            decoder = CodeDecoder(int(state["gaussian_dim"]), int(state["num_classes"]), int(state["decoder_hidden"]))
+            prefix = "decoder."
+            decoder.load_state_dict({k[len(prefix):]: v for k, v in state["networks"].items() if k.startswith(prefix)})
+            decoder = decoder.to(device).eval()
+        return cls(representation, int(state["num_classes"]), {int(k): v for k, v in state["class_names"].items()},
+                   int(state["gaussian_dim"]), decoder)
+
+    @torch.no_grad()
+    def decode(self, codes: torch.Tensor) -> torch.Tensor:
+        """Class ids [...] of codes [..., D] (rendered per pixel or stored per Gaussian)."""
+        if codes.shape[-1] != self.gaussian_dim:
+            raise ValueError(f"codes: expected {self.gaussian_dim} channels, got {codes.shape[-1]}")
+        if self.decoder is None:
+            return nearest_label(codes, self.num_classes)
+        return self.decoder.to(codes.device).classes(codes)
+
+
+def _now(device: torch.device) -> float:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+    return time.perf_counter()
+
+
+__all__ = ["FrameSemantics", "SavedSemantics", "SemanticNetworks", "SemanticSystem", "read_class_names",
+           "resolve_num_classes"]

@@ -1,0 +1,31 @@
+"""The semantic terms of the mapping loss (the paper's Eq. 8, lambda_s times one of these) and of SCFF's
+2D training. Unlabeled pixels (class 0) carry no loss and no gradient."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from neds_slam.evaluation.semantic import UNLABELED
+
+
+def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Mean cross-entropy over the pixels whose label is not UNLABELED (0 when there are none).
+
+    Args:
+        logits: [P, num_classes].
+        labels: [P] int64 class ids.
+    """
+    keep = labels != UNLABELED
+    if not bool(keep.any()):
+        return logits.sum() * 0.0
+    return F.cross_entropy(logits[keep], labels[keep])
+
+
+def label_color_l1(rendered: torch.Tensor, target: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Mean L1 between rendered label colours [H, W, 3] and the head's label colours [H, W, 3] over
+    labelled pixels (SGS-SLAM's semantic term; the Base_S row)."""
+    keep = labels != UNLABELED
+    if not bool(keep.any()):
+        return rendered.sum() * 0.0
+    return (rendered[keep] - target[keep]).abs().mean()
