@@ -7,7 +7,7 @@ import importlib
 import sys
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
-COMMAND_MODULES = ("synth", "run", "export", "render")
+COMMAND_MODULES = ("synth", "run", "export", "render", "ablate")
 
 
 def _register_unavailable(subparsers, name: str, error: ImportError) -> None:

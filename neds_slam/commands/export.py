@@ -7,12 +7,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from neds_slam.export import (CameraIntrinsics, ExportError, GaussianSplats, UsdMode, WorldUp, read_ply, write_ply,
                               write_usd)
 from neds_slam.export.usd import DEFAULT_SIGMA_K
 
 MAP_FILE = "map.pt"
+SEMANTICS_FILE = "semantics.pt"
 INTRINSICS_FILE = "intrinsics.json"
 TRAJECTORY_FILES = {"est": "trajectory_est.txt", "gt": "trajectory_gt.txt"}
 
@@ -44,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         print("neds-slam export: nothing to do; give --usd and/or --ply", file=sys.stderr)
         return 2
     try:
-        splats = load_splats(args.run_dir, args.map)
+        splats = with_semantic_classes(load_splats(args.run_dir, args.map), args.run_dir)
         if args.ply is not None:
             write_ply(splats, args.ply)
             print(f"wrote {args.ply} ({splats.num_gaussians} Gaussians)")
@@ -83,6 +85,33 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
     except Exception as error:  # torch.load raises many kinds; name the file either way
         raise ExportError(f"{map_path}: cannot load the map: {error}") from error
     return GaussianSplats.from_map(gaussian_map)
+
+
+def load_semantics(run_dir: Path | None, device: str = "cpu"):
+    """RUN_DIR/semantics.pt (the decoder and class names) as a SavedSemantics, or None without one."""
+    if run_dir is None or not (Path(run_dir) / SEMANTICS_FILE).is_file():
+        return None
+    from neds_slam.semantics.fusion import SavedSemantics
+
+    path = Path(run_dir) / SEMANTICS_FILE
+    try:
+        return SavedSemantics.load(path, device)
+    except Exception as error:  # torch.load raises many kinds; name the file either way
+        raise ExportError(f"{path}: cannot load the semantics: {error}") from error
+
+
+def with_semantic_classes(splats: GaussianSplats, run_dir: Path | None) -> GaussianSplats:
+    """The splats with each Gaussian's class (its code decoded by the run's decoder) as `labels`, when the
+    run has semantics.pt and the map carries its codes; the splats as they are otherwise."""
+    saved = load_semantics(run_dir, str(splats.device))
+    if saved is None or splats.labels is not None or splats.features is None:
+        return splats
+    if splats.features.shape[1] != saved.gaussian_dim:
+        raise ExportError(f"{Path(run_dir) / SEMANTICS_FILE}: decodes {saved.gaussian_dim}-d codes, the map has "
+                          f"{splats.features.shape[1]} feature channels")
+    from dataclasses import replace
+
+    return replace(splats, labels=saved.decode(splats.features).to(torch.int64))
 
 
 def resolve_world_up(choice: str, run_dir: Path | None, trajectory: np.ndarray | None) -> WorldUp:

@@ -4,10 +4,12 @@ For each pose it writes, under DIR:
     color/NNNNNN.png     8-bit RGB (colors clamped to [0, 1])
     depth/NNNNNN.png     16-bit depth in millimetres, normalised by the silhouette (depth / alpha); 0 where
                          alpha < 0.5 (nothing there)
-    semantic/NNNNNN.png  (maps with labels) the per-pixel argmax of the composited one-hot label, colour-coded
-                         with `label_palette`; black where alpha < 0.5. The map's feature vectors are not
-                         decoded (no decoder yet): with features but no labels, the first three principal
-                         components of the composited features are shown instead, as features/NNNNNN.png.
+    semantic/NNNNNN.png  with --semantic: the rendered semantic codes decoded per pixel by the run's
+                         decoder (RUN_DIR/semantics.pt), in the fixed class palette
+                         (neds_slam.semantics.palette); black where alpha < 0.5. A map with per-Gaussian
+                         labels and no semantics.pt: the per-pixel argmax of the composited one-hot label.
+                         With features but neither, the first three principal components of the
+                         composited features are shown instead, as features/NNNNNN.png.
 """
 
 from __future__ import annotations
@@ -22,9 +24,10 @@ import cv2
 import numpy as np
 import torch
 
-from neds_slam.commands.export import INTRINSICS_FILE, load_splats, load_trajectory, resolve_world_up
+from neds_slam.commands.export import INTRINSICS_FILE, load_semantics, load_splats, load_trajectory, resolve_world_up
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
+from neds_slam.semantics.palette import label_colors
 
 _ALPHA_EPS = 1e-6
 _SILHOUETTE = 0.5
@@ -42,6 +45,9 @@ def register(subparsers) -> None:
     parser.add_argument("--height", type=int, help="image height (default: the run's intrinsics, else 480)")
     parser.add_argument("--video", type=Path, help="also write the color frames as an mp4 video")
     parser.add_argument("--fps", type=float, default=30.0, help="video frame rate")
+    parser.add_argument("--semantic", action="store_true",
+                        help="decode the rendered semantic codes with RUN_DIR/semantics.pt into semantic/*.png")
+    parser.add_argument("--semantic-video", type=Path, help="with --semantic: also write the decoded classes as an mp4")
     parser.add_argument("--map", type=Path, help="render this map (.ply or .pt) instead of RUN_DIR/map.pt")
     parser.add_argument("--every", type=int, default=1, help="render every k-th pose of the trajectory")
     parser.add_argument("--orbit-frames", type=int, default=120)
@@ -72,7 +78,13 @@ def run(args: argparse.Namespace) -> int:
                                             world_up=resolve_world_up(args.world_up, args.run_dir, None))
         else:
             world_from_camera = load_trajectory(args.run_dir, args.trajectory)[1][:: args.every]
-        written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps)
+        semantics = None
+        if args.semantic or args.semantic_video:
+            semantics = load_semantics(args.run_dir, args.device)
+            if semantics is None:
+                raise ExportError(f"--semantic: {args.run_dir}/semantics.pt not found (run with semantics.enabled: true)")
+        written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps,
+                                  semantics=semantics, semantic_video=args.semantic_video)
     except (ExportError, FileNotFoundError) as error:
         print(f"neds-slam render: {error}", file=sys.stderr)
         return 2
@@ -205,21 +217,27 @@ def render_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrins
 
 
 def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intrinsics: CameraIntrinsics,
-                    out_dir: Path, *, video: Path | None = None, fps: float = 30.0) -> int:
+                    out_dir: Path, *, video: Path | None = None, fps: float = 30.0, semantics=None,
+                    semantic_video: Path | None = None) -> int:
     """Render every pose and write its images under `out_dir` (and the color frames to `video`).
 
     Args:
         world_from_camera: [F, 4, 4] poses, OpenCV camera axes, metres.
+        semantics: a SavedSemantics that decodes the rendered codes into semantic/ (and `semantic_video`).
 
     Returns:
         The number of views written.
     """
     out_dir = Path(out_dir)
-    for sub in ("color", "depth") + (("semantic",) if splats.labels is not None else ()) + (
-            ("features",) if splats.labels is None and splats.features is not None else ()):
+    decoding = semantics is not None and splats.labels is None and splats.features is not None
+    if semantics is not None and not decoding:
+        raise ExportError("--semantic: the map has no semantic codes to decode")
+    for sub in ("color", "depth") + (("semantic",) if splats.labels is not None or decoding else ()) + (
+            ("features",) if splats.labels is None and splats.features is not None and not decoding else ()):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
     camera_from_world = torch.linalg.inv(torch.as_tensor(np.asarray(world_from_camera), dtype=torch.float64))
     writer = VideoWriter(video, fps, intrinsics.width, intrinsics.height) if video else None
+    semantic_writer = VideoWriter(semantic_video, fps, intrinsics.width, intrinsics.height) if semantic_video and decoding else None
     try:
         for index, pose in enumerate(camera_from_world):
             view = render_view(splats, pose.to(device=splats.device, dtype=torch.float32), intrinsics)
@@ -230,17 +248,26 @@ def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intri
             if view.labels is not None:
                 _write_png(out_dir / "semantic" / f"{index:06d}.png",
                            label_palette(view.labels.cpu().numpy())[..., ::-1])
-            if view.features is not None:
+            if decoding:
+                classes = semantics.decode(view.features).cpu().numpy()
+                classes[(view.alpha < _SILHOUETTE).cpu().numpy()] = 0
+                bgr = (label_colors(classes, semantics.num_classes) * 255.0 + 0.5).astype(np.uint8)[..., ::-1]
+                _write_png(out_dir / "semantic" / f"{index:06d}.png", bgr)
+                if semantic_writer is not None:
+                    semantic_writer.write(bgr)
+            elif view.features is not None:
                 _write_png(out_dir / "features" / f"{index:06d}.png",
                            feature_image(view.features, view.alpha)[..., ::-1])
             if writer is not None:
                 writer.write(rgb[..., ::-1])
-        if writer is not None:
-            writer.close()
-            writer = None
+        for w in (writer, semantic_writer):
+            if w is not None:
+                w.close()
+        writer = semantic_writer = None
     finally:
-        if writer is not None:
-            writer.abort()
+        for w in (writer, semantic_writer):
+            if w is not None:
+                w.abort()
     return len(camera_from_world)
 
 

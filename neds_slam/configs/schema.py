@@ -220,9 +220,9 @@ class NoisyHeadConfig:
     seed: int = 0
     #: Per frame, each object instance (or class, without instance maps) takes a confusable class with
     #: this probability.
-    object_flip_probability: float = 0.3
+    object_flip_probability: float = 0.25
     #: Per frame, this many random blobs whose labels flip to a confusable class.
-    region_flips: int = 3
+    region_flips: int = 2
     #: Each blob's radius as a fraction of the image diagonal.
     region_radius_fraction: float = 0.08
     #: Labels within this many pixels (at 320 pixels of width; scaled with the image) of a class boundary
@@ -246,7 +246,16 @@ class SemanticsConfig:
     loss_weight: float = 0.05
     #: Adam steps of the SCFF network, encoder and decoder on each keyframe's 2D features (the paper: 50).
     scff_iterations: int = 50
-    scff_lr: float = 0.002
+    #: Adam learning rate of the SCFF convolutions in those steps ...
+    scff_lr: float = 0.001
+    #: ... and of the encoder and decoder MLPs.
+    codec_lr: float = 0.01
+    #: Weigh the cross-entropy (SCFF's and the mapping term's) by 1 / sqrt(class pixel count), so rare
+    #: classes (a lamp's thin pole) are not drowned by walls.
+    balanced_classes: bool = True
+    #: Each SCFF step trains on a random window of at most this many pixels square of the keyframe
+    #: (the whole frame when smaller): the per-pixel layers cost a window, not a 1200 x 680 frame.
+    scff_crop_px: int = 128
     #: Adam learning rate of the decoder during mapping (it learns from the rendered codes too).
     decoder_lr: float = 0.001
     #: Earlier keyframes whose 2D features are kept and replayed in the SCFF steps (so the networks do not

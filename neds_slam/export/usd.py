@@ -31,6 +31,8 @@ INSTANCER_PATH = "/World/Instancer"
 SPLATS_PATH = "/World/Splats"
 CAMERA_PATH = "/World/Camera"
 SEMANTIC_PRIMVAR = "semanticClass"
+#: Each Gaussian's semantic code (the map's feature vector), D floats per Gaussian (elementSize D).
+CODE_PRIMVAR = "semanticCode"
 DEFAULT_SIGMA_K = 2.0
 _SUFFIXES = (".usd", ".usda", ".usdc")
 
@@ -196,7 +198,21 @@ def _splat_arrays(path: Path, splats: GaussianSplats) -> dict[str, np.ndarray]:
     out["quats_xyzw"] = np.ascontiguousarray(out["quats_wxyz"][:, [1, 2, 3, 0]])
     if splats.labels is not None:
         out["labels"] = np.ascontiguousarray(splats.labels.detach().cpu().numpy().astype(np.int32))
+    if splats.features is not None:
+        out["codes"] = np.ascontiguousarray(splats.features.detach().cpu().numpy().astype(np.float32))
     return out
+
+
+def _set_semantic_primvars(primvars: UsdGeom.PrimvarsAPI, arrays: dict[str, np.ndarray]) -> None:
+    """Per-Gaussian class (int) and code (D floats, elementSize D) as vertex primvars, where present."""
+    if "labels" in arrays:
+        primvars.CreatePrimvar(SEMANTIC_PRIMVAR, Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex).Set(
+            Vt.IntArray.FromNumpy(arrays["labels"]))
+    if "codes" in arrays:
+        codes = arrays["codes"]
+        primvar = primvars.CreatePrimvar(CODE_PRIMVAR, Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex,
+                                         int(codes.shape[1]))
+        primvar.Set(Vt.FloatArray.FromNumpy(codes.reshape(-1)))
 
 
 def _extent(positions: np.ndarray, radius: np.ndarray) -> Vt.Vec3fArray:
@@ -227,9 +243,7 @@ def _define_instancer(stage: Usd.Stage, arrays: dict[str, np.ndarray], sigma_k: 
         Vt.Vec3fArray.FromNumpy(arrays["colors"]))
     primvars.CreatePrimvar("displayOpacity", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex).Set(
         Vt.FloatArray.FromNumpy(arrays["opacities"]))
-    if "labels" in arrays:
-        primvars.CreatePrimvar(SEMANTIC_PRIMVAR, Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex).Set(
-            Vt.IntArray.FromNumpy(arrays["labels"]))
+    _set_semantic_primvars(primvars, arrays)
     instancer.GetPrim().SetCustomDataByKey("sigmaK", float(sigma_k))
     instancer.GetPrim().SetDocumentation(
         f"Gaussians as spheres of radius {sigma_k:g} standard deviations (the {sigma_k:g}-sigma extent).")
@@ -251,9 +265,7 @@ def _define_splats(stage: Usd.Stage, arrays: dict[str, np.ndarray]) -> None:
     # The schema's kernel has unit standard deviation; 3 sigma holds 99.7 % of each splat.
     field.CreateExtentAttr(_extent(arrays["positions"],
                                    3.0 * arrays["scales"].max(axis=1) if n else np.zeros(0, np.float32)))
-    if "labels" in arrays:
-        UsdGeom.PrimvarsAPI(prim).CreatePrimvar(SEMANTIC_PRIMVAR, Sdf.ValueTypeNames.IntArray,
-                                                UsdGeom.Tokens.vertex).Set(Vt.IntArray.FromNumpy(arrays["labels"]))
+    _set_semantic_primvars(UsdGeom.PrimvarsAPI(prim), arrays)
 
 
 def _define_camera(stage: Usd.Stage, world_from_camera: np.ndarray, intrinsics: CameraIntrinsics,

@@ -2,7 +2,9 @@
 
 `miou` is the rendered-and-decoded labels of the final map at the estimated poses against the dataset's
 ground-truth labels, pixels pooled over the evaluated frames, unlabeled GT pixels ignored; `miou_head` is
-the head's labels against the same GT on the same frames, so a reader sees what fusion added.
+the head's labels against the same GT on the same frames, pooled the same way, so a reader sees what
+fusion added; `miou_head_per_frame` is the mean of the head's per-frame mIoUs, as a 2D model's mIoU is
+usually quoted (the paper's 52.4 for Mask2Former on ScanNet).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from neds_slam.evaluation.semantic import MiouAccumulator
+from neds_slam.evaluation.semantic import MiouAccumulator, miou
 from neds_slam.semantics.fusion import SemanticSystem
 
 
@@ -27,6 +29,7 @@ class SemanticEvaluation:
         self.has_ground_truth = has_ground_truth
         self.fused = MiouAccumulator(system.num_classes)
         self.head = MiouAccumulator(system.num_classes)
+        self.head_per_frame: list[float] = []
 
     def decode(self, rendered_features: torch.Tensor) -> np.ndarray:
         """int64 [H, W] classes of one rendered view's features [H, W, D]."""
@@ -36,8 +39,12 @@ class SemanticEvaluation:
         """Count one evaluated frame: its decoded render against the frame's GT labels."""
         if not self.has_ground_truth or frame.semantics is None:
             return
+        if not (frame.semantics != 0).any():
+            return
+        head = self.system.head.labels(frame)
         self.fused.add(decoded, frame.semantics)
-        self.head.add(self.system.head.labels(frame), frame.semantics)
+        self.head.add(head, frame.semantics)
+        self.head_per_frame.append(miou(head, frame.semantics, num_classes=self.system.num_classes).miou)
 
     def metrics(self) -> dict:
         """miou, miou_per_class (by class name), miou_head, and miou_note when they are null."""
@@ -45,7 +52,8 @@ class SemanticEvaluation:
         source = {"head": config.head.value, "features": config.features.value, "spatial": config.spatial.value,
                   "representation": config.representation.value, "encoder": config.encoder,
                   "gaussian_dim": self.system.gaussian_dim, "simulated": self.system.simulated_inputs}
-        out = {"miou": None, "miou_per_class": None, "miou_head": None, "semantic_source": source}
+        out = {"miou": None, "miou_per_class": None, "miou_head": None, "miou_head_per_frame": None,
+               "semantic_source": source}
         if not self.has_ground_truth:
             out["miou_note"] = "the dataset has no ground-truth labels to score against"
         elif self.fused.empty:
@@ -54,5 +62,6 @@ class SemanticEvaluation:
             fused = self.fused.result()
             names = self.system.class_names
             out.update(miou=fused.miou, miou_head=self.head.result().miou,
+                       miou_head_per_frame=float(np.mean(self.head_per_frame)),
                        miou_per_class={names.get(c, str(c)): iou for c, iou in fused.per_class.items()})
         return out

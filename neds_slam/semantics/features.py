@@ -225,8 +225,11 @@ class SensorSpatial:
 
 
 def _normalise(x: torch.Tensor) -> torch.Tensor:
+    """Min-max to [0, 1]; a flat map (range below 1e-6: nothing to tell apart) becomes all zeros."""
     lo, hi = x.amin(), x.amax()
-    return ((x - lo) / (hi - lo).clamp_min(1e-6)).contiguous()
+    if float(hi - lo) < 1e-6:
+        return torch.zeros_like(x)
+    return ((x - lo) / (hi - lo)).contiguous()
 
 
 def make_feature_source(config: SemanticsConfig, dataset, device: torch.device) -> SemanticFeatureSource | None:

@@ -87,9 +87,11 @@ class SemanticNetworks(torch.nn.Module):
         self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
         self.decoder = CodeDecoder(config.gaussian_dim, num_classes, config.decoder_hidden)
 
-    def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int]) -> torch.Tensor:
-        """Per-pixel codes [H * W, D]: the encoder's output, or the 32 fused channels without one."""
-        fused = self.scff(semantic, spatial, size).reshape(FUSED_CHANNELS, -1).T
+    def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
+              crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
+        """Per-pixel codes [P, D] of the frame (or of the `crop` window, row-major): the encoder's output,
+        or the 32 fused channels without one."""
+        fused = self.scff(semantic, spatial, size, crop).reshape(FUSED_CHANNELS, -1).T
         return self.encoder(fused) if self.encoder is not None else fused
 
 
@@ -126,7 +128,13 @@ class SemanticSystem:
                 torch.manual_seed(seed)
                 self.networks = SemanticNetworks(config, None if self.features is None else self.features.channels,
                                                  self.spatial is not None, self.num_classes).to(self.device)
-            self.scff_optimizer = torch.optim.Adam(self.networks.parameters(), lr=config.scff_lr)
+            # The convolutions need a small step (at 0.002 their ReLUs died in half the trials on the
+            # synthetic room) and the MLPs a large one (at the convolutions' rate the 3-d bottleneck had
+            # not separated rare classes after 600 steps): docs/semantics.md.
+            convs = [p for n, p in self.networks.named_parameters() if n.startswith("scff.")]
+            mlps = [p for n, p in self.networks.named_parameters() if not n.startswith("scff.")]
+            self.scff_optimizer = torch.optim.Adam([{"params": convs, "lr": config.scff_lr},
+                                                    {"params": mlps, "lr": config.codec_lr}])
             self.decoder_optimizer = torch.optim.Adam(self.networks.decoder.parameters(), lr=config.decoder_lr)
 
     # ------------------------------------------------------------------------------------- properties
@@ -180,12 +188,22 @@ class SemanticSystem:
                 pick = int(torch.randint(len(self.replay) - 1, (1,), generator=self._generator))
             semantic, spatial, labels = self.replay[pick]
             size = tuple(labels.shape)
-            logits = self.networks.decoder(self.networks.codes(semantic, spatial, size))
-            loss = labelled_cross_entropy(logits, labels.reshape(-1).long())
+            crop = self._draw_crop(size)
+            top, left, rows, cols = crop
+            logits = self.networks.decoder(self.networks.codes(semantic, spatial, size, crop))
+            target = labels[top:top + rows, left:left + cols].reshape(-1).long()
+            loss = labelled_cross_entropy(logits, target, balanced=self.config.balanced_classes)
             self.scff_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.scff_optimizer.step()
         self.networks.eval()
+
+    def _draw_crop(self, size: tuple[int, int]) -> tuple[int, int, int, int]:
+        """A random window of at most `scff_crop_px` square in an image of `size` = (H, W)."""
+        rows, cols = min(size[0], self.config.scff_crop_px), min(size[1], self.config.scff_crop_px)
+        top = int(torch.randint(size[0] - rows + 1, (1,), generator=self._generator))
+        left = int(torch.randint(size[1] - cols + 1, (1,), generator=self._generator))
+        return top, left, rows, cols
 
     # -------------------------------------------------------------------------------------- mapping
     def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
@@ -193,7 +211,7 @@ class SemanticSystem:
         if self.networks is None:
             return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
         logits = self.networks.decoder(rendered.reshape(-1, rendered.shape[-1]))
-        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1))
+        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1), balanced=self.config.balanced_classes)
 
     def after_mapping_step(self) -> None:
         """The decoder's Adam step on what the mapping term gave it (nothing for label colours)."""

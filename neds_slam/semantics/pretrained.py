@@ -10,6 +10,7 @@ a download. docs/semantics.md says where to get the weights.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 from pathlib import Path
 
@@ -47,6 +48,11 @@ def _missing(key: str, reference: str, kind: str, why: str) -> ConfigError:
         f"{key}: /path/to/{Path(hub_id).name} (or put the model in the Hugging Face cache, {cache})")
 
 
+def _check_model_type(model_type: str, expected: tuple[str, ...], key: str, reference: str) -> None:
+    if model_type not in expected:
+        raise ConfigError(f"{key}: {reference!r} holds a {model_type!r} model, expected one of {expected}")
+
+
 def load_pretrained(kind: str, reference: str, *, key: str, device: torch.device | str = "cpu") -> torch.nn.Module:
     """The model `reference` names, in eval mode on `device` (fp16 on CUDA).
 
@@ -73,6 +79,8 @@ def load_pretrained(kind: str, reference: str, *, key: str, device: torch.device
         raise _missing(key, reference, kind, "is not a directory")
     if looks_like_path and not (path / "config.json").is_file():
         raise _missing(key, reference, kind, "has no config.json (not a save_pretrained folder)")
+    if looks_like_path:
+        _check_model_type(json.loads((path / "config.json").read_text()).get("model_type", ""), model_types, key, reference)
     auto = getattr(transformers, auto_name)
     with _hub_offline():
         try:
@@ -80,9 +88,7 @@ def load_pretrained(kind: str, reference: str, *, key: str, device: torch.device
         except (OSError, ValueError) as error:
             where = "could not be loaded" if looks_like_path else "is not in the local Hugging Face cache"
             raise _missing(key, reference, kind, f"{where} ({type(error).__name__}: {str(error).splitlines()[0]})") from None
-    model_type = getattr(model.config, "model_type", "")
-    if model_type not in model_types:
-        raise ConfigError(f"{key}: {reference!r} holds a {model_type!r} model, expected one of {model_types}")
+    _check_model_type(getattr(model.config, "model_type", ""), model_types, key, reference)
     device = torch.device(device)
     model = model.to(device, torch.float16 if device.type == "cuda" else torch.float32)
     return model.eval().requires_grad_(False)

@@ -42,16 +42,21 @@ class ScffNetwork(nn.Module):
         self.fuse = nn.Conv2d(branches * BRANCH_CHANNELS, FUSED_CHANNELS, 3, padding=1)
 
     def forward(self, semantic_features: torch.Tensor | None, spatial_feature: torch.Tensor | None,
-                size: tuple[int, int]) -> torch.Tensor:
-        """F32 [32, H, W] from F_df [C, h, w] (any grid) and F_ds [1, H, W]; `size` = (H, W)."""
+                size: tuple[int, int], crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
+        """F32 [32, H, W] from F_df [C, h, w] (any grid) and F_ds [1, H, W]; `size` = (H, W).
+
+        With `crop` = (top, left, height, width), only that window of F32 is computed (training draws
+        windows: the per-pixel layers then cost a window's pixels, not the frame's)."""
+        top, left, rows, cols = crop if crop is not None else (0, 0, *size)
         parts = []
         if self.semantic is not None:
             if semantic_features is None:
                 raise ValueError("semantic_features: this SCFF network takes F_df")
             x = self.semantic(semantic_features[None])
-            parts.append(F.interpolate(x, size=size, mode="bilinear", align_corners=False))
+            x = F.interpolate(x, size=size, mode="bilinear", align_corners=False)
+            parts.append(x[..., top:top + rows, left:left + cols])
         if self.spatial is not None:
             if spatial_feature is None or tuple(spatial_feature.shape[-2:]) != tuple(size):
                 raise ValueError(f"spatial_feature: expected [1, {size[0]}, {size[1]}]")
-            parts.append(self.spatial(spatial_feature[None]))
+            parts.append(self.spatial(spatial_feature[None, :, top:top + rows, left:left + cols]))
         return self.fuse(torch.cat(parts, dim=1))[0]

@@ -1,0 +1,115 @@
+"""The paper's ablation tables as rows of config overrides, run as independent runs, and their tables.
+
+Each table is a list of rows; a row is a name and a nested override merged over the base config (the
+same mapping a YAML file holds). Rows run as separate run folders `<out>/<row slug>/`, in parallel worker
+processes when asked; a row whose run folder is already complete with the same config is not run again.
+The table is written as markdown from the rows' metrics.json.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from neds_slam import run_folder
+from neds_slam.configs import SlamConfig, load_config
+
+
+@dataclass(frozen=True)
+class AblationRow:
+    """One row: its name in the table and the config overrides that make it."""
+
+    name: str
+    overrides: dict
+
+    @property
+    def slug(self) -> str:
+        return re.sub(r"[^a-z0-9]+", "_", self.name.lower()).strip("_")
+
+
+_NOISY_SIM = {"enabled": True, "head": "noisy", "features": "sim"}
+
+#: The paper's Table 6 (SCFF ablation) on the synthetic room with the simulated noisy head.
+SCFF_ROWS = (
+    AblationRow("Base_S (label colours, no SCFF)", {"semantics": {**_NOISY_SIM, "representation": "label_colors"}}),
+    AblationRow("+SCFF w/o SFE (32-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": False,
+                                                       "spatial": "none"}}),
+    AblationRow("+SCFF w/ SFE (32-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": False,
+                                                      "spatial": "sensor"}}),
+    AblationRow("+SCFF w/ SFE + encoder (3-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": True,
+                                                               "spatial": "sensor"}}),
+)
+
+TABLES: dict[str, tuple[AblationRow, ...]] = {"scff": SCFF_ROWS}
+
+
+def _cell(value: Any, fmt: str) -> str:
+    return "n/a" if value is None else format(value, fmt)
+
+
+def scff_table(results: list[tuple[AblationRow, dict]]) -> str:
+    """Markdown of the SCFF table: mIoU, the head's own mIoU, ms per mapping iteration, map MB, ATE."""
+    lines = ["| row | mIoU | head mIoU (per frame) | mapping ms/iter | map MB | Gaussians | ATE RMSE cm | PSNR dB |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for row, m in results:
+        miou = None if m.get("miou") is None else 100 * m["miou"]
+        head = None if m.get("miou_head_per_frame") is None else 100 * m["miou_head_per_frame"]
+        lines.append(f"| {row.name} | {_cell(miou, '.1f')} | {_cell(head, '.1f')} | {_cell(m.get('mapping_ms_per_iter'), '.1f')} "
+                     f"| {_cell(m.get('map_mb'), '.2f')} | {m.get('num_gaussians', 'n/a')} | {_cell(m.get('ate_rmse_cm'), '.3f')} "
+                     f"| {_cell(m.get('psnr'), '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
+FORMATTERS: dict[str, Callable[[list[tuple[AblationRow, dict]]], str]] = {"scff": scff_table}
+
+
+def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) -> SlamConfig:
+    """The base preset or file with the row's overrides (and `extra`, e.g. a frame range) on top."""
+    overrides = json.loads(json.dumps(row.overrides))
+    for key, value in (extra or {}).items():
+        overrides.setdefault(key, {}).update(value)
+    return load_config(base, overrides=overrides)
+
+
+def _run_row(data: str, config: SlamConfig, out: str, device: str, threads: int) -> dict:
+    """One row in a worker process (its own torch and Warp thread counts)."""
+    import torch
+
+    torch.set_num_threads(threads)
+    from neds_slam.commands.run import run_sequence
+
+    return run_sequence(Path(data), config, Path(out), torch.device(device), resume=True)
+
+
+def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: str, workers: int = 1,
+              extra: dict | None = None) -> tuple[Path, str]:
+    """Run every row of `table` (in `workers` processes) and write `<out>/ablation_<table>.md`.
+
+    Returns:
+        (the markdown file, its text).
+    """
+    if table not in TABLES:
+        raise ValueError(f"table: expected one of {sorted(TABLES)}, got {table!r}")
+    if workers < 1:
+        raise ValueError(f"--workers: must be >= 1, got {workers}")
+    rows = TABLES[table]
+    configs = [row_config(base, row, extra) for row in rows]
+    out.mkdir(parents=True, exist_ok=True)
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    jobs = [(str(data), config, str(out / row.slug), device, threads) for row, config in zip(rows, configs)]
+    if workers == 1:
+        metrics = [_run_row(*job) for job in jobs]
+    else:
+        os.environ.setdefault("WSPLAT_CPU_THREADS", str(threads))  # read by each worker's wsplat import
+        import multiprocessing
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            metrics = list(pool.map(_run_row, *zip(*jobs)))
+    text = FORMATTERS[table](list(zip(rows, metrics)))
+    path = run_folder.write_text(out / f"ablation_{table}.md", text)
+    return path, text
