@@ -1,0 +1,150 @@
+"""The run's semantic system: per-frame inputs, SCFF training, the mapping term and its gradient through
+the render, decoding, checkpoints and the saved decoder."""
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+import wsplat
+from neds_slam.configs import SemanticRepresentation, SemanticsConfig, SpatialSource, FeatureSource
+from neds_slam.semantics.fusion import SavedSemantics, SemanticSystem
+from tests.wsplat.test_gradients import smooth_scene
+
+SIM = SemanticsConfig(enabled=True, features=FeatureSource.SIM, spatial=SpatialSource.SENSOR, scff_iterations=6,
+                      sim_patch_px=6)
+
+
+def _inputs(system, dataset, index, keyframe):
+    frame = dataset[index]
+    return system.frame_inputs(frame, torch.from_numpy(frame.color), torch.from_numpy(frame.depth), keyframe=keyframe)
+
+
+@pytest.mark.parametrize("encoder, dim", [(True, 3), (False, 32)])
+def test_frame_inputs_shapes_and_ranges(tiny_dataset, encoder, dim):
+    """Labels [H, W] and codes [H, W, D]: 3-d encoder codes in [0, 1], or the 32 fused channels."""
+    system = SemanticSystem(replace(SIM, encoder=encoder), tiny_dataset, torch.device("cpu"))
+    out = _inputs(system, tiny_dataset, 0, keyframe=True)
+    assert out.labels.shape == (36, 48) and out.labels.dtype == torch.int64
+    assert out.codes.shape == (36, 48, dim) and system.gaussian_dim == dim
+    if encoder:
+        assert float(out.codes.min()) >= 0.0 and float(out.codes.max()) <= 1.0
+        assert system.feature_range == (0.0, 1.0)
+    else:
+        assert system.feature_range is None
+    assert system.timers.keyframes == 1 and system.timers.frames == 1
+
+
+def test_scff_training_lowers_its_loss(tiny_dataset):
+    """Repeated SCFF steps on the keyframes lower the 2D cross-entropy against the head's labels."""
+    from neds_slam.semantics.loss import labelled_cross_entropy
+
+    system = SemanticSystem(replace(SIM, scff_iterations=0), tiny_dataset, torch.device("cpu"))
+    frame = tiny_dataset[0]
+    color, depth = torch.from_numpy(frame.color), torch.from_numpy(frame.depth)
+
+    def loss():
+        semantic = system.features.features(frame, color)
+        spatial = system.spatial.spatial(frame, color, depth)
+        with torch.no_grad():
+            logits = system.networks.decoder(system.networks.codes(semantic, spatial, tuple(depth.shape)))
+        return float(labelled_cross_entropy(logits, torch.from_numpy(frame.semantics).reshape(-1)))
+
+    before = loss()
+    system.config = replace(system.config, scff_iterations=60)
+    _inputs(system, tiny_dataset, 0, keyframe=True)
+    assert loss() < 0.7 * before
+
+
+def test_non_keyframes_do_not_train(tiny_dataset):
+    """A mapped frame that is not a keyframe only reads the networks (weights unchanged)."""
+    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    before = {k: v.clone() for k, v in system.networks.state_dict().items()}
+    _inputs(system, tiny_dataset, 1, keyframe=False)
+    after = system.networks.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+
+
+def test_label_colors_need_no_networks(tiny_dataset):
+    """Base_S stores the head's palette colour per pixel and decodes by the nearest palette colour."""
+    system = SemanticSystem(replace(SIM, representation=SemanticRepresentation.LABEL_COLORS), tiny_dataset,
+                            torch.device("cpu"))
+    out = _inputs(system, tiny_dataset, 0, keyframe=True)
+    assert system.networks is None and out.codes.shape == (36, 48, 3)
+    labelled = out.labels > 0
+    assert torch.equal(system.decode(out.codes)[labelled], out.labels[labelled])
+
+
+def test_codes_without_any_2d_input_is_a_config_error(tiny_dataset):
+    """features none and spatial none leave SCFF nothing: an error naming both keys."""
+    from neds_slam.configs import ConfigError
+
+    with pytest.raises(ConfigError, match="semantics.features, semantics.spatial"):
+        SemanticSystem(replace(SIM, features=FeatureSource.NONE, spatial=SpatialSource.NONE), tiny_dataset, "cpu")
+
+
+def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, device):
+    """d(lambda_s CE(decoder(render(codes))))/d codes matches central finite differences, and pixels
+    left unlabeled contribute nothing (all-unlabeled labels give a zero gradient)."""
+    system = SemanticSystem(replace(SIM, loss_weight=1.0), tiny_dataset, device)
+    scene = smooth_scene(True).to(device)
+    gen = torch.Generator().manual_seed(2)
+    codes = torch.rand(scene.means.shape[0], 3, generator=gen).to(device)
+    labels = torch.randint(0, 16, (scene.height, scene.width), generator=gen).to(device)
+
+    def term(c, lab=labels):
+        out = wsplat.render(*scene.args(), radii=scene.kwargs["radii"], features=c)
+        return system.mapping_term(out.features, lab)
+
+    leaf = codes.clone().requires_grad_(True)
+    term(leaf).backward()
+    direction = torch.randn(codes.shape, generator=gen).to(device)
+    step = 1e-2
+    with torch.no_grad():
+        numeric = (float(term(codes + step * direction).double()) - float(term(codes - step * direction).double())) / (2 * step)
+    analytic = float((leaf.grad * direction).sum())
+    assert abs(analytic) > 1e-3
+    assert abs(numeric - analytic) <= 2e-2 * abs(analytic) + 1e-4
+    unlabeled = codes.clone().requires_grad_(True)
+    term(unlabeled, torch.zeros_like(labels)).backward()
+    assert float(unlabeled.grad.abs().max()) == 0.0
+
+
+def test_decoder_learns_in_mapping_steps(tiny_dataset):
+    """after_mapping_step applies the decoder's gradient (its weights change) and clears it."""
+    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    weight = system.networks.decoder.net[0].weight.detach().clone()
+    rendered = torch.rand(6, 8, 3)
+    system.mapping_term(rendered, torch.randint(1, 16, (6, 8))).backward()
+    system.after_mapping_step()
+    assert not torch.equal(weight, system.networks.decoder.net[0].weight)
+    assert system.networks.decoder.net[0].weight.grad is None
+
+
+def test_state_dict_round_trip_continues_identically(tiny_dataset):
+    """A system restored from a saved state_dict (as a checkpoint stores it) produces the same codes after
+    the same next keyframe."""
+    import io
+
+    a = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    _inputs(a, tiny_dataset, 0, keyframe=True)
+    buffer = io.BytesIO()
+    torch.save(a.state_dict(), buffer)
+    buffer.seek(0)
+    b = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"), seed=5)
+    b.load_state_dict(torch.load(buffer, weights_only=True))
+    assert torch.equal(_inputs(a, tiny_dataset, 2, keyframe=True).codes, _inputs(b, tiny_dataset, 2, keyframe=True).codes)
+
+
+def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path):
+    """semantics.pt alone decodes codes exactly as the run's system does, with the class names."""
+    from neds_slam import run_folder
+
+    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    codes = _inputs(system, tiny_dataset, 0, keyframe=True).codes
+    run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
+    saved = SavedSemantics.load(tmp_path / "semantics.pt")
+    assert torch.equal(saved.decode(codes), system.decode(codes))
+    assert saved.class_names[5] == "table" and saved.num_classes == 16
+    with pytest.raises(ValueError, match="expected 3 channels"):
+        saved.decode(torch.zeros(4, 2))
