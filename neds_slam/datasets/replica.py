@@ -4,8 +4,9 @@
 <root>/results/frame000000.jpg ...   color (.png also accepted)
 <root>/results/depth000000.png ...   16-bit depth, 6553.5 units per metre
 <root>/traj.txt                      one world_from_camera per line, 16 numbers row-major, OpenCV axes
-<root>/semantic_ids/semantic_id*.png  optional labels (SGS-SLAM layout), or results/semantic*.png,
-                                     or semantic/semantic*.png (the synthetic scene)
+<root>/semantic_class/semantic_class_*.png  optional labels (Semantic-NeRF's Replica renders, one per
+                                     frame), or semantic_ids/semantic_id*.png (SGS-SLAM layout),
+                                     results/semantic*.png, or semantic/semantic*.png (the synthetic scene)
 <root>/camera.yaml                   optional intrinsics (else the Replica renders': 1200x680, f = 600)
 <root>/classes.json                  optional class id -> name
 ```
@@ -28,7 +29,8 @@ from neds_slam.datasets.poses import check_rigid
 REPLICA_CAMERA = CameraIntrinsics(fx=600.0, fy=600.0, cx=599.5, cy=339.5, width=1200, height=680, depth_scale=6553.5)
 FRAMES_PER_SECOND = 30.0
 # Where semantic label images may live, as (folder, file prefix), first match wins.
-SEMANTIC_LOCATIONS = (("semantic_ids", "semantic_id"), ("results", "semantic"), ("semantic", "semantic"))
+SEMANTIC_LOCATIONS = (("semantic_class", "semantic_class"), ("semantic_ids", "semantic_id"), ("results", "semantic"),
+                      ("semantic", "semantic"))
 
 
 class ReplicaDataset(RGBDDataset):

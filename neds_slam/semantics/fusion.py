@@ -58,11 +58,14 @@ class SemanticTimers:
     scff_s: float = 0.0
 
 
-def read_class_names(root: Path, num_classes: int) -> dict[int, str]:
-    """Class id -> name from `<root>/classes.json` where present, else 'class <id>'; 0 is 'unlabeled'."""
+def read_class_names(root: Path, num_classes: int, known: dict[int, str] | None = None) -> dict[int, str]:
+    """Class id -> name: `known` (a loader's own table, ScanNet's NYU40), else `<root>/classes.json` where
+    present, else 'class <id>'; 0 is 'unlabeled'."""
     names = {i: f"class {i}" for i in range(num_classes)}
     path = Path(root) / "classes.json"
-    if path.is_file():
+    if known:
+        names.update({k: v for k, v in known.items() if k < num_classes})
+    elif path.is_file():
         names.update({int(k): str(v) for k, v in json.loads(path.read_text()).items() if int(k) < num_classes})
     names[0] = "unlabeled"
     return names
@@ -111,7 +114,7 @@ class SemanticSystem:
         self.config = config
         self.device = torch.device(device)
         self.num_classes = resolve_num_classes(config, dataset)
-        self.class_names = read_class_names(dataset.root, self.num_classes)
+        self.class_names = read_class_names(dataset.root, self.num_classes, getattr(dataset, "class_names", None))
         self.head = make_head(config, dataset, self.num_classes, self.class_names)
         self.timers = SemanticTimers()
         self._palette = torch.from_numpy(palette(self.num_classes)).to(self.device)

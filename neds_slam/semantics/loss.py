@@ -12,22 +12,24 @@ from neds_slam.evaluation.semantic import UNLABELED
 def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanced: bool = False) -> torch.Tensor:
     """Mean cross-entropy over the pixels whose label is not UNLABELED (0 when there are none).
 
+    Written without boolean indexing or host reads (a weight per pixel, zero where unlabeled), so on a
+    GPU it never waits for the device in the middle of a mapping iteration.
+
     Args:
         logits: [P, num_classes].
         labels: [P] int64 class ids.
         balanced: weigh each class by 1 / sqrt(its pixel count) among these pixels (normalised to a mean
             weight of 1 per pixel), so a vase of 200 pixels is not drowned by 20,000 of wall.
     """
-    keep = labels != UNLABELED
-    if not bool(keep.any()):
-        return logits.sum() * 0.0
-    logits, labels = logits[keep], labels[keep]
-    if not balanced:
-        return F.cross_entropy(logits, labels)
-    counts = torch.bincount(labels, minlength=logits.shape[1]).to(logits.dtype)
-    weights = torch.where(counts > 0, counts.clamp_min(1.0).rsqrt(), torch.zeros_like(counts))
-    per_pixel = weights[labels]
-    return (F.cross_entropy(logits, labels, reduction="none") * per_pixel).sum() / per_pixel.sum()
+    labelled = (labels != UNLABELED).to(logits.dtype)
+    if balanced:
+        counts = torch.zeros(logits.shape[1], dtype=logits.dtype, device=logits.device)
+        counts.scatter_add_(0, labels, labelled)
+        weights = labelled * counts.clamp_min(1.0).rsqrt()[labels]
+    else:
+        weights = labelled
+    per_pixel = F.cross_entropy(logits, labels, reduction="none")
+    return (per_pixel * weights).sum() / weights.sum().clamp_min(1e-12)
 
 
 def label_color_l1(rendered: torch.Tensor, target: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:

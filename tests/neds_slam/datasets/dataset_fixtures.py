@@ -63,12 +63,14 @@ def write_camera(path: Path, width: int, height: int, **changes) -> None:
 
 
 def make_replica(root: Path, *, frames: int = 4, width: int = 16, height: int = 12, semantics: str | None = None, camera: bool = True) -> Path:
-    """A Replica-layout folder; semantics in None, "semantic_ids" or "results" layout."""
+    """A Replica-layout folder; semantics in None, "semantic_ids", "semantic_class" or "results" layout."""
     for i in range(frames):
         write_rgb(root / "results" / f"frame{i:06d}.png", color_image(i, width, height))
         write_gray(root / "results" / f"depth{i:06d}.png", depth_raw(i, width, height))
         if semantics == "semantic_ids":
             write_gray(root / "semantic_ids" / f"semantic_id_{i}.png", label_image(i, width, height))
+        elif semantics == "semantic_class":
+            write_gray(root / "semantic_class" / f"semantic_class_{i}.png", label_image(i, width, height))
         elif semantics == "results":
             write_gray(root / "results" / f"semantic{i:06d}.png", label_image(i, width, height))
     (root / "traj.txt").write_text("".join(" ".join(f"{v:.12f}" for v in pose(i).ravel()) + "\n" for i in range(frames)))

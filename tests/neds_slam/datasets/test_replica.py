@@ -34,6 +34,12 @@ def test_results_semantics_layout(tmp_path: Path):
     np.testing.assert_array_equal(ds[1].semantics, label_image(1, 16, 12))
 
 
+def test_semantic_nerf_layout(tmp_path: Path):
+    """Labels as Semantic-NeRF's semantic_class/semantic_class_N.png are found by frame number."""
+    ds = datasets.open(make_replica(tmp_path / "r", semantics="semantic_class"))
+    np.testing.assert_array_equal(ds[3].semantics, label_image(3, 16, 12))
+
+
 def test_no_semantics(tmp_path: Path):
     """Without label images frames have semantics None and the dataset says so."""
     ds = datasets.open(make_replica(tmp_path / "r"))

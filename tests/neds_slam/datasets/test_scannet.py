@@ -78,3 +78,26 @@ def test_color_of_other_aspect_ratio(scannet_dir: Path):
     write_rgb(scannet_dir / "color" / "1.jpg", color_image(1, 32, 32))
     with pytest.raises(DatasetError, match="1.jpg: color is 32x32"):
         datasets.open(scannet_dir)[1]
+
+
+def test_nyu40_table_maps_label_ids(tmp_path):
+    """With scannetv2-labels.combined.tsv beside the scene, label-filt ids become NYU40 ids (41 classes,
+    names from the table); ids the table lacks become unlabeled."""
+    import numpy as np
+
+    from neds_slam.datasets.image_io import write_labels
+    from neds_slam.datasets.scannet import ScanNetDataset
+    from tests.neds_slam.datasets.dataset_fixtures import make_scannet
+
+    root = make_scannet(tmp_path / "scene0000_00", frames=2)
+    for i in range(2):  # labels at the color size (32x24), read at the depth size (16x12)
+        labels = np.zeros((24, 32), np.int64)
+        labels[:, :10], labels[:, 10:20], labels[:, 20:] = 1, 5, 999
+        write_labels(root / "label-filt" / f"{i}.png", labels)
+    (tmp_path / "scannetv2-labels.combined.tsv").write_text(
+        "id\traw_category\tcategory\tcount\tnyu40id\teigen13id\tnyu40class\n"
+        "1\twall\twall\t8277\t1\t12\twall\n5\tchair\tchair\t4474\t5\t4\tchair\n")
+    dataset = ScanNetDataset(root)
+    assert dataset.num_classes == 41 and dataset.class_names[5] == "chair"
+    frame = dataset[0]
+    assert set(np.unique(frame.semantics).tolist()) == {0, 1, 5}
