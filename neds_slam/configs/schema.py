@@ -253,6 +253,12 @@ class SemanticsConfig:
     #: Weigh the cross-entropy (SCFF's and the mapping term's) by 1 / sqrt(class pixel count), so rare
     #: classes (a lamp's thin pole) are not drowned by walls.
     balanced_classes: bool = True
+    #: Label smoothing of both cross-entropies: the loss is minimal at finite logits, so codes are not
+    #: driven into the corners of [0, 1]^3 (measured on the room: docs/semantics.md).
+    label_smoothing: float = 0.1
+    #: Weight of the mean square of the encoder's pre-sigmoid values in SCFF's loss (keeps codes off the
+    #: sigmoid's flat ends; 52 % of the code values were within 0.02 of 0 or 1 without it).
+    code_penalty: float = 0.01
     #: Each SCFF step trains on a random window of at most this many pixels square of the keyframe
     #: (the whole frame when smaller): the per-pixel layers cost a window, not a 1200 x 680 frame.
     scff_crop_px: int = 128

@@ -25,6 +25,13 @@ class CodeEncoder(nn.Module):
         """[P, 32] -> [P, code_dim] in (0, 1)."""
         return torch.sigmoid(self.net(fused))
 
+    def logits_and_codes(self, fused: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(pre-sigmoid values, codes), both [P, code_dim]: training penalises the former's size, which
+        keeps codes off the sigmoid's flat ends (at 0 and 1 a 3-d code has only 8 corners for all the
+        classes, and classes that share a corner are lost)."""
+        z = self.net(fused)
+        return z, torch.sigmoid(z)
+
 
 class CodeDecoder(nn.Module):
     """MLP code_dim -> hidden -> num_classes (logits; class 0, unlabeled, is never a prediction)."""

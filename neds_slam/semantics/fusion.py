@@ -94,8 +94,16 @@ class SemanticNetworks(torch.nn.Module):
               crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
         """Per-pixel codes [P, D] of the frame (or of the `crop` window, row-major): the encoder's output,
         or the 32 fused channels without one."""
+        return self.codes_and_penalty(semantic, spatial, size, crop)[0]
+
+    def codes_and_penalty(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
+                          crop: tuple[int, int, int, int] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """`codes`, and the mean square of the encoder's pre-sigmoid values (0 without an encoder)."""
         fused = self.scff(semantic, spatial, size, crop).reshape(FUSED_CHANNELS, -1).T
-        return self.encoder(fused) if self.encoder is not None else fused
+        if self.encoder is None:
+            return fused, fused.new_zeros(())
+        z, codes = self.encoder.logits_and_codes(fused)
+        return codes, z.square().mean()
 
 
 class SemanticSystem:
@@ -193,9 +201,11 @@ class SemanticSystem:
             size = tuple(labels.shape)
             crop = self._draw_crop(size)
             top, left, rows, cols = crop
-            logits = self.networks.decoder(self.networks.codes(semantic, spatial, size, crop))
+            codes, penalty = self.networks.codes_and_penalty(semantic, spatial, size, crop)
             target = labels[top:top + rows, left:left + cols].reshape(-1).long()
-            loss = labelled_cross_entropy(logits, target, balanced=self.config.balanced_classes)
+            loss = labelled_cross_entropy(self.networks.decoder(codes), target, balanced=self.config.balanced_classes,
+                                          label_smoothing=self.config.label_smoothing)
+            loss = loss + self.config.code_penalty * penalty
             self.scff_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.scff_optimizer.step()
@@ -214,7 +224,8 @@ class SemanticSystem:
         if self.networks is None:
             return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
         logits = self.networks.decoder(rendered.reshape(-1, rendered.shape[-1]))
-        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1), balanced=self.config.balanced_classes)
+        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1), balanced=self.config.balanced_classes,
+                                                                label_smoothing=self.config.label_smoothing)
 
     def after_mapping_step(self) -> None:
         """The decoder's Adam step on what the mapping term gave it (nothing for label colours)."""

@@ -9,7 +9,8 @@ import torch.nn.functional as F
 from neds_slam.evaluation.semantic import UNLABELED
 
 
-def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanced: bool = False) -> torch.Tensor:
+def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanced: bool = False,
+                           label_smoothing: float = 0.0) -> torch.Tensor:
     """Mean cross-entropy over the pixels whose label is not UNLABELED (0 when there are none).
 
     Written without boolean indexing or host reads (a weight per pixel, zero where unlabeled), so on a
@@ -20,6 +21,8 @@ def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanc
         labels: [P] int64 class ids.
         balanced: weigh each class by 1 / sqrt(its pixel count) among these pixels (normalised to a mean
             weight of 1 per pixel), so a vase of 200 pixels is not drowned by 20,000 of wall.
+        label_smoothing: torch's label smoothing: the target puts this much mass evenly on all classes,
+            so the loss is minimal at finite logits (codes need not run into a corner of [0, 1]^3).
     """
     labelled = (labels != UNLABELED).to(logits.dtype)
     if balanced:
@@ -28,7 +31,7 @@ def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanc
         weights = labelled * counts.clamp_min(1.0).rsqrt()[labels]
     else:
         weights = labelled
-    per_pixel = F.cross_entropy(logits, labels, reduction="none")
+    per_pixel = F.cross_entropy(logits, labels, reduction="none", label_smoothing=label_smoothing)
     return (per_pixel * weights).sum() / weights.sum().clamp_min(1e-12)
 
 

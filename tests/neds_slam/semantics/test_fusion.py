@@ -17,14 +17,17 @@ SIM = SemanticsConfig(enabled=True, features=FeatureSource.SIM, spatial=SpatialS
 
 def _inputs(system, dataset, index, keyframe):
     frame = dataset[index]
-    return system.frame_inputs(frame, torch.from_numpy(frame.color), torch.from_numpy(frame.depth), keyframe=keyframe)
+    color, depth = torch.from_numpy(frame.color).to(system.device), torch.from_numpy(frame.depth).to(system.device)
+    return system.frame_inputs(frame, color, depth, keyframe=keyframe)
 
 
 @pytest.mark.parametrize("encoder, dim", [(True, 3), (False, 32)])
-def test_frame_inputs_shapes_and_ranges(tiny_dataset, encoder, dim):
-    """Labels [H, W] and codes [H, W, D]: 3-d encoder codes in [0, 1], or the 32 fused channels."""
-    system = SemanticSystem(replace(SIM, encoder=encoder), tiny_dataset, torch.device("cpu"))
+def test_frame_inputs_shapes_and_ranges(tiny_dataset, encoder, dim, device):
+    """Labels [H, W] and codes [H, W, D] on the run's device: 3-d encoder codes in [0, 1], or the 32 fused
+    channels."""
+    system = SemanticSystem(replace(SIM, encoder=encoder), tiny_dataset, device)
     out = _inputs(system, tiny_dataset, 0, keyframe=True)
+    assert out.labels.device.type == out.codes.device.type == device.type
     assert out.labels.shape == (36, 48) and out.labels.dtype == torch.int64
     assert out.codes.shape == (36, 48, dim) and system.gaussian_dim == dim
     if encoder:
@@ -65,10 +68,9 @@ def test_non_keyframes_do_not_train(tiny_dataset):
     assert all(torch.equal(before[k], after[k]) for k in before)
 
 
-def test_label_colors_need_no_networks(tiny_dataset):
+def test_label_colors_need_no_networks(tiny_dataset, device):
     """Base_S stores the head's palette colour per pixel and decodes by the nearest palette colour."""
-    system = SemanticSystem(replace(SIM, representation=SemanticRepresentation.LABEL_COLORS), tiny_dataset,
-                            torch.device("cpu"))
+    system = SemanticSystem(replace(SIM, representation=SemanticRepresentation.LABEL_COLORS), tiny_dataset, device)
     out = _inputs(system, tiny_dataset, 0, keyframe=True)
     assert system.networks is None and out.codes.shape == (36, 48, 3)
     labelled = out.labels > 0
@@ -136,15 +138,15 @@ def test_state_dict_round_trip_continues_identically(tiny_dataset):
     assert torch.equal(_inputs(a, tiny_dataset, 2, keyframe=True).codes, _inputs(b, tiny_dataset, 2, keyframe=True).codes)
 
 
-def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path):
+def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
     """semantics.pt alone decodes codes exactly as the run's system does, with the class names."""
     from neds_slam import run_folder
 
-    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    system = SemanticSystem(SIM, tiny_dataset, device)
     codes = _inputs(system, tiny_dataset, 0, keyframe=True).codes
     run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
-    saved = SavedSemantics.load(tmp_path / "semantics.pt")
+    saved = SavedSemantics.load(tmp_path / "semantics.pt", device)
     assert torch.equal(saved.decode(codes), system.decode(codes))
     assert saved.class_names[5] == "table" and saved.num_classes == 16
     with pytest.raises(ValueError, match="expected 3 channels"):
-        saved.decode(torch.zeros(4, 2))
+        saved.decode(torch.zeros(4, 2, device=device))

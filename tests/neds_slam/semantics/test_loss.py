@@ -22,7 +22,7 @@ def test_all_unlabeled_is_zero_with_a_graph():
     logits = torch.randn(3, 4, requires_grad=True)
     loss = labelled_cross_entropy(logits, torch.zeros(3, dtype=torch.int64))
     loss.backward()
-    assert float(loss) == 0.0 and torch.equal(logits.grad, torch.zeros(3, 4))
+    assert float(loss.detach()) == 0.0 and torch.equal(logits.grad, torch.zeros(3, 4))
 
 
 def test_balanced_weights_by_inverse_sqrt_count():
