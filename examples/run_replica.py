@@ -1,7 +1,8 @@
 """Run neds_slam end to end.
 
 With no arguments: make (once, cached under data/synthetic_240x180/) the built-in synthetic room and run
-the whole pipeline on it with the `synthetic` preset, on the CPU or the GPU:
+the whole pipeline on it with the `synthetic` preset, semantics included (the room's GT labels and
+simulated DINOv2-like features; docs/semantics.md), on the CPU or the GPU:
 
     python examples/run_replica.py
 

@@ -1,4 +1,5 @@
-"""`neds-slam synth OUT_DIR`: write the built-in synthetic room (Replica layout plus labels)."""
+"""`neds-slam synth OUT_DIR`: write the built-in synthetic room (Replica layout plus labels, instance maps
+and the simulated semantic features' parameters)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import time
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `synth` sub-command."""
     parser = subparsers.add_parser("synth", help="render the built-in synthetic room to a dataset folder")
-    parser.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (Replica layout + semantic/, camera.yaml)")
+    parser.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (Replica layout + semantic/, instance/, camera.yaml)")
     parser.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
     parser.add_argument("--width", type=int, default=320, help="image width in pixels (default 320)")
     parser.add_argument("--height", type=int, default=240, help="image height in pixels (default 240)")
