@@ -106,3 +106,23 @@ def test_bad_shapes_name_the_argument():
     gmap = GaussianMap()
     with pytest.raises(ValueError, match="colors"):
         gmap.append(torch.zeros(2, 3), torch.ones(2), torch.ones(2) * 0.5, torch.zeros(2, 4))
+
+
+def test_feature_range_keeps_codes_in_unit_interval(tmp_path, device):
+    """A map made with feature_range (0, 1) (semantic codes) never steps a feature outside it, and keeps
+    the range through save and load; without a range features move freely."""
+    n = 32
+    bounded = GaussianMap(3, device=device, feature_range=(0.0, 1.0))
+    free = GaussianMap(3, device=device)
+    codes = torch.rand(n, 3, device=device)
+    for gmap in (bounded, free):
+        gmap.append(torch.randn(n, 3, device=device), torch.full((n,), 0.1, device=device),
+                    torch.full((n,), 0.5, device=device), torch.rand(n, 3, device=device), codes)
+        for _ in range(20):  # a large, one-signed step pushes every code past the ends
+            gmap.adam_step({"features": torch.sign(torch.randn(n, 3, device=device))}, {"features": 0.2})
+    assert float(bounded.features.min()) >= 0.0 and float(bounded.features.max()) <= 1.0
+    assert float(free.features.min()) < 0.0 or float(free.features.max()) > 1.0
+    bounded.save(tmp_path / "m.pt")
+    assert GaussianMap.load(tmp_path / "m.pt").feature_range == (0.0, 1.0)
+    with pytest.raises(ValueError, match="feature_range"):
+        GaussianMap(3, feature_range=(1.0, 0.0))

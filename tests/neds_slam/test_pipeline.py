@@ -14,7 +14,7 @@ from neds_slam.gaussian_map import GaussianMap
 
 FRAMES = 8
 RUN_FILES = ("config.yaml", "intrinsics.json", "trajectory_est.txt", "trajectory_gt.txt", "map.pt", "metrics.json",
-             "trajectory.png", "ate_per_frame.png", "renders.png", "timings.csv")
+             "trajectory.png", "ate_per_frame.png", "renders.png", "timings.csv", "semantics.pt")
 TINY = {"tracking": {"iterations": 12}, "mapping": {"iterations": 8}, "run": {"progress": False, "eval_stride": 2,
         "checkpoint_every_keyframes": 1, "grid_frames": 2}, "keyframes": {"every": 2}}
 
@@ -56,6 +56,17 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
     assert len(timings) == FRAMES + 1 and timings[1].startswith("0,0,,")  # frame 0 is mapped, not tracked
     assert metrics["ate_rmse_cm"] < 3.0
     assert metrics["psnr"] > 20.0
+    # The synthetic preset maps semantics (GT labels, simulated features): the decoded map is scored.
+    assert saved["semantic_source"]["simulated"] == ["features"] and saved["miou_head"] == 1.0
+    assert saved["miou"] > 0.5 and saved["scff_ms_per_keyframe"] > 0
+
+
+def test_semantics_off_writes_no_semantic_outputs(scene, tmp_path):
+    """With semantics disabled the map has no codes, and there is neither semantics.pt nor an mIoU."""
+    config = load_config("synthetic", overrides={**TINY, "semantics": {"enabled": False}})
+    metrics = pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
+    assert not (tmp_path / "run" / "semantics.pt").exists() and "miou" not in metrics
+    assert GaussianMap.load(tmp_path / "run" / "map.pt").feature_dim == 0
 
 
 class _Killed(Exception):
