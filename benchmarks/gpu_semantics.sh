@@ -15,7 +15,12 @@ nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv,n
 has() { [[ ",$STAGES," == *",$1,"* ]]; }
 stage() { echo "=== $1 $(date +%T)"; }
 if [ -d .dev/wheels ] && ! python -c "import transformers" 2>/dev/null; then
-  pip install -q --no-index --find-links .dev/wheels transformers > "$OUT/pip.txt" 2>&1 || tail -3 "$OUT/pip.txt"
+  # Only the distributions this machine lacks, without dependency resolution (the carried set is cut to
+  # what importing the models needs, to fit beside warp's second part in one call).
+  for wheel in .dev/wheels/*.whl; do
+    dist=$(basename "$wheel" | cut -d- -f1)
+    pip show -q "$dist" > /dev/null 2>&1 || pip install -q --no-deps --no-index "$wheel" >> "$OUT/pip.txt" 2>&1
+  done
 fi
 python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__version__)" | tee -a "$OUT/gpu.txt"
 python -c "import transformers; print('transformers', transformers.__version__)" 2>/dev/null | tee -a "$OUT/gpu.txt"

@@ -192,6 +192,7 @@ class SemanticSystem:
     def _train_scff(self) -> None:
         """`scff_iterations` Adam steps on the newest keyframe (even steps) and replayed ones (odd steps)."""
         assert self.networks is not None
+        self.networks.requires_grad_(True)
         self.networks.train()
         for iteration in range(self.config.scff_iterations):
             pick = len(self.replay) - 1
@@ -204,7 +205,7 @@ class SemanticSystem:
             codes, penalty = self.networks.codes_and_penalty(semantic, spatial, size, crop)
             target = labels[top:top + rows, left:left + cols].reshape(-1).long()
             loss = labelled_cross_entropy(self.networks.decoder(codes), target, balanced=self.config.balanced_classes,
-                                          label_smoothing=self.config.label_smoothing)
+                                          label_smoothing=self.config.label_smoothing, present_classes_only=True)
             loss = loss + self.config.code_penalty * penalty
             self.scff_optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -223,13 +224,17 @@ class SemanticSystem:
         """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W]."""
         if self.networks is None:
             return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
+        learns = self.config.decoder_lr > 0
+        for p in self.networks.decoder.parameters():  # a frozen decoder costs no weight gradients
+            p.requires_grad_(learns)
         logits = self.networks.decoder(rendered.reshape(-1, rendered.shape[-1]))
         return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1), balanced=self.config.balanced_classes,
                                                                 label_smoothing=self.config.label_smoothing)
 
     def after_mapping_step(self) -> None:
-        """The decoder's Adam step on what the mapping term gave it (nothing for label colours)."""
-        if self.networks is not None:
+        """The decoder's Adam step on what the mapping term gave it (nothing for label colours or a decoder
+        frozen in mapping, `decoder_lr` 0)."""
+        if self.networks is not None and self.config.decoder_lr > 0:
             self.decoder_optimizer.step()
             self.decoder_optimizer.zero_grad(set_to_none=True)
 

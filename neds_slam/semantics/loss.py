@@ -10,7 +10,7 @@ from neds_slam.evaluation.semantic import UNLABELED
 
 
 def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanced: bool = False,
-                           label_smoothing: float = 0.0) -> torch.Tensor:
+                           label_smoothing: float = 0.0, present_classes_only: bool = False) -> torch.Tensor:
     """Mean cross-entropy over the pixels whose label is not UNLABELED (0 when there are none).
 
     Written without boolean indexing or host reads (a weight per pixel, zero where unlabeled), so on a
@@ -21,17 +21,26 @@ def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanc
         labels: [P] int64 class ids.
         balanced: weigh each class by 1 / sqrt(its pixel count) among these pixels (normalised to a mean
             weight of 1 per pixel), so a vase of 200 pixels is not drowned by 20,000 of wall.
-        label_smoothing: torch's label smoothing: the target puts this much mass evenly on all classes,
-            so the loss is minimal at finite logits (codes need not run into a corner of [0, 1]^3).
+        label_smoothing: the target puts this much mass evenly on the classes (those present, with
+            `present_classes_only`), so the loss is minimal at finite logits (codes need not run into a
+            corner of [0, 1]^3).
+        present_classes_only: the softmax runs over the classes these pixels hold, so classes absent from
+            this batch get no gradient: a decoder trained keyframe by keyframe does not forget a class
+            that the latest keyframes do not show (it did: the room's ceiling, seen only early, had no
+            region of the code cube left at the end of a run).
     """
     labelled = (labels != UNLABELED).to(logits.dtype)
-    if balanced:
-        counts = torch.zeros(logits.shape[1], dtype=logits.dtype, device=logits.device)
-        counts.scatter_add_(0, labels, labelled)
-        weights = labelled * counts.clamp_min(1.0).rsqrt()[labels]
+    counts = torch.zeros(logits.shape[1], dtype=logits.dtype, device=logits.device)
+    counts.scatter_add_(0, labels, labelled)
+    weights = labelled * counts.clamp_min(1.0).rsqrt()[labels] if balanced else labelled
+    if present_classes_only:
+        present = counts > 0
+        log_p = F.log_softmax(logits.masked_fill(~present, -1e4), dim=1)
+        nll = -log_p.gather(1, labels[:, None])[:, 0]
+        uniform = -(log_p * present).sum(dim=1) / present.sum().clamp_min(1)
+        per_pixel = (1.0 - label_smoothing) * nll + label_smoothing * uniform
     else:
-        weights = labelled
-    per_pixel = F.cross_entropy(logits, labels, reduction="none", label_smoothing=label_smoothing)
+        per_pixel = F.cross_entropy(logits, labels, reduction="none", label_smoothing=label_smoothing)
     return (per_pixel * weights).sum() / weights.sum().clamp_min(1e-12)
 
 

@@ -112,15 +112,23 @@ def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, d
     assert float(unlabeled.grad.abs().max()) == 0.0
 
 
-def test_decoder_learns_in_mapping_steps(tiny_dataset):
-    """after_mapping_step applies the decoder's gradient (its weights change) and clears it."""
-    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+def test_decoder_in_mapping_steps_learns_only_when_asked(tiny_dataset):
+    """With decoder_lr > 0 after_mapping_step applies the decoder's gradient and clears it; by default
+    (0) the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
+    labels = torch.randint(1, 16, (6, 8))
+    system = SemanticSystem(replace(SIM, decoder_lr=0.01), tiny_dataset, torch.device("cpu"))
     weight = system.networks.decoder.net[0].weight.detach().clone()
-    rendered = torch.rand(6, 8, 3)
-    system.mapping_term(rendered, torch.randint(1, 16, (6, 8))).backward()
+    system.mapping_term(torch.rand(6, 8, 3), labels).backward()
     system.after_mapping_step()
     assert not torch.equal(weight, system.networks.decoder.net[0].weight)
     assert system.networks.decoder.net[0].weight.grad is None
+    frozen = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    weight = frozen.networks.decoder.net[0].weight.detach().clone()
+    rendered = torch.rand(6, 8, 3, requires_grad=True)
+    frozen.mapping_term(rendered, labels).backward()
+    frozen.after_mapping_step()
+    assert torch.equal(weight, frozen.networks.decoder.net[0].weight)
+    assert frozen.networks.decoder.net[0].weight.grad is None and float(rendered.grad.abs().sum()) > 0
 
 
 def test_state_dict_round_trip_continues_identically(tiny_dataset):

@@ -44,3 +44,19 @@ def test_label_color_l1_ignores_unlabeled():
     labels = torch.tensor([[0, 1], [0, 0]])
     target[0, 0] = 100.0  # an unlabeled pixel's target must not count
     assert float(label_color_l1(rendered, target, labels)) == 1.0
+
+
+def test_present_classes_only_spares_absent_classes():
+    """With present_classes_only, logits of classes no pixel holds get no gradient; without, they do;
+    and with one class present the loss reduces to the smoothed NLL over that class alone (0)."""
+    logits = torch.randn(4, 5, requires_grad=True)
+    labels = torch.tensor([1, 1, 3, 0])
+    labelled_cross_entropy(logits, labels, present_classes_only=True, label_smoothing=0.1).backward()
+    assert torch.equal(logits.grad[:, [0, 2, 4]], torch.zeros(4, 3))
+    assert float(logits.grad[:3, [1, 3]].abs().sum()) > 0
+    full = logits.detach().clone().requires_grad_(True)
+    labelled_cross_entropy(full, labels).backward()
+    assert float(full.grad[:, [0, 2, 4]].abs().sum()) > 0
+    single = labelled_cross_entropy(torch.randn(3, 5), torch.tensor([2, 2, 2]), present_classes_only=True,
+                                    label_smoothing=0.1)
+    assert abs(float(single)) < 1e-6
