@@ -262,10 +262,10 @@ class SemanticsConfig:
     #: Each SCFF step trains on a random window of at most this many pixels square of the keyframe
     #: (the whole frame when smaller): the per-pixel layers cost a window, not a 1200 x 680 frame.
     scff_crop_px: int = 128
-    #: Adam learning rate of the decoder during mapping; 0 (default) freezes it there, so it learns only in
-    #: the SCFF steps, whose softmax spares absent classes (a decoder trained by every mapping iteration
-    #: forgot the room's lamp: docs/semantics.md).
-    decoder_lr: float = 0.0
+    #: Adam learning rate of the decoder during mapping (0 freezes it there); its softmax there, as in the
+    #: SCFF steps, spares the classes a view lacks (without that the decoder forgot the room's lamp, and
+    #: without the mapping steps it never learnt the ceiling, seen at the top of a few frames).
+    decoder_lr: float = 0.001
     #: Earlier keyframes whose 2D features are kept and replayed in the SCFF steps (so the networks do not
     #: forget what they learnt on them); 0 trains on the current keyframe only.
     replay_keyframes: int = 8

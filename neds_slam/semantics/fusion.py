@@ -221,15 +221,24 @@ class SemanticSystem:
 
     # -------------------------------------------------------------------------------------- mapping
     def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W]."""
+        """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W].
+
+        With codes, the value is the cross-entropy with the full softmax, and so is the codes' gradient
+        (through a detached copy of the decoder: a code is pushed out of every wrong class's region); the
+        decoder's gradient (when it learns in mapping, `decoder_lr` > 0) comes from a softmax over the
+        classes the view holds, on detached codes, added with zero value, so that it does not forget the
+        classes this view lacks."""
         if self.networks is None:
             return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
-        learns = self.config.decoder_lr > 0
-        for p in self.networks.decoder.parameters():  # a frozen decoder costs no weight gradients
-            p.requires_grad_(learns)
-        logits = self.networks.decoder(rendered.reshape(-1, rendered.shape[-1]))
-        return self.config.loss_weight * labelled_cross_entropy(logits, labels.reshape(-1), balanced=self.config.balanced_classes,
-                                                                label_smoothing=self.config.label_smoothing)
+        decoder = self.networks.decoder
+        flat, target = rendered.reshape(-1, rendered.shape[-1]), labels.reshape(-1)
+        options = {"balanced": self.config.balanced_classes, "label_smoothing": self.config.label_smoothing}
+        frozen = {name: p.detach() for name, p in decoder.named_parameters()}
+        codes_term = labelled_cross_entropy(torch.func.functional_call(decoder, frozen, (flat,)), target, **options)
+        if self.config.decoder_lr <= 0:
+            return self.config.loss_weight * codes_term
+        decoder_term = labelled_cross_entropy(decoder(flat.detach()), target, present_classes_only=True, **options)
+        return self.config.loss_weight * (codes_term + decoder_term - decoder_term.detach())
 
     def after_mapping_step(self) -> None:
         """The decoder's Adam step on what the mapping term gave it (nothing for label colours or a decoder

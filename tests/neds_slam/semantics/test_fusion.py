@@ -113,8 +113,8 @@ def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, d
 
 
 def test_decoder_in_mapping_steps_learns_only_when_asked(tiny_dataset):
-    """With decoder_lr > 0 after_mapping_step applies the decoder's gradient and clears it; by default
-    (0) the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
+    """With decoder_lr > 0 (the default) after_mapping_step applies the decoder's gradient and clears it;
+    at 0 the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
     labels = torch.randint(1, 16, (6, 8))
     system = SemanticSystem(replace(SIM, decoder_lr=0.01), tiny_dataset, torch.device("cpu"))
     weight = system.networks.decoder.net[0].weight.detach().clone()
@@ -122,7 +122,7 @@ def test_decoder_in_mapping_steps_learns_only_when_asked(tiny_dataset):
     system.after_mapping_step()
     assert not torch.equal(weight, system.networks.decoder.net[0].weight)
     assert system.networks.decoder.net[0].weight.grad is None
-    frozen = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    frozen = SemanticSystem(replace(SIM, decoder_lr=0.0), tiny_dataset, torch.device("cpu"))
     weight = frozen.networks.decoder.net[0].weight.detach().clone()
     rendered = torch.rand(6, 8, 3, requires_grad=True)
     frozen.mapping_term(rendered, labels).backward()
@@ -158,3 +158,22 @@ def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
     assert saved.class_names[5] == "table" and saved.num_classes == 16
     with pytest.raises(ValueError, match="expected 3 channels"):
         saved.decode(torch.zeros(4, 2, device=device))
+
+
+def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):
+    """The decoder's last-layer bias gets gradient only for the classes the view holds; the term's value
+    is the full-softmax cross-entropy."""
+    from neds_slam.semantics.loss import labelled_cross_entropy
+
+    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    rendered = torch.rand(6, 8, 3)
+    labels = torch.where(torch.rand(6, 8) < 0.5, 1, 2)
+    term = system.mapping_term(rendered, labels)
+    term.backward()
+    grad = system.networks.decoder.net[-1].bias.grad
+    absent = [c for c in range(16) if c not in (1, 2)]
+    assert torch.equal(grad[absent], torch.zeros(len(absent))) and float(grad[[1, 2]].abs().sum()) > 0
+    with torch.no_grad():
+        full = labelled_cross_entropy(system.networks.decoder(rendered.reshape(-1, 3)), labels.reshape(-1),
+                                      balanced=True, label_smoothing=SIM.label_smoothing)
+    torch.testing.assert_close(term.detach(), SIM.loss_weight * full)
