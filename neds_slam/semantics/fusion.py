@@ -139,9 +139,10 @@ class SemanticSystem:
                 torch.manual_seed(seed)
                 self.networks = SemanticNetworks(config, None if self.features is None else self.features.channels,
                                                  self.spatial is not None, self.num_classes).to(self.device)
-            # The convolutions need a small step (at 0.002 their ReLUs died in half the trials on the
-            # synthetic room) and the MLPs a large one (at the convolutions' rate the 3-d bottleneck had
-            # not separated rare classes after 600 steps): docs/semantics.md.
+            # The convolutions need a small step (at 0.002 two of three trials on the synthetic room
+            # collapsed to a few classes, 2D mIoU 0.03-0.09) and the MLPs a large one (at the
+            # convolutions' rate the 3-d bottleneck had not separated rare classes after 600 steps):
+            # docs/benchmarks.md, "How the defaults were chosen".
             convs = [p for n, p in self.networks.named_parameters() if n.startswith("scff.")]
             mlps = [p for n, p in self.networks.named_parameters() if not n.startswith("scff.")]
             self.scff_optimizer = torch.optim.Adam([{"params": convs, "lr": config.scff_lr},
@@ -192,7 +193,6 @@ class SemanticSystem:
     def _train_scff(self) -> None:
         """`scff_iterations` Adam steps on the newest keyframe (even steps) and replayed ones (odd steps)."""
         assert self.networks is not None
-        self.networks.requires_grad_(True)
         self.networks.train()
         for iteration in range(self.config.scff_iterations):
             pick = len(self.replay) - 1
