@@ -130,7 +130,7 @@ class KeyframeStore:
 
     def add(self, view: View) -> None:
         """Store a keyframe: its images in pinned host memory, or as they are with `keep_on_device`."""
-        self.keyframes.append(view if self.config.keep_on_device else view.images_to_host())
+        self.keyframes.append(replace(view, codes=None) if self.config.keep_on_device else view.images_to_host())
 
     def select_window(self, current: View, K: torch.Tensor) -> list[View]:
         """The mapping window: the current frame, the latest keyframe and the best-overlapping others.

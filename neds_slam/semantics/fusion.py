@@ -127,7 +127,8 @@ class SemanticSystem:
         self.timers = SemanticTimers()
         self._palette = torch.from_numpy(palette(self.num_classes)).to(self.device)
         self.networks: SemanticNetworks | None = None
-        self.replay: deque = deque(maxlen=max(config.replay_keyframes, 1))
+        # The newest keyframe plus `replay_keyframes` earlier ones.
+        self.replay: deque = deque(maxlen=config.replay_keyframes + 1)
         self._generator = torch.Generator().manual_seed(seed + 31)
         self.features = self.spatial = None
         if config.representation is SemanticRepresentation.CODES:
@@ -210,6 +211,8 @@ class SemanticSystem:
             self.scff_optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.scff_optimizer.step()
+        # The last step's gradients must not leak into the decoder's next mapping step.
+        self.scff_optimizer.zero_grad(set_to_none=True)
         self.networks.eval()
 
     def _draw_crop(self, size: tuple[int, int]) -> tuple[int, int, int, int]:

@@ -41,7 +41,9 @@ class LabelHead(Protocol):
 
 def check_label_range(labels: np.ndarray, num_classes: int, source: Path | str) -> np.ndarray:
     """`labels` if every id is in [0, num_classes), else a DatasetError naming `source`."""
-    if labels.size and (labels.min() < 0 or labels.max() >= num_classes):
+    if labels.size and labels.min() < 0:
+        raise DatasetError(Path(source), f"class id {int(labels.min())} is negative")
+    if labels.size and labels.max() >= num_classes:
         raise DatasetError(Path(source), f"class id {int(labels.max())} is not below the class count {num_classes} "
                                          "(set semantics.num_classes or fix classes.json)")
     return labels
@@ -165,7 +167,9 @@ class NoisyHead:
             return labels
         angle = rng.uniform(0, 2 * np.pi)
         dy, dx = int(round(reach * np.sin(angle))), int(round(reach * np.cos(angle)))
-        shifted = np.roll(labels, (dy, dx), axis=(0, 1))
+        # Shifted with edge replication (np.roll would wrap the far border's labels in).
+        padded = np.pad(labels, ((abs(dy), abs(dy)), (abs(dx), abs(dx))), mode="edge")
+        shifted = padded[abs(dy) - dy: abs(dy) - dy + height, abs(dx) - dx: abs(dx) - dx + width]
         edges = np.zeros(labels.shape, np.uint8)
         edges[:, 1:] |= (labels[:, 1:] != labels[:, :-1]).astype(np.uint8)
         edges[1:, :] |= (labels[1:, :] != labels[:-1, :]).astype(np.uint8)

@@ -47,7 +47,5 @@ def labelled_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *, balanc
 def label_color_l1(rendered: torch.Tensor, target: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     """Mean L1 between rendered label colours [H, W, 3] and the head's label colours [H, W, 3] over
     labelled pixels (SGS-SLAM's semantic term; the Base_S row)."""
-    keep = labels != UNLABELED
-    if not bool(keep.any()):
-        return rendered.sum() * 0.0
-    return (rendered[keep] - target[keep]).abs().mean()
+    weights = (labels != UNLABELED).to(rendered.dtype)[..., None]  # no mask indexing: no host read on a GPU
+    return ((rendered - target).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)

@@ -2,9 +2,8 @@
 
 A model reference is either a directory written by `save_pretrained` (or copied from a machine that has
 the weights), or a Hugging Face model id already in the local cache ($HF_HOME, default
-~/.cache/huggingface). Both go through transformers' `from_pretrained(..., local_files_only=True)`, with
-the hub's offline switch on for the call, so a missing model is an error that says what to put where, never
-a download. docs/semantics.md says where to get the weights.
+~/.cache/huggingface). Both go through transformers' `from_pretrained(..., local_files_only=True)`, so a
+missing model is an error that says what to put where, never a download. docs/semantics.md says where to get the weights.
 """
 
 from __future__ import annotations
@@ -27,7 +26,8 @@ MODEL_KINDS = {
 
 @contextlib.contextmanager
 def _hub_offline():
-    """HF_HUB_OFFLINE=1 for the duration (belt and braces beside local_files_only)."""
+    """HF_HUB_OFFLINE=1 for the duration. huggingface_hub reads it when first imported, so this guards
+    only a first import inside the call; `local_files_only` is what keeps every call offline."""
     previous = os.environ.get("HF_HUB_OFFLINE")
     os.environ["HF_HUB_OFFLINE"] = "1"
     try:
