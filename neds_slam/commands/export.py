@@ -104,7 +104,7 @@ def with_semantic_classes(splats: GaussianSplats, run_dir: Path | None) -> Gauss
     """The splats with each Gaussian's class (its code decoded by the run's decoder) as `labels`, when the
     run has semantics.pt and the map carries its codes; the splats as they are otherwise."""
     saved = load_semantics(run_dir, str(splats.device))
-    if saved is None or splats.labels is not None or splats.features is None:
+    if saved is None or splats.features is None:  # the decoder's classes win over labels kept per Gaussian
         return splats
     if splats.features.shape[1] != saved.gaussian_dim:
         raise ExportError(f"{Path(run_dir) / SEMANTICS_FILE}: decodes {saved.gaussian_dim}-d codes, the map has "

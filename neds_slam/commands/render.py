@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
         if args.semantic or args.semantic_video:
             semantics = load_semantics(args.run_dir, args.device)
             if semantics is None:
-                raise ExportError(f"--semantic: {args.run_dir}/semantics.pt not found (run with semantics.enabled: true)")
+                where = f"{args.run_dir}/semantics.pt" if args.run_dir else "no RUN_DIR, so no semantics.pt"
+                raise ExportError(f"--semantic: {where} not found (run with semantics.enabled: true)")
         written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps,
                                   semantics=semantics, semantic_video=args.semantic_video)
     except (ExportError, FileNotFoundError) as error:
@@ -229,9 +230,13 @@ def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intri
         The number of views written.
     """
     out_dir = Path(out_dir)
-    decoding = semantics is not None and splats.labels is None and splats.features is not None
+    decoding = semantics is not None and splats.features is not None
     if semantics is not None and not decoding:
         raise ExportError("--semantic: the map has no semantic codes to decode")
+    if decoding and splats.labels is not None:  # render the codes themselves, not a one-hot of the labels
+        from dataclasses import replace
+
+        splats = replace(splats, labels=None)
     for sub in ("color", "depth") + (("semantic",) if splats.labels is not None or decoding else ()) + (
             ("features",) if splats.labels is None and splats.features is not None and not decoding else ()):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
