@@ -35,7 +35,8 @@ def test_table_from_parallel_runs_and_resume(tiny_room, tmp_path):
     for row, line in zip(SCFF_ROWS, rows):
         metrics = json.loads((tmp_path / row.slug / "metrics.json").read_text())
         assert line.startswith(f"| {row.name} | {100 * metrics['miou']:.1f} |")
-        assert metrics["semantic_source"]["simulated"] == ["head", "features"]
+        uses_features = metrics["semantic_source"]["representation"] == "codes"
+        assert metrics["semantic_source"]["simulated"] == (["head", "features"] if uses_features else ["head"])
     stamp = (tmp_path / SCFF_ROWS[0].slug / "metrics.json").stat().st_mtime_ns
     _, again = run_table("scff", tiny_room, tmp_path, base="ci", device="cpu", workers=1, extra=extra)
     assert again == text
