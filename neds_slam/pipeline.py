@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from neds_slam import checkpoint, report, run_folder
+from neds_slam.timing import synchronized_now
 from neds_slam.configs import SlamConfig, dump_yaml
 from neds_slam.densify import initialise_map
 from neds_slam.gaussian_map import GaussianMap
@@ -128,18 +129,18 @@ class Slam:
             pose = self.first_pose(frame)
             self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
             view = self.view_of(position, frame, pose)
-            start = _now(self.device)
+            start = synchronized_now(self.device)
             view = self.with_semantics(view, frame, keyframe=True)
-            timing["semantic_s"] = _now(self.device) - start
+            timing["semantic_s"] = synchronized_now(self.device) - start
             self.scene_radius_m = max(float(view.depth.max()) / 2.0, 1e-3)
             initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics,
                            view.codes)
         else:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
-            start = _now(self.device)
+            start = synchronized_now(self.device)
             result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
                                  self.config.tracking)
-            timing["tracking_s"] = _now(self.device) - start
+            timing["tracking_s"] = synchronized_now(self.device) - start
             timing["tracking_iterations"] = result.iterations
             pose, loss, diverged = result.camera_from_world, result.loss, result.reason
             if result.diverged:
@@ -150,18 +151,18 @@ class Slam:
             view = replace(view, camera_from_world=pose)
             due = mapped and (number % self.config.mapping.every == 0 or self.keyframes.is_keyframe(number))
             if due:
-                start = _now(self.device)
+                start = synchronized_now(self.device)
                 view = self.with_semantics(view, frame, keyframe=self.keyframes.is_keyframe(number))
-                timing["semantic_s"] = _now(self.device) - start
+                timing["semantic_s"] = synchronized_now(self.device) - start
         self.poses.append(pose.detach())
         self.timestamps.append(float(frame.timestamp))
         if mapped and number % self.config.mapping.every == 0:
-            start = _now(self.device)
+            start = synchronized_now(self.device)
             window = self.keyframes.select_window(view, self.K)
             first = self.config.mapping.first_frame_iterations
             stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
                                     iterations=first if number == 0 and first > 0 else None)
-            timing["mapping_s"] = _now(self.device) - start
+            timing["mapping_s"] = synchronized_now(self.device) - start
             timing["mapping_iterations"] = stats.iterations
         if mapped and self.keyframes.is_keyframe(number):
             self.keyframes.add(view)
@@ -176,9 +177,9 @@ class Slam:
 
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
-        start = _now(self.device)
+        start = synchronized_now(self.device)
         self.mapper.refine(self.gmap, self.keyframes.keyframes, self.K, self.scene_radius_m)
-        self.timers.refine_s += _now(self.device) - start
+        self.timers.refine_s += synchronized_now(self.device) - start
 
     # ------------------------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:
@@ -221,12 +222,6 @@ def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem 
     return GaussianMap(semantics.gaussian_dim, with_labels=config.map.with_labels, device=device,
                        feature_range=semantics.feature_range)
 
-
-def _now(device: torch.device) -> float:
-    """Wall-clock seconds after the device has finished its queued work (one sync per timed block)."""
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-    return time.perf_counter()
 
 
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",

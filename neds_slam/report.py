@@ -99,9 +99,11 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
         depth = torch.from_numpy(frame.depth).to(slam.device)
         out = render_final_map(slam, slam.poses[position], dataset.width, dataset.height)
         rendered = out.color.clamp(0.0, 1.0)
-        decoded = semantics.decode(out.features) if semantics is not None else None
+        decoded = head = None
+        if semantics is not None:  # the head once per frame: the noisy one is a simulation per call
+            decoded, head = semantics.decode(out.features), slam.semantics.head.labels(frame)
         if semantics is not None and position in positions:
-            semantics.add(frame, decoded)
+            semantics.add(frame, decoded, head)
         if position in positions:
             scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
             scores["ssim"].append(float(image_metrics.ssim(rendered, color)))
@@ -118,7 +120,7 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
             if semantics is not None:
                 count = slam.semantics.num_classes
                 rows = grid["semantic_rows"]
-                rows.setdefault("head labels", []).append(label_colors(slam.semantics.head.labels(frame), count))
+                rows.setdefault("head labels", []).append(label_colors(head, count))
                 rows.setdefault("decoded map", []).append(label_colors(decoded, count))
                 if frame.semantics is not None:
                     rows.setdefault("ground-truth labels", []).append(label_colors(frame.semantics, count))

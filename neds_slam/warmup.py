@@ -10,11 +10,11 @@ took (`warmup_seconds`), so the cost is disclosed rather than hidden.
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import torch
 
+from neds_slam.timing import synchronized_now
 from neds_slam.configs import SlamConfig
 from neds_slam.densify import initialise_map
 from neds_slam.gaussian_map import GaussianMap
@@ -40,7 +40,7 @@ def warm_up(config: SlamConfig, device: torch.device | str) -> float:
         device: where the run will live.
     """
     device = torch.device(device)
-    start = _now(device)
+    start = synchronized_now(device)
     color, depth, K = _synthetic_frame(device)
     identity = torch.eye(4, device=device)
     with_codes = config.semantics.enabled
@@ -57,7 +57,7 @@ def warm_up(config: SlamConfig, device: torch.device | str) -> float:
     nudged = identity.clone()
     nudged[0, 3] = 0.01
     track_frame(gmap.render_tensors(), color, depth, K, nudged, replace(config.tracking, iterations=WARMUP_ITERATIONS))
-    return _now(device) - start
+    return synchronized_now(device) - start
 
 
 class _ZeroSemanticTerm:
@@ -83,8 +83,3 @@ def _synthetic_frame(device: torch.device) -> tuple[torch.Tensor, torch.Tensor, 
     K = torch.tensor([[focal, 0.0, (width - 1) / 2], [0.0, focal, (height - 1) / 2], [0.0, 0.0, 1.0]], device=device)
     return color, depth, K
 
-
-def _now(device: torch.device) -> float:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-    return time.perf_counter()

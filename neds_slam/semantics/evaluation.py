@@ -35,13 +35,12 @@ class SemanticEvaluation:
         """int64 [H, W] classes of one rendered view's features [H, W, D]."""
         return self.system.decode(rendered_features).cpu().numpy()
 
-    def add(self, frame, decoded: np.ndarray) -> None:
-        """Count one evaluated frame: its decoded render against the frame's GT labels."""
+    def add(self, frame, decoded: np.ndarray, head: np.ndarray) -> None:
+        """Count one evaluated frame: its decoded render and the head's labels against its GT labels."""
         if not self.has_ground_truth or frame.semantics is None:
             return
         if not (frame.semantics != 0).any():
             return
-        head = self.system.head.labels(frame)
         self.fused.add(decoded, frame.semantics)
         self.head.add(head, frame.semantics)
         self.head_per_frame.append(miou(head, frame.semantics, num_classes=self.system.num_classes).miou)

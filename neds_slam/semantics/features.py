@@ -161,10 +161,9 @@ class SimulatedFeatures:
         for instance, class_id in instance_classes.items():
             self._embeddings[instance] = class_vectors[class_id] + SIM_INSTANCE_SPREAD * own[instance]
         self._view_matrices = (SIM_VIEW_CHANGE * rng.normal(size=(count, SIM_CHANNELS, 3))).astype(np.float32)
-        self._path_of = self.instances.path
 
     def features(self, frame: Frame, color: torch.Tensor) -> torch.Tensor:
-        path = self._path_of(frame.index)
+        path = self.instances.path(frame.index)
         instances = read_labels(path)
         if instances.shape != (frame.height, frame.width):
             instances = resize_nearest(instances, frame.width, frame.height)
@@ -213,8 +212,8 @@ class SensorSpatial:
         filled = inverse
         if bool((valid < 1).any()):
             weights, values = valid[None, None], inverse[None, None]
+            kernel = torch.ones(1, 1, 9, 9, device=depth.device)
             for _ in range(4):  # a few widening passes reach holes up to ~30 px across
-                kernel = torch.ones(1, 1, 9, 9, device=depth.device)
                 blurred_w = F.conv2d(weights, kernel, padding=4)
                 blurred_v = F.conv2d(values, kernel, padding=4)
                 fill = blurred_v / blurred_w.clamp_min(1e-6)

@@ -15,7 +15,6 @@ When things happen (docs/semantics.md has the whole schedule):
 from __future__ import annotations
 
 import json
-import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from neds_slam.semantics.features import make_feature_source, make_spatial_sourc
 from neds_slam.semantics.heads import make_head
 from neds_slam.semantics.loss import label_color_l1, labelled_cross_entropy
 from neds_slam.semantics.palette import nearest_label, palette
+from neds_slam.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
 SEMANTICS_FILE_VERSION = 1
@@ -171,7 +171,7 @@ class SemanticSystem:
     # -------------------------------------------------------------------------------------- per frame
     def frame_inputs(self, frame: Frame, color: torch.Tensor, depth: torch.Tensor, *, keyframe: bool) -> FrameSemantics:
         """The frame's head labels and per-pixel codes; on a keyframe, SCFF learns from it first."""
-        start = _now(self.device)
+        start = synchronized_now(self.device)
         labels = torch.from_numpy(self.head.labels(frame)).to(self.device)
         if self.networks is None:
             codes = self._palette[labels]
@@ -181,14 +181,14 @@ class SemanticSystem:
             spatial = None if self.spatial is None else self.spatial.spatial(frame, color, depth)
             if keyframe:
                 self.replay.append((semantic, spatial, labels.to(torch.int16)))
-                scff_start = _now(self.device)
+                scff_start = synchronized_now(self.device)
                 self._train_scff()
-                self.timers.scff_s += _now(self.device) - scff_start
+                self.timers.scff_s += synchronized_now(self.device) - scff_start
                 self.timers.keyframes += 1
             with torch.no_grad():
                 codes = self.networks.codes(semantic, spatial, size).reshape(*size, -1)
         self.timers.frames += 1
-        self.timers.frame_s += _now(self.device) - start
+        self.timers.frame_s += synchronized_now(self.device) - start
         return FrameSemantics(labels, codes.contiguous())
 
     def _train_scff(self) -> None:
@@ -320,12 +320,6 @@ class SavedSemantics:
         if self.decoder is None:
             return nearest_label(codes, self.num_classes)
         return self.decoder.to(codes.device).classes(codes)
-
-
-def _now(device: torch.device) -> float:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-    return time.perf_counter()
 
 
 __all__ = ["FrameSemantics", "SavedSemantics", "SemanticNetworks", "SemanticSystem", "read_class_names",
