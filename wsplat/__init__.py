@@ -16,6 +16,7 @@ _wp.init()
 from . import launcher  # noqa: E402  (fast kernel launches, for code that adds its own kernels)
 from .render import render  # noqa: E402
 from .types import RenderOutput  # noqa: E402
+from .visibility import VisibilityOutput, visibility  # noqa: E402
 
-__all__ = ["render", "RenderOutput", "launcher"]
+__all__ = ["render", "RenderOutput", "visibility", "VisibilityOutput", "launcher"]
 __version__ = "0.1.0"

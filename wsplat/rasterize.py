@@ -28,6 +28,7 @@ from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_
                                     gather_splat_records_kernel)
 from .kernels.constants import PIXELS_PER_TILE, TILE_SIZE
 from .kernels.projection import project_gaussians, project_gaussians_backward_kernel
+from .kernels.visibility import visibility_tiles_kernel
 
 CUDA_REDUCTION_BLOCK = 256
 """Threads per block of the projection backward on CUDA (CPU tile blocks are one thread wide)."""
@@ -315,8 +316,10 @@ def _absent_view(like: torch.Tensor, cols: int, dtype) -> wp.array:
 class Rasterization:
     """One render: runs the forward launches, records the backward on a wp.Tape, and runs it on demand."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, *, visibility_only: bool = False):
         self.scene = scene
+        #: Only the per-Gaussian visibility and radii (forward_visibility): no records, no images, no tape.
+        self.visibility_only = visibility_only
         self.device = scene.means.device
         self.tape = wp.Tape()
         self._channel_type = channel_vector(scene.num_channels)
@@ -385,6 +388,41 @@ class Rasterization:
         self.tape.record_func(self._backward_projection, [])
         self.tape.record_func(self._backward_composite, [])
         return images
+
+    def forward_visibility(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Projects, bins and sorts as forward() does, then only the visibility walk (kernels/visibility.py).
+
+        Returns:
+            (visibility [C*N] float32, each Gaussian's largest blend weight per camera; radii_px [C*N] int32).
+        """
+        s = self.scene
+        dev = self.device
+        cn = s.num_cameras * s.num_gaussians
+        self.views = self._scene_views()
+        self.means2d, self.conics, self.depths = _carve(_empty(dev, 6 * cn), [(cn, 2), (cn, 3), (cn,)])
+        self.gaussian_records = _empty(dev, cn, 8)
+        self.radii_px = _empty(dev, cn, dtype=torch.int32)
+        self.tile_counts = _empty(dev, cn, dtype=torch.int32)
+        range_rows = s.num_cameras * s.tiles_per_camera + 1
+        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
+        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
+        visibility = zeroed[2 * range_rows:].view(torch.float32)
+        if cn == 0:
+            return visibility, self.radii_px
+        self._project()
+        self._bin_and_sort()
+        if self.num_intersections > 0:
+            parts = [visibility] + [torch.zeros_like(visibility) for _ in range(self._tile_parts() - 1)]
+            self._simple_launch(
+                visibility_tiles_kernel,
+                [self._view(self.ranges), self._view(self.sorted_ids), self._view(self.means2d, dtype=wp.vec2),
+                 self._view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians, s.width, s.height,
+                 s.tiles_x, s.tiles_per_camera],
+                lambda part: [self._view(parts[part])],
+            )
+            for extra in parts[1:]:
+                torch.maximum(visibility, extra, out=visibility)
+        return visibility, self.radii_px
 
     def _allocate_images(self) -> Images:
         """The output images and per-pixel state, and the tile ranges (zeroed: a tile no Gaussian reaches
@@ -486,7 +524,7 @@ class Rasterization:
         _radix_sort_pairs(keys, values, total, self._wp_device, key_bits)
         self.sorted_ids = values[:total]
         self.sorted_keys = keys  # forward-only: forgotten at the end of the forward
-        if self._variant() in BATCHED_VARIANTS:
+        if not self.visibility_only and self._variant() in BATCHED_VARIANTS:
             self._gather_records(keys, total)  # finds the tile ranges too
         else:
             launcher.launch(find_tile_ranges, (total,), [self._view(keys), total], [self._view(self.ranges)],

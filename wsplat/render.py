@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from .torch_bridge import RenderFunction
@@ -39,6 +41,54 @@ def _full_background(background: torch.Tensor | None, num_channels: int, device:
     if background is None:
         return zeros
     return torch.cat([background, zeros[3:]])
+
+
+@dataclass(frozen=True)
+class CheckedGeometry:
+    """The checked geometric inputs shared by render and visibility: cameras batched to [C, ...]."""
+
+    means: torch.Tensor
+    opacities: torch.Tensor
+    radii: torch.Tensor | None
+    scales: torch.Tensor | None
+    quats: torch.Tensor | None
+    camera_from_world: torch.Tensor
+    K: torch.Tensor
+    K_given: torch.Tensor
+    batched: bool
+    device: torch.device
+
+
+def check_geometry(means, opacities, camera_from_world, K, width, height, radii, scales, quats, near, far) -> CheckedGeometry:
+    """Checks the Gaussians' geometry, the cameras and the image size (ValueError naming the argument)."""
+    means = check_tensor("means", means, (None, 3))
+    n = means.shape[0]
+    opacities = check_tensor("opacities", opacities, (n,))
+    camera_from_world, batched = check_batched("camera_from_world", camera_from_world, (4, 4))
+    K_given = K
+    K, k_batched = check_batched("K", K, (3, 3))
+    num_cameras = camera_from_world.shape[0]
+    if K.shape[0] != num_cameras:
+        if K.shape[0] == 1 and not k_batched:
+            K = K.expand(num_cameras, 3, 3)
+        else:
+            raise ValueError(f"K has {K.shape[0]} cameras but camera_from_world has {num_cameras}")
+    check_image_size(width, height)
+    if radii is not None and (scales is not None or quats is not None):
+        raise ValueError("give either radii or (scales and quats), not both")
+    if radii is None and (scales is None or quats is None):
+        raise ValueError("give radii (isotropic), or both scales and quats (anisotropic)")
+    if radii is not None:
+        radii = check_tensor("radii", radii, (n,))
+    else:
+        scales = check_tensor("scales", scales, (n, 3))
+        quats = check_tensor("quats", quats, (n, 4))
+    if not (isinstance(near, (int, float)) and isinstance(far, (int, float)) and 0 < near < far):
+        raise ValueError(f"near and far must satisfy 0 < near < far, got near={near!r}, far={far!r}")
+    device = check_same_device(dict(means=means, opacities=opacities, camera_from_world=camera_from_world, K=K,
+                                    radii=radii, scales=scales, quats=quats))
+    check_intrinsics(K)
+    return CheckedGeometry(means, opacities, radii, scales, quats, camera_from_world, K, K_given, batched, device)
 
 
 def render(
@@ -89,40 +139,20 @@ def render(
     Raises:
         ValueError: naming the argument, for a wrong type, dtype, shape, device or combination.
     """
-    means = check_tensor("means", means, (None, 3))
+    geometry = check_geometry(means, opacities, camera_from_world, K, width, height, radii, scales, quats, near, far)
+    means, opacities, radii, scales, quats = geometry.means, geometry.opacities, geometry.radii, geometry.scales, geometry.quats
+    camera_from_world, K, batched = geometry.camera_from_world, geometry.K, geometry.batched
     n = means.shape[0]
-    opacities = check_tensor("opacities", opacities, (n,))
-    colors = check_tensor("colors", colors, (n, 3))
-    camera_from_world, batched = check_batched("camera_from_world", camera_from_world, (4, 4))
-    K_given = K
-    K, k_batched = check_batched("K", K, (3, 3))
     num_cameras = camera_from_world.shape[0]
-    if K.shape[0] != num_cameras:
-        if K.shape[0] == 1 and not k_batched:
-            K = K.expand(num_cameras, 3, 3)
-        else:
-            raise ValueError(f"K has {K.shape[0]} cameras but camera_from_world has {num_cameras}")
-    check_image_size(width, height)
-    if radii is not None and (scales is not None or quats is not None):
-        raise ValueError("give either radii or (scales and quats), not both")
-    if radii is None and (scales is None or quats is None):
-        raise ValueError("give radii (isotropic), or both scales and quats (anisotropic)")
-    if radii is not None:
-        radii = check_tensor("radii", radii, (n,))
-    else:
-        scales = check_tensor("scales", scales, (n, 3))
-        quats = check_tensor("quats", quats, (n, 4))
+    colors = check_tensor("colors", colors, (n, 3))
     if features is not None:
         features = check_tensor("features", features, (n, None))
         if features.shape[1] < 1:
             raise ValueError("features must have at least one channel, got shape [N, 0]")
     if background is not None:
         background = check_tensor("background", background, (3,))
-    if not (isinstance(near, (int, float)) and isinstance(far, (int, float)) and 0 < near < far):
-        raise ValueError(f"near and far must satisfy 0 < near < far, got near={near!r}, far={far!r}")
-    device = check_same_device(dict(means=means, opacities=opacities, colors=colors, camera_from_world=camera_from_world,
-                                    K=K, radii=radii, scales=scales, quats=quats, features=features, background=background))
-    check_intrinsics(K)
+    device = check_same_device(dict(means=means, colors=colors, features=features, background=background))
+    K_given = geometry.K_given
 
     channels = colors if features is None else torch.cat([colors, features], dim=1)
     num_channels = channels.shape[1]
