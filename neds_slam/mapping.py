@@ -1,5 +1,6 @@
-"""Mapping: grow the map where the current frame shows something new, optimise it over the keyframe window
-with the poses fixed, then prune it through the pruning rules (the hook where VCVP slots in).
+"""Mapping: grow the map where the current frame shows something new, find view-inconsistent outliers when
+the frame becomes a keyframe (VCVP / RCVP), optimise the map over the keyframe window with the poses fixed
+while those outliers fade, then prune it through the pruning rules.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
 from neds_slam.fused import fused_mapping_loss
 from neds_slam.losses import mapping_loss
-from neds_slam.pruning import PruningContext, PruningRule, prune
+from neds_slam.pruning import PruningContext, PruningRule, marked, prune
+from neds_slam.timing import synchronized_now
+from neds_slam.view_pruning import OpacityFade, ViewConsistency
 
 
 class SemanticTerm(Protocol):
@@ -40,17 +43,22 @@ class MappingStats:
         pruned: Gaussians removed by the pruning rules.
         iterations: optimisation iterations run.
         loss: the last iteration's loss (Python float; NaN when no iteration ran).
+        outliers: Gaussians the view-consistency test found (faded, then pruned); 0 when it did not run.
+        view_check_s: seconds of that test (its visibility passes), device-synchronised; 0 when it did not run.
     """
 
     added: int
     pruned: int
     iterations: int
     loss: float
+    outliers: int = 0
+    view_check_s: float = 0.0
 
 
 def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, config: MappingConfig, *,
                  generator: torch.Generator, rules: Sequence[PruningRule] = (),
-                 context: PruningContext | None = None, semantics: SemanticTerm | None = None) -> tuple[torch.Tensor, int]:
+                 context: PruningContext | None = None, semantics: SemanticTerm | None = None,
+                 fade: OpacityFade | None = None) -> tuple[torch.Tensor, int]:
     """`config.iterations` Adam steps on the map against views drawn from the window (poses fixed).
 
     The first iteration uses the window's first view (the current frame); later ones draw uniformly. With
@@ -64,6 +72,7 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         generator: CPU generator for the view draws.
         rules, context: pruning applied mid-optimisation (see `prune_every`).
         semantics: adds its term on the rendered features of views that carry head labels.
+        fade: outliers whose opacity fades after every step (view-consistency pruning).
 
     Returns:
         (the last loss as a 0-d tensor on the map's device, Gaussians pruned mid-optimisation).
@@ -90,12 +99,17 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
             loss = loss + semantics.mapping_term(out.features, view.semantics)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
+        if fade is not None:
+            fade.apply(gmap)
         if semantics is not None:
             semantics.after_mapping_step()
         last_loss = loss.detach()
         if config.prune_every and context is not None and (iteration + 1) % config.prune_every == 0 \
                 and iteration + 1 < config.iterations:
-            pruned += prune(gmap, rules, context)
+            remove = marked(gmap, rules, context)
+            pruned += gmap.remove(remove)
+            if fade is not None:
+                fade.keep(~remove)
             params = gmap.leaf_parameters()
         else:
             for p in params.values():
@@ -114,6 +128,7 @@ class Mapper:
         rules: pruning rules run on the window after the optimisation (and every `mapping.prune_every`).
         seed: seed of the window draws.
         semantics: the semantic loss term, or None without semantics.
+        view_consistency: VCVP / RCVP, run when the mapped frame becomes a keyframe, or None.
     """
 
     mapping: MappingConfig
@@ -122,14 +137,16 @@ class Mapper:
     rules: Sequence[PruningRule] = ()
     seed: int = 0
     semantics: SemanticTerm | None = None
+    view_consistency: ViewConsistency | None = None
     generator: torch.Generator = field(init=False)
 
     def __post_init__(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed)
 
     def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float, *,
-            iterations: int | None = None) -> MappingStats:
-        """Densify from the window's first view (the current frame), optimise over the window, prune.
+            iterations: int | None = None, keyframe: bool = False) -> MappingStats:
+        """Densify from the window's first view (the current frame), find the view-inconsistent outliers
+        when it becomes a keyframe, optimise over the window while they fade, prune.
 
         Args:
             gmap: the map, changed in place.
@@ -137,6 +154,8 @@ class Mapper:
             K: [3, 3] intrinsics in pixels.
             scene_radius_m: the scene's scale for size-based pruning, metres.
             iterations: overrides `mapping.iterations` for this call (the first frame's longer fit).
+            keyframe: the current frame becomes a keyframe after this call (decided before mapping, so
+                that view-consistency pruning runs on keyframes only).
         """
         if not window:
             raise ValueError("window: needs at least the current view")
@@ -146,10 +165,29 @@ class Mapper:
         height, width = current.depth.shape
         context = PruningContext(window, K, width, height, scene_radius_m)
         config = self.mapping if iterations is None else replace(self.mapping, iterations=iterations)
+        fade, outliers, check_s, removed_at_once = None, 0, 0.0, 0
+        if keyframe and self.view_consistency is not None and self.view_consistency.enabled:
+            fade, outliers, check_s, removed_at_once = self._check_views(gmap, window, K, width, height,
+                                                                         config.iterations)
         loss, pruned = optimise_map(gmap, window, K, config, generator=self.generator, rules=self.rules,
-                                    context=context, semantics=self.semantics)
-        pruned += prune(gmap, self.rules, context)
-        return MappingStats(added, pruned, config.iterations, float(loss))
+                                    context=context, semantics=self.semantics, fade=fade)
+        pruned += prune(gmap, self.rules, context) + removed_at_once
+        return MappingStats(added, pruned, config.iterations, float(loss), outliers, check_s)
+
+    def _check_views(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, width: int, height: int,
+                     iterations: int) -> tuple[OpacityFade | None, int, float, int]:
+        """The view-consistency test on the window: (the fade of its outliers, or None when they were
+        removed at once or there are none; how many; the test's seconds; how many were removed at once)."""
+        start = synchronized_now(gmap.device)
+        outliers = self.view_consistency.outliers(gmap, window, K, width, height)
+        count = int(outliers.sum())
+        seconds = synchronized_now(gmap.device) - start
+        fade_to = self.view_consistency.config.fade_to
+        if count == 0:
+            return None, 0, seconds, 0
+        if fade_to == 0.0 or iterations == 0:
+            return None, count, seconds, gmap.remove(outliers)
+        return OpacityFade.over(outliers, fade_to, iterations), count, seconds, 0
 
     def refine(self, gmap: GaussianMap, keyframes: Sequence[View], K: torch.Tensor, scene_radius_m: float) -> MappingStats:
         """`mapping.final_iterations` more iterations over all keyframes (no densification), then prune."""

@@ -26,6 +26,7 @@ from neds_slam.poses import invert_rigid, predict_constant_velocity
 from neds_slam.pruning import default_rules
 from neds_slam.semantics.fusion import SemanticSystem
 from neds_slam.tracking import track_frame
+from neds_slam.view_pruning import ViewConsistency
 from neds_slam.warmup import warm_up
 
 
@@ -43,6 +44,11 @@ class Timers:
     warmup_s: float = 0.0
     #: The semantic 2D path (head, features, codes, SCFF training), outside the mapping time.
     semantic_s: float = 0.0
+    #: View-consistency pruning (VCVP / RCVP): its visibility passes' seconds (inside the mapping time),
+    #: how many keyframes it checked the window for, and the outliers it found.
+    view_check_s: float = 0.0
+    view_checks: int = 0
+    view_outliers: int = 0
     per_frame: list[dict] = field(default_factory=list)
     """One row per processed frame: position, tracking and mapping seconds and iterations, map size
     (the run folder's timings.csv)."""
@@ -86,7 +92,7 @@ class Slam:
         self.gmap = new_map(cfg, self.K.device, self.semantics)
         self.keyframes = KeyframeStore(cfg.keyframes, seed=cfg.run.seed)
         self.mapper = Mapper(cfg.mapping, cfg.densify, cfg.map, default_rules(cfg.pruning), seed=cfg.run.seed,
-                             semantics=self.semantics)
+                             semantics=self.semantics, view_consistency=ViewConsistency(cfg.pruning.views))
 
     @property
     def device(self) -> torch.device:
@@ -161,9 +167,14 @@ class Slam:
             window = self.keyframes.select_window(view, self.K)
             first = self.config.mapping.first_frame_iterations
             stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
-                                    iterations=first if number == 0 and first > 0 else None)
+                                    iterations=first if number == 0 and first > 0 else None,
+                                    keyframe=self.keyframes.is_keyframe(number))
             timing["mapping_s"] = synchronized_now(self.device) - start
             timing["mapping_iterations"] = stats.iterations
+            if self.keyframes.is_keyframe(number) and self.mapper.view_consistency.enabled:
+                self.timers.view_check_s += stats.view_check_s
+                self.timers.view_checks += 1
+                self.timers.view_outliers += stats.outliers
         if mapped and self.keyframes.is_keyframe(number):
             self.keyframes.add(view)
         self.timers.tracking_s += timing["tracking_s"]

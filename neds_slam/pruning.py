@@ -72,14 +72,19 @@ def default_rules(config: PruningConfig) -> list[PruningRule]:
     return rules
 
 
+def marked(gmap: GaussianMap, rules: Sequence[PruningRule], context: PruningContext) -> torch.Tensor:
+    """[N] bool, the union of what every rule marks for removal."""
+    remove = torch.zeros(gmap.num_gaussians, dtype=torch.bool, device=gmap.device)
+    for rule in rules:
+        mask = rule(gmap, context)
+        if mask.shape != remove.shape:
+            raise ValueError(f"pruning rule {rule!r}: expected a [{gmap.num_gaussians}] mask, got {list(mask.shape)}")
+        remove |= mask
+    return remove
+
+
 def prune(gmap: GaussianMap, rules: Sequence[PruningRule], context: PruningContext) -> int:
     """Apply every rule, remove the union of what they mark; returns how many Gaussians were removed."""
     if gmap.num_gaussians == 0 or not rules:
         return 0
-    remove = torch.zeros(gmap.num_gaussians, dtype=torch.bool, device=gmap.device)
-    for rule in rules:
-        marked = rule(gmap, context)
-        if marked.shape != remove.shape:
-            raise ValueError(f"pruning rule {rule!r}: expected a [{gmap.num_gaussians}] mask, got {list(marked.shape)}")
-        remove |= marked
-    return gmap.remove(remove)
+    return gmap.remove(marked(gmap, rules, context))

@@ -176,6 +176,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips")},
         **{k: v for k, v in renders.items() if k.startswith(("miou", "semantic_"))},
         **semantic_timings(slam),
+        **view_pruning_summary(slam),
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
@@ -200,6 +201,16 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         plots.plot_render_grid(folder.render_grid, grid["frames"], grid["measured_colors"], grid["rendered_colors"],
                                grid["measured_depths"], grid["rendered_depths"], extra_rows=grid["semantic_rows"])
     return metrics
+
+
+def view_pruning_summary(slam: "Slam") -> dict:
+    """VCVP / RCVP: ms of its visibility passes per checked keyframe (inside mapping_ms_per_iter) and the
+    outliers it found; nothing when it is off."""
+    t = slam.timers
+    if not slam.mapper.view_consistency.enabled:
+        return {}
+    return {"view_check_ms_per_keyframe": 1e3 * t.view_check_s / t.view_checks if t.view_checks else None,
+            "view_outliers": t.view_outliers, "view_checks": t.view_checks}
 
 
 def semantic_timings(slam: "Slam") -> dict:

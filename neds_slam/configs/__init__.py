@@ -8,7 +8,8 @@ from neds_slam.configs.loader import ConfigError, dump_yaml, from_tree, load_yam
 from neds_slam.configs.schema import (DensifyConfig, DepthErrorMode, KeyframeConfig, LearningRates, MapConfig,
                                       MappingConfig, PruningConfig, RunConfig, SlamConfig, TrackingConfig,
                                       FeatureSource, NoisyHeadConfig, SemanticHead, SemanticRepresentation,
-                                      SemanticsConfig, SpatialSource)
+                                      SemanticsConfig, SpatialSource, ViewPruningConfig, ViewPruningMethod,
+                                      VirtualViews)
 
 
 def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None = None) -> SlamConfig:
@@ -29,7 +30,7 @@ def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None 
     return from_tree(SlamConfig, tree, source=str(name_or_path))
 
 
-__all__ = ["FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
+__all__ = ["ViewPruningConfig", "ViewPruningMethod", "VirtualViews", "FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
            "SpatialSource", "ConfigError", "DensifyConfig", "DepthErrorMode", "KeyframeConfig", "LearningRates", "MapConfig",
            "MappingConfig", "PruningConfig", "RunConfig", "SlamConfig", "TrackingConfig", "dump_yaml", "from_tree",
            "load_config", "preset_names", "to_tree"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+from neds_slam.configs.loader import ConfigError
 from neds_slam.datasets import DatasetConfig
 
 
@@ -135,6 +136,62 @@ class DensifyConfig:
     pixel_stride: int = 1
 
 
+class ViewPruningMethod(enum.Enum):
+    """The view-consistency test for outlier Gaussians run when a keyframe is added (docs/vcvp.md)."""
+
+    NONE = "none"
+    #: The paper's Virtual Camera View Pruning: each checked keyframe against virtual cameras orbiting
+    #: its focal point.
+    VCVP = "vcvp"
+    #: The paper's baseline (Real Camera View Pruning): each checked keyframe against the window's other
+    #: real keyframes.
+    RCVP = "rcvp"
+
+
+class VirtualViews(enum.Enum):
+    """Which virtual cameras VCVP makes per keyframe (the paper's configurations A, B and C)."""
+
+    #: VC1, VC2: +-theta about the camera's vertical axis (the horizontal, xz plane).
+    A = "A"
+    #: VC3, VC4: +-theta about the camera's horizontal axis (the vertical, yz plane).
+    B = "B"
+    #: All four.
+    C = "C"
+
+
+@dataclass(frozen=True)
+class ViewPruningConfig:
+    """Outliers by view consistency: Gaussians the keyframe sees that no checking view sees (docs/vcvp.md)."""
+
+    method: ViewPruningMethod = ViewPruningMethod.NONE
+    virtual_views: VirtualViews = VirtualViews.C
+    #: Orbit angle of the virtual cameras about the focal point, degrees.
+    theta_deg: float = 10.0
+    #: Keyframes of the mapping window checked when a keyframe is added (the paper's w5, w10), the new
+    #: keyframe first; capped by the window's size.
+    keyframes: int = 10
+    #: A Gaussian is seen by the real view when its largest blend weight there is at least this.
+    visible_weight: float = 0.1
+    #: ... and hidden from a checking view when its largest blend weight there is below this fraction of
+    #: its weight in the real view (relative: the transmittance left behind a real surface of the map is
+    #: ~0.01-0.05, not 0, so a fixed small weight would call a Gaussian behind it visible).
+    hidden_fraction: float = 0.1
+    #: A checking view judges only Gaussians whose centre projects in front of it and inside its image
+    #: shrunk by this fraction of the width on every side (leaving the frame is not being hidden).
+    frame_margin: float = 0.02
+    #: Outliers' opacity is multiplied by this over the following mapping iterations (evenly per
+    #: iteration), so the low-opacity rule removes them at the end of the mapping call; 0 removes them at once.
+    fade_to: float = 0.001
+
+    def __post_init__(self) -> None:
+        checks = {"theta_deg": 0 < self.theta_deg < 90, "keyframes": self.keyframes >= 1,
+                  "visible_weight": 0 < self.visible_weight <= 1, "hidden_fraction": 0 < self.hidden_fraction <= 1,
+                  "frame_margin": 0 <= self.frame_margin < 0.5, "fade_to": 0 <= self.fade_to < 1}
+        for key, ok in checks.items():
+            if not ok:
+                raise ConfigError(f"pruning.views.{key}: out of range, got {getattr(self, key)!r} (docs/vcvp.md)")
+
+
 @dataclass(frozen=True)
 class PruningConfig:
     """Removal of Gaussians that no longer explain anything."""
@@ -144,6 +201,8 @@ class PruningConfig:
     #: Remove Gaussians with radius above this fraction of the scene radius (half the first frame's
     #: largest depth); 0 disables.
     max_radius_scene_fraction: float = 0.1
+    #: View-consistency pruning (VCVP or RCVP) when a keyframe is added.
+    views: ViewPruningConfig = field(default_factory=ViewPruningConfig)
 
 
 @dataclass(frozen=True)
