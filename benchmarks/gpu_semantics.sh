@@ -4,7 +4,8 @@
 # ablation rows at that size (noisy head), and the 2D networks' timings. Prints short tables; full
 # outputs go to $OUT. Run on the device after `source .dev/warp_on_device.sh`; carry .dev/wheels (the
 # transformers wheels, `pip download` for Python 3.12) for the DINOv2 / Depth Anything rows.
-# STAGES picks parts: tests,slam,ablate,bench.
+# STAGES picks parts: tests,slam,vcvp,ablate,bench (vcvp: the room with VCVP w10 C, semantics off, to
+# compare with slam's nosem run).
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
@@ -25,22 +26,27 @@ fi
 python -c "import torch, warp; print('torch', torch.__version__, 'warp', warp.__version__)" | tee -a "$OUT/gpu.txt"
 python -c "import transformers; print('transformers', transformers.__version__)" 2>/dev/null | tee -a "$OUT/gpu.txt"
 data=/tmp/synth_1200x680
-if has slam || has ablate; then
+if has slam || has ablate || has vcvp; then
   [ -f "$data/semantic_sim.json" ] || timeout 240 python -m neds_slam.cli synth "$data" --frames "$FRAMES" --width 1200 --height 680 | tail -1
   printf 'base: replica\nsemantics:\n  enabled: true\n  head: gt\n  features: sim\n  spatial: sensor\n' > /tmp/replica_sem.yaml
   printf 'base: replica\nsemantics:\n  enabled: false\n' > /tmp/replica_nosem.yaml
+  printf 'base: replica\nsemantics:\n  enabled: false\npruning:\n  views:\n    method: vcvp\n    keyframes: 10\n    virtual_views: C\n' > /tmp/replica_vcvp.yaml
 fi
 if has tests; then
   stage tests
   timeout 400 python -m pytest tests/neds_slam/semantics tests/neds_slam/test_gaussian_map.py tests/neds_slam/test_mapping.py \
+    tests/neds_slam/view_pruning tests/wsplat/test_visibility.py \
     -q -x -p no:cacheprovider -k "cuda or device" 2>&1 | tee "$OUT/pytest_semantics.log" | tail -3
 fi
-if has slam; then
-  for name in nosem sem; do
+names=""
+has slam && names="nosem sem"
+has vcvp && names="$names vcvp"
+if [ -n "$names" ]; then
+  for name in $names; do
     stage "slam $name"
     timeout 300 python -m neds_slam.cli run --data "$data" --config /tmp/replica_$name.yaml --out "$OUT/slam_$name" \
       --device cuda --no-progress 2>&1 | grep -E "ate_rmse|psnr|depth_l1|miou|tracking_ms|mapping_ms|fps|map_mb|gpu_peak"
-    python -c "import json; m = json.load(open('$OUT/slam_$name/metrics.json')); print({k: m.get(k) for k in ('warmup_seconds', 'loop_seconds', 'semantic_2d_ms_per_frame', 'scff_ms_per_keyframe', 'semantic_seconds', 'miou_per_class')})"
+    python -c "import json; m = json.load(open('$OUT/slam_$name/metrics.json')); print({k: m.get(k) for k in ('warmup_seconds', 'loop_seconds', 'semantic_2d_ms_per_frame', 'scff_ms_per_keyframe', 'semantic_seconds', 'miou_per_class', 'view_check_ms_per_keyframe', 'view_outliers', 'view_checks')})"
     rm -f "$OUT/slam_$name/map.pt" "$OUT/slam_$name/renders.png"
   done
 fi

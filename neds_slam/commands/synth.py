@@ -17,11 +17,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the trajectory and textures (default 0)")
     parser.add_argument("--depth-noise", type=float, default=0.0, metavar="METRES", help="std of Gaussian depth noise")
     parser.add_argument("--hole-fraction", type=float, default=0.0, help="fraction of depth pixels set invalid")
+    parser.add_argument("--kinect", action="store_true",
+                        help="Kinect-like artefacts: flying pixels at depth edges, holes, depth noise growing with "
+                             "distance, pose jitter (a floater-prone sequence; neds_slam/datasets/sensor_noise.py)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the scene; returns the exit code."""
+    from neds_slam.datasets.sensor_noise import KinectNoise
     from neds_slam.datasets.synthetic import write_synthetic_scene
 
     start = time.perf_counter()
@@ -29,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
         out = write_synthetic_scene(
             args.out_dir, frames=args.frames, width=args.width, height=args.height, seed=args.seed,
             depth_noise_m=args.depth_noise, hole_fraction=args.hole_fraction,
+            kinect=KinectNoise() if args.kinect else None,
         )
     except ValueError as error:
         print(f"neds-slam synth: {error}")

@@ -24,6 +24,7 @@ import numpy as np
 
 from neds_slam.datasets.camera import CameraIntrinsics, write_camera_yaml
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
+from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
 
 DEPTH_SCALE = 6553.5
 CLASSES = {
@@ -518,6 +519,7 @@ def write_synthetic_scene(
     seed: int = 0,
     depth_noise_m: float = 0.0,
     hole_fraction: float = 0.0,
+    kinect: KinectNoise | None = None,
 ) -> Path:
     """Render the room along its trajectory and write it in the Replica layout (see the module docstring).
 
@@ -528,6 +530,9 @@ def write_synthetic_scene(
         seed: Seeds the trajectory wobble, texture details and depth corruption.
         depth_noise_m: Standard deviation in metres of Gaussian noise added to the stored depth.
         hole_fraction: Fraction of depth pixels set to 0 (invalid), chosen at random.
+        kinect: Kinect-like artefacts (flying pixels, holes, distance-dependent noise, pose jitter;
+            neds_slam.datasets.sensor_noise), applied before `depth_noise_m` and `hole_fraction`; None
+            for a perfect sensor. The trajectory written is the jittered one (the true camera path).
 
     Returns:
         The scene folder.
@@ -544,10 +549,15 @@ def write_synthetic_scene(
     camera = default_intrinsics(width, height)
     poses = camera_trajectory(frames, seed=seed)
     rng = np.random.default_rng(seed + 104729)
+    # Its own stream, so that a scene without the artefacts draws exactly what it drew before them.
+    sensor_rng = np.random.default_rng(seed + 15485863)
+    if kinect is not None:
+        poses = jitter_poses(poses, kinect, sensor_rng)
     for i, world_from_camera in enumerate(poses):
         view = render_view(scene, camera.K, world_from_camera, width, height)
+        depth = view.depth if kinect is None else corrupt_depth(view.depth, kinect, sensor_rng)
         write_color(out / "results" / f"frame{i:06d}.jpg", view.color, jpeg_quality=98)
-        write_depth(out / "results" / f"depth{i:06d}.png", _corrupt_depth(view.depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)
+        write_depth(out / "results" / f"depth{i:06d}.png", _corrupt_depth(depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)
         write_labels(out / "semantic" / f"semantic{i:06d}.png", view.labels)
         write_labels(out / "instance" / f"instance{i:06d}.png", view.instances)
     np.savetxt(out / "traj.txt", poses.reshape(frames, 16), fmt="%.12f")
