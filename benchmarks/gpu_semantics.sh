@@ -61,4 +61,8 @@ if has bench; then
   stage bench
   timeout 300 python benchmarks/semantics_2d.py --device cuda 2>&1 | tee "$OUT/semantics_2d.txt" | tail -7
 fi
+if has vcvp; then
+  stage "view pruning cost"
+  timeout 200 python benchmarks/view_pruning.py --device cuda --json "$OUT/view_pruning.json" 2>&1 | tail -5
+fi
 stage done

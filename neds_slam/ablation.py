@@ -1,4 +1,5 @@
-"""The paper's ablation tables as rows of config overrides, run as independent runs, and their tables.
+"""The paper's ablation tables (SCFF: Table 6; VCVP: Table 5, and its orbit angle) as rows of config
+overrides, run as independent runs, and their tables.
 
 Each table is a list of rows; a row is a name and a nested override merged over the base config (the
 same mapping a YAML file holds). Rows run as separate run folders `<out>/<row slug>/`, in parallel worker
@@ -45,7 +46,28 @@ SCFF_ROWS = (
                                                                "spatial": "sensor"}}),
 )
 
-TABLES: dict[str, tuple[AblationRow, ...]] = {"scff": SCFF_ROWS}
+def _views(method: str, **settings) -> dict:
+    """The overrides of one VCVP-table row: semantics off (the paper's Base is the plain dense SLAM) and a
+    12-keyframe window, so that w10 checks ten keyframes where the synthetic preset's window holds 8."""
+    return {"semantics": {"enabled": False}, "keyframes": {"window_size": 12},
+            "pruning": {"views": {"method": method, **settings}}}
+
+
+#: The paper's Table 5 (VCVP ablation): Base, VCVP on 5 and 10 keyframes of the window with the virtual
+#: views of configuration A, B and C, and the RCVP baseline.
+VCVP_ROWS = (
+    AblationRow("Base", _views("none")),
+    *(AblationRow(f"VCVP_w{w} {views}", _views("vcvp", keyframes=w, virtual_views=views))
+      for w in (5, 10) for views in ("A", "B", "C")),
+    AblationRow("RCVP", _views("rcvp", keyframes=10)),
+)
+
+#: The orbit angle, VCVP_w10 C at 5, 10, 15 and 20 degrees.
+VCVP_THETA_ROWS = tuple(AblationRow(f"VCVP_w10 C theta {theta}", _views("vcvp", keyframes=10, virtual_views="C",
+                                                                         theta_deg=float(theta)))
+                        for theta in (5, 10, 15, 20))
+
+TABLES: dict[str, tuple[AblationRow, ...]] = {"scff": SCFF_ROWS, "vcvp": VCVP_ROWS, "vcvp_theta": VCVP_THETA_ROWS}
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -65,7 +87,21 @@ def scff_table(results: list[tuple[AblationRow, dict]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-FORMATTERS: dict[str, Callable[[list[tuple[AblationRow, dict]]], str]] = {"scff": scff_table}
+def vcvp_table(results: list[tuple[AblationRow, dict]]) -> str:
+    """Markdown of the VCVP table: the paper's columns (ATE, SSIM, map size, ms per mapping iteration) and
+    PSNR, the Gaussian count, the check's own cost per keyframe and the outliers it found."""
+    lines = ["| row | ATE RMSE cm | SSIM | PSNR dB | map MB | Gaussians | mapping ms/iter | check ms/keyframe | outliers |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for row, m in results:
+        lines.append(f"| {row.name} | {_cell(m.get('ate_rmse_cm'), '.3f')} | {_cell(m.get('ssim'), '.4f')} "
+                     f"| {_cell(m.get('psnr'), '.2f')} | {_cell(m.get('map_mb'), '.3f')} | {m.get('num_gaussians', 'n/a')} "
+                     f"| {_cell(m.get('mapping_ms_per_iter'), '.1f')} | {_cell(m.get('view_check_ms_per_keyframe'), '.1f')} "
+                     f"| {m.get('view_outliers', 'n/a') if m.get('view_checks') else '-'} |")
+    return "\n".join(lines) + "\n"
+
+
+FORMATTERS: dict[str, Callable[[list[tuple[AblationRow, dict]]], str]] = {"scff": scff_table, "vcvp": vcvp_table,
+                                                                           "vcvp_theta": vcvp_table}
 
 
 def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) -> SlamConfig:

@@ -14,8 +14,9 @@ def register(subparsers) -> None:
 
     parser = subparsers.add_parser("ablate", help="run an ablation table's rows and write its markdown table",
                                    description=__doc__)
-    parser.add_argument("table", choices=sorted(TABLES), help="scff: the paper's Table 6 (noisy head, simulated features)")
-    parser.add_argument("--data", type=Path, required=True, help="dataset folder (the synthetic room for scff)")
+    parser.add_argument("table", choices=sorted(TABLES), help="scff: the paper's Table 6 (noisy head, simulated features); vcvp: its Table 5 "
+                        "(Base, VCVP_w5/w10 A/B/C, RCVP); vcvp_theta: VCVP_w10 C at 5-20 degrees")
+    parser.add_argument("--data", type=Path, required=True, help="dataset folder (the synthetic room for scff; the room or its --kinect sequence for vcvp)")
     parser.add_argument("--out", type=Path, required=True, help="folder for the rows' run folders and the table")
     parser.add_argument("--config", default="synthetic", help="base preset or YAML file the rows override")
     parser.add_argument("--workers", type=int, default=1, help="rows run in this many processes at once")

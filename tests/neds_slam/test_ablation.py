@@ -1,11 +1,11 @@
-"""`neds-slam ablate`: the SCFF table's rows as separate runs (in worker processes), and their table."""
+"""`neds-slam ablate`: the SCFF and VCVP tables' rows as separate runs (in worker processes), and their tables."""
 
 import json
 
 import pytest
 
-from neds_slam.ablation import SCFF_ROWS, row_config, run_table
-from neds_slam.configs import SemanticRepresentation
+from neds_slam.ablation import SCFF_ROWS, VCVP_ROWS, VCVP_THETA_ROWS, row_config, run_table, vcvp_table
+from neds_slam.configs import SemanticRepresentation, ViewPruningMethod, VirtualViews
 
 
 def test_scff_rows_are_the_papers_table_6():
@@ -15,6 +15,26 @@ def test_scff_rows_are_the_papers_table_6():
     assert [(c.spatial.value, c.encoder, c.gaussian_dim) for c in configs[1:]] == [
         ("none", False, 32), ("sensor", False, 32), ("sensor", True, 3)]
     assert all(c.head.value == "noisy" and c.features.value == "sim" for c in configs)
+
+
+def test_vcvp_rows_are_the_papers_table_5():
+    """Base, VCVP on 5 and 10 keyframes with A, B, C, and RCVP; all without semantics, on one window size."""
+    configs = [row_config("synthetic", row) for row in VCVP_ROWS]
+    views = [(c.pruning.views.method, c.pruning.views.keyframes, c.pruning.views.virtual_views) for c in configs]
+    assert views[0][0] is ViewPruningMethod.NONE and views[-1][0] is ViewPruningMethod.RCVP
+    assert views[1:7] == [(ViewPruningMethod.VCVP, w, v) for w in (5, 10) for v in VirtualViews]
+    assert all(not c.semantics.enabled and c.keyframes.window_size == 12 for c in configs)
+    assert [row_config("synthetic", r).pruning.views.theta_deg for r in VCVP_THETA_ROWS] == [5.0, 10.0, 15.0, 20.0]
+
+
+def test_vcvp_table_shows_the_check_only_where_it_ran():
+    base = {"ate_rmse_cm": 1.25, "ssim": 0.91234, "psnr": 30.0, "map_mb": 1.5, "num_gaussians": 1000,
+            "mapping_ms_per_iter": 10.0}
+    vcvp = {**base, "view_check_ms_per_keyframe": 3.25, "view_outliers": 42, "view_checks": 9}
+    text = vcvp_table([(VCVP_ROWS[0], base), (VCVP_ROWS[6], vcvp)])
+    lines = text.splitlines()
+    assert lines[2] == "| Base | 1.250 | 0.9123 | 30.00 | 1.500 | 1000 | 10.0 | n/a | - |"
+    assert lines[3] == "| VCVP_w10 C | 1.250 | 0.9123 | 30.00 | 1.500 | 1000 | 10.0 | 3.2 | 42 |"
 
 
 @pytest.fixture(scope="module")

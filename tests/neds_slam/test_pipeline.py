@@ -66,7 +66,21 @@ def test_semantics_off_writes_no_semantic_outputs(scene, tmp_path):
     config = load_config("synthetic", overrides={**TINY, "semantics": {"enabled": False}})
     metrics = pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
     assert not (tmp_path / "run" / "semantics.pt").exists() and "miou" not in metrics
+    assert "view_checks" not in metrics
     assert GaussianMap.load(tmp_path / "run" / "map.pt").feature_dim == 0
+
+
+@pytest.mark.parametrize("method", ["vcvp", "rcvp"])
+def test_view_pruning_runs_once_per_keyframe(scene, tmp_path, method):
+    """With VCVP or RCVP on, every keyframe's mapping call runs the check (and no other call does); its
+    cost and outliers are reported; without it the metrics carry none of them."""
+    overrides = {**TINY, "semantics": {"enabled": False}, "run": {**TINY["run"], "warmup": False},
+                 "pruning": {"views": {"method": method, "keyframes": 3}}}
+    config = load_config("synthetic", overrides=overrides)
+    metrics = pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
+    assert metrics["view_checks"] == FRAMES // 2  # keyframes.every = 2, the first frame included
+    assert metrics["view_check_ms_per_keyframe"] > 0 and metrics["view_outliers"] >= 0
+    assert metrics["ate_rmse_cm"] < 3.0
 
 
 class _Killed(Exception):
