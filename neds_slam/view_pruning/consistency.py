@@ -5,9 +5,10 @@ weight there, `wsplat.visibility`, is at least `visible_weight`) while every che
 it sees it at most faintly (below `hidden_fraction` of its real-view weight), and at least one checking
 view can judge it. A view
 judges a Gaussian when the Gaussian's centre lies in front of it and inside its image shrunk by
-`frame_margin`: a Gaussian that merely leaves a virtual view's frame at the image border is not hidden, and
-counting it would prune the border of every keyframe. Visibility is occlusion-aware, so a Gaussian behind
-a surface, seen from the keyframe only through a gap or past an edge, is hidden from the orbited views.
+`frame_margin`: leaving a view's frame is no evidence either way, and without at least one judging view
+RCVP would remove every part of a new keyframe that no older keyframe shows. Visibility is
+occlusion-aware, so a Gaussian behind a surface, seen from the keyframe only through a gap or past an
+edge, is hidden from the orbited views.
 """
 
 from __future__ import annotations
