@@ -27,19 +27,29 @@ from neds_slam.view_pruning.virtual_cameras import focal_depth_m, virtual_camera
 #: Cameras x Gaussians per visibility call: a call's buffers take ~80 bytes per pair (1.3 GB here), so a
 #: window of ten keyframes with four virtual views each over millions of Gaussians goes in several calls.
 MAX_CAMERA_GAUSSIANS = 16_000_000
+#: Camera-frame points judging_mask holds at once (12 bytes each).
+MAX_JUDGED_POINTS = 4_000_000
 
 
 def judging_mask(means: torch.Tensor, cameras_from_world: torch.Tensor, K: torch.Tensor, width: int, height: int,
                  frame_margin: float, near: float = 0.01) -> torch.Tensor:
     """[C, N] bool: each Gaussian's centre (means [N, 3], world metres) lies in front of camera c (camera z
-    > near) and projects inside its image shrunk by `frame_margin` x width on every side (K [3, 3] pixels)."""
-    points = means[None] @ cameras_from_world[:, :3, :3].transpose(-1, -2) + cameras_from_world[:, None, :3, 3]
-    z = points[..., 2]
-    safe_z = torch.where(z > near, z, torch.ones_like(z))
-    u = K[0, 0] * points[..., 0] / safe_z + K[0, 2]
-    v = K[1, 1] * points[..., 1] / safe_z + K[1, 2]
+    > near) and projects inside its image shrunk by `frame_margin` x width on every side (K [3, 3] pixels).
+    Computed a few cameras at a time: the camera-frame points of all C cameras at once would take
+    12 C N bytes (600 MB for a ten-keyframe VCVP window over a million Gaussians)."""
     margin = frame_margin * width
-    return (z > near) & (u >= margin - 0.5) & (u < width - 0.5 - margin) & (v >= margin - 0.5) & (v < height - 0.5 - margin)
+    per_chunk = max(1, MAX_JUDGED_POINTS // max(1, means.shape[0]))
+    masks = []
+    for start in range(0, cameras_from_world.shape[0], per_chunk):
+        cameras = cameras_from_world[start:start + per_chunk]
+        points = means[None] @ cameras[:, :3, :3].transpose(-1, -2) + cameras[:, None, :3, 3]
+        z = points[..., 2]
+        safe_z = torch.where(z > near, z, torch.ones_like(z))
+        u = K[0, 0] * points[..., 0] / safe_z + K[0, 2]
+        v = K[1, 1] * points[..., 1] / safe_z + K[1, 2]
+        masks.append((z > near) & (u >= margin - 0.5) & (u < width - 0.5 - margin) & (v >= margin - 0.5)
+                     & (v < height - 0.5 - margin))
+    return masks[0] if len(masks) == 1 else torch.cat(masks)
 
 
 def inconsistent(seen: torch.Tensor, check_weights: torch.Tensor, judged: torch.Tensor, visible_weight: float,

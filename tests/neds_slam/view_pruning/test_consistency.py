@@ -112,3 +112,19 @@ def _shift_x(dx: float) -> torch.Tensor:
     t = torch.eye(4)
     t[0, 3] = dx
     return t
+
+
+def test_judging_and_visibility_in_chunks_agree_with_one_pass(monkeypatch):
+    """The camera chunks (for memory) change nothing: the same mask and the same outliers."""
+    import neds_slam.view_pruning.consistency as consistency
+
+    scene = wall_scene([(0.0, 0.0), (0.3, 0.2)])
+    window = [view(torch.eye(4)), view(_shift_x(-0.3), index=1)]
+    cameras = torch.stack([torch.eye(4), _shift_x(-0.3), _shift_x(0.2)])
+    whole_mask = judging_mask(scene.gmap.means, cameras, K, WIDTH, HEIGHT, 0.02)
+    whole = _vcvp(keyframes=2).outliers(scene.gmap, window, K, WIDTH, HEIGHT)
+    monkeypatch.setattr(consistency, "MAX_JUDGED_POINTS", scene.gmap.num_gaussians)  # one camera at a time
+    monkeypatch.setattr(consistency, "MAX_CAMERA_GAUSSIANS", 2 * scene.gmap.num_gaussians)  # two cameras a call
+    assert torch.equal(judging_mask(scene.gmap.means, cameras, K, WIDTH, HEIGHT, 0.02), whole_mask)
+    assert torch.equal(_vcvp(keyframes=2).outliers(scene.gmap, window, K, WIDTH, HEIGHT), whole)
+    assert whole.any()
