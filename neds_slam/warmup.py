@@ -22,6 +22,7 @@ from neds_slam.keyframes import View
 from neds_slam.mapping import Mapper
 from neds_slam.pruning import default_rules
 from neds_slam.tracking import track_frame
+from neds_slam.view_pruning import ViewConsistency
 
 #: The warm-up frame's size in pixels: big enough for several 16 x 16 tiles, small enough to cost
 #: milliseconds on the CPU's one-thread kernels.
@@ -52,8 +53,10 @@ def warm_up(config: SlamConfig, device: torch.device | str) -> float:
     view = View(0, color, depth, identity, labels, codes)
     mapping = replace(config.mapping, iterations=WARMUP_ITERATIONS)
     mapper = Mapper(mapping, config.densify, config.map, default_rules(config.pruning), seed=config.run.seed,
-                    semantics=_ZeroSemanticTerm() if with_codes else None)
-    mapper.map(gmap, [view], K, scene_radius_m=1.0)
+                    semantics=_ZeroSemanticTerm() if with_codes else None,
+                    view_consistency=ViewConsistency(config.pruning.views))
+    # As a keyframe, so that view-consistency pruning's visibility kernel is loaded here too.
+    mapper.map(gmap, [view], K, scene_radius_m=1.0, keyframe=True)
     nudged = identity.clone()
     nudged[0, 3] = 0.01
     track_frame(gmap.render_tensors(), color, depth, K, nudged, replace(config.tracking, iterations=WARMUP_ITERATIONS))

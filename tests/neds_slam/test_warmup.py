@@ -21,6 +21,20 @@ def test_warm_up_exercises_the_feature_and_label_paths():
     assert warm_up(config, "cpu") > 0
 
 
+def test_warm_up_loads_the_visibility_pass_when_view_pruning_is_on(monkeypatch):
+    """With VCVP on, the warm-up's mapping call is a keyframe's, so the check (and its kernel) runs there."""
+    import wsplat
+
+    calls = []
+    original = wsplat.visibility
+    monkeypatch.setattr(wsplat, "visibility", lambda *a, **k: calls.append(1) or original(*a, **k))
+    warm_up(load_config("synthetic", overrides={"pruning": {"views": {"method": "vcvp"}}}), "cpu")
+    assert calls
+    calls.clear()
+    warm_up(load_config("synthetic"), "cpu")
+    assert not calls
+
+
 def test_run_skips_the_warm_up_when_the_config_says_so(tmp_path, monkeypatch):
     from neds_slam import datasets
     from neds_slam.datasets.synthetic import write_synthetic_scene
