@@ -19,6 +19,12 @@ from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import resize_area, resize_nearest, scale_intrinsics
 
+#: The largest 16-bit depth value. Kinect-based datasets (7-Scenes, whose redkitchen frames 836-880 hold
+#: thousands of them) store "no measurement" as 65535 as well as 0, and in any depth scale it is the
+#: saturated maximum (65.5 m at 1000 units per metre, 10 m at Replica's 6553.5), never a measurement:
+#: kept, it became Gaussians tens of metres away and ground-truth depth that no render can match.
+SATURATED_DEPTH_RAW = 65535
+
 
 @dataclass(frozen=True)
 class Frame:
@@ -236,6 +242,8 @@ class RGBDDataset(abc.ABC):
             )
 
     def _depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
+        """Metres at the output size; 0 (invalid) where the raw depth is 0 or SATURATED_DEPTH_RAW."""
+        depth_raw = np.where(depth_raw == SATURATED_DEPTH_RAW, 0, depth_raw)
         depth = resize_nearest(depth_raw, *self._size).astype(np.float32) / np.float32(self.depth_scale)
         if self.config.max_depth_m is not None:
             depth[depth > self.config.max_depth_m] = 0.0

@@ -24,6 +24,33 @@ def test_frames_and_camera(tmp_path: Path):
     assert frame.world_from_camera is None and not frame.pose_valid
 
 
+def test_saturated_depth_is_invalid_and_makes_no_gaussians(tmp_path: Path):
+    """A 65535 region (7-Scenes' "no measurement") reads as depth 0, and densification puts nothing there."""
+    import torch
+
+    from neds_slam.configs import MapConfig
+    from neds_slam.densify import initialise_map
+    from neds_slam.gaussian_map import GaussianMap
+    from tests.neds_slam.datasets.dataset_fixtures import write_gray
+
+    root = make_own(tmp_path / "cam")
+    raw = depth_raw(1, 16, 12).copy()
+    raw[2:6, 3:9] = 65535
+    write_gray(root / "depth" / f"{NAMES[1]}.png", raw)
+    for downscale in (1.0, 2.0):
+        frame = datasets.open(root, datasets.DatasetConfig(downscale=downscale))[1]
+        assert frame.depth.max() < 65.0
+        if downscale == 1.0:
+            assert np.all(frame.depth[2:6, 3:9] == 0) and np.all(frame.depth[6:] > 0)
+    ds = datasets.open(root)
+    frame = ds[1]
+    gmap = GaussianMap()
+    initialise_map(gmap, torch.from_numpy(frame.color), torch.from_numpy(frame.depth),
+                   torch.tensor(ds.K, dtype=torch.float32), torch.eye(4), MapConfig())
+    assert gmap.num_gaussians == int((frame.depth > 0).sum()) == 16 * 12 - 4 * 6 - 1  # and the fixture's one 0
+    assert float(gmap.means[:, 2].max()) < 65.0
+
+
 def test_groundtruth_and_semantics(tmp_path: Path):
     """groundtruth.txt gives one pose and timestamp per frame in order; semantic/ gives labels."""
     ds = datasets.open(make_own(tmp_path / "cam", groundtruth=True, semantic=True))
