@@ -4,9 +4,10 @@ A structured-light RGB-D camera (Kinect v1, the sensor of TUM RGB-D and ScanNet)
 depth image in four ways this model reproduces, each seeded per frame:
 
 - **Flying pixels** along depth edges: a pixel whose footprint straddles a foreground and a background
-  surface reads a depth between them. Pixels within `edge_width_px` (at 320 pixels of width, scaled with
-  the image) of a jump larger than `edge_jump_m` take, with `flying_pixel_probability`, a depth drawn
-  uniformly between the nearest and farthest depth of their 3 x 3 neighbourhood. Back-projected, these are
+  surface reads a depth between them. The floor(`edge_width_px`) pixels (at 320 pixels of width, scaled
+  with the image) on either side of a jump larger than `edge_jump_m` take, with
+  `flying_pixel_probability`, a depth drawn uniformly between the nearest and farthest depth within that
+  distance. Back-projected, these are
   points in free space or behind the foreground's silhouette: the seeds of floaters.
 - **Holes**: `hole_blobs` discs of radius `hole_radius_fraction` x width per frame read 0 (invalid, as on
   dark or specular surfaces), and edge pixels on the far side of a jump read 0 with
@@ -57,43 +58,32 @@ class KinectNoise:
             raise ValueError(f"KinectNoise.hole_blobs: must be >= 0, got {self.hole_blobs}")
 
 
-def _neighbourhood(depth: np.ndarray, reduce) -> np.ndarray:
-    """`reduce` (np.minimum / np.maximum) of each pixel's valid 3 x 3 neighbourhood (invalid = 0 ignored)."""
+def _neighbourhood(depth: np.ndarray, reduce, radius: int = 1) -> np.ndarray:
+    """`reduce` (np.minimum / np.maximum) of each pixel's valid (2 radius + 1)^2 neighbourhood (invalid = 0
+    ignored)."""
     fill = np.inf if reduce is np.minimum else -np.inf
-    padded = np.pad(np.where(depth > 0, depth, fill), 1, constant_values=fill)
+    padded = np.pad(np.where(depth > 0, depth, fill), radius, constant_values=fill)
     h, w = depth.shape
     out = np.full_like(depth, fill)
-    for dy in range(3):
-        for dx in range(3):
+    for dy in range(2 * radius + 1):
+        for dx in range(2 * radius + 1):
             out = reduce(out, padded[dy:dy + h, dx:dx + w])
     return np.where(np.isfinite(out), out, 0.0).astype(depth.dtype)
 
 
-def _dilate(mask: np.ndarray, radius: int) -> np.ndarray:
-    """The mask grown by `radius` pixels (a square structuring element)."""
-    if radius <= 0:
-        return mask
-    h, w = mask.shape
-    padded = np.pad(mask, radius)
-    out = np.zeros_like(mask)
-    for dy in range(2 * radius + 1):
-        for dx in range(2 * radius + 1):
-            out |= padded[dy:dy + h, dx:dx + w]
-    return out
-
-
-def depth_edges(depth: np.ndarray, jump_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(edge mask, nearest, farthest depth of each pixel's 3 x 3 neighbourhood) for jumps above `jump_m`."""
-    near, far = _neighbourhood(depth, np.minimum), _neighbourhood(depth, np.maximum)
+def depth_edges(depth: np.ndarray, jump_m: float, radius: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mask of the valid pixels within `radius` pixels of a jump above `jump_m`, nearest and farthest
+    valid depth within `radius` of each pixel)."""
+    near, far = _neighbourhood(depth, np.minimum, radius), _neighbourhood(depth, np.maximum, radius)
     return (far - near > jump_m) & (depth > 0), near, far
 
 
 def corrupt_depth(depth: np.ndarray, noise: KinectNoise, rng: np.random.Generator) -> np.ndarray:
     """One frame's depth [H, W] (metres, 0 = invalid) with the model's flying pixels, holes and noise."""
     h, w = depth.shape
-    scale = w / REFERENCE_WIDTH
-    edges, near, far = depth_edges(depth, noise.edge_jump_m)
-    band = _dilate(edges, int(round(noise.edge_width_px * scale)) - 1) & (depth > 0)
+    # The band's half-width in pixels: at least the pixel on either side of the jump.
+    radius = max(1, int(np.floor(noise.edge_width_px * w / REFERENCE_WIDTH)))
+    band, near, far = depth_edges(depth, noise.edge_jump_m, radius)
     out = depth.astype(np.float32).copy()
     # Shadow holes on the far side of the edge, decided before the flying pixels move depths around.
     far_side = band & (depth > 0.5 * (near + far))

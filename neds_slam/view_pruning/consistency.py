@@ -24,8 +24,9 @@ from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
 from neds_slam.view_pruning.virtual_cameras import focal_depth_m, virtual_cameras
 
-#: Cameras x Gaussians per visibility call: a call's buffers take ~80 bytes per pair (1.3 GB here), so a
-#: window of ten keyframes with four virtual views each over millions of Gaussians goes in several calls.
+#: Cameras x Gaussians per visibility call: a call's buffers take ~92 bytes per pair (1.5 GB here) plus
+#: ~16 bytes per tile intersection, so a window of ten keyframes with four virtual views each over
+#: millions of Gaussians goes in several calls.
 MAX_CAMERA_GAUSSIANS = 16_000_000
 #: Camera-frame points judging_mask holds at once (12 bytes each).
 MAX_JUDGED_POINTS = 4_000_000
@@ -36,7 +37,7 @@ def judging_mask(means: torch.Tensor, cameras_from_world: torch.Tensor, K: torch
     """[C, N] bool: each Gaussian's centre (means [N, 3], world metres) lies in front of camera c (camera z
     > near) and projects inside its image shrunk by `frame_margin` x width on every side (K [3, 3] pixels).
     Computed a few cameras at a time: the camera-frame points of all C cameras at once would take
-    12 C N bytes (600 MB for a ten-keyframe VCVP window over a million Gaussians)."""
+    12 C N bytes (480 MB for the 40 virtual cameras of a ten-keyframe VCVP window over a million Gaussians)."""
     margin = frame_margin * width
     per_chunk = max(1, MAX_JUDGED_POINTS // max(1, means.shape[0]))
     masks = []

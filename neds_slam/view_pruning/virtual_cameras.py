@@ -28,12 +28,11 @@ FOCAL_DEPTH_STRIDE = 4
 
 def focal_depth_m(depth: torch.Tensor) -> torch.Tensor:
     """The median valid depth of one depth image [H, W] (metres, 0 = invalid), as a 0-d tensor on its
-    device (no host read); 1 m when no pixel is valid."""
+    device (no host read: nanmedian over the invalid pixels made NaN, not a boolean selection); 1 m when
+    no pixel is valid."""
     sample = depth[::FOCAL_DEPTH_STRIDE, ::FOCAL_DEPTH_STRIDE].reshape(-1)
-    valid = sample[sample > 0]
-    if valid.numel() == 0:
-        return torch.ones((), dtype=depth.dtype, device=depth.device)
-    return valid.median()
+    median = torch.nanmedian(torch.where(sample > 0, sample, torch.full_like(sample, float("nan"))))
+    return torch.where(torch.isnan(median), torch.ones_like(median), median)
 
 
 def axis_rotation(axis: int, angle_rad: float, *, dtype=torch.float32, device=None) -> torch.Tensor:

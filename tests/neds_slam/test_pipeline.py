@@ -79,7 +79,7 @@ def test_view_pruning_runs_once_per_keyframe(scene, tmp_path, method):
     config = load_config("synthetic", overrides=overrides)
     metrics = pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
     assert metrics["view_checks"] == FRAMES // 2  # keyframes.every = 2, the first frame included
-    assert metrics["view_check_ms_per_keyframe"] > 0 and metrics["view_outliers"] >= 0
+    assert metrics["view_check_ms_per_keyframe"] > 0 and isinstance(metrics["view_outliers"], int)
     assert metrics["ate_rmse_cm"] < 3.0
 
 

@@ -22,9 +22,20 @@ def test_flying_pixels_lie_between_the_surfaces_and_only_at_the_edge():
                         np.random.default_rng(0))
     changed = np.abs(out - depth) > 1e-6
     columns = np.nonzero(changed.any(axis=0))[0]
-    assert set(columns) <= {158, 159, 160, 161}  # within the 1.5 px band around the jump at x = 160
+    assert set(columns) == {159, 160}  # floor(1.5) = 1 pixel on either side of the jump between 159 and 160
     moved = out[changed]
-    assert moved.size > 0.9 * 2 * 240 and np.all((moved > 1.0) & (moved < 3.0))
+    assert moved.size == 2 * 240 and np.all((moved > 1.0) & (moved < 3.0))
+
+
+def test_the_edge_band_scales_with_the_image():
+    """At 640 pixels of width the band is floor(1.5 x 2) = 3 pixels on either side, and every pixel of it
+    can fly (the depths it mixes come from as far as the band reaches)."""
+    depth = _step_depth(640, 60)
+    out = corrupt_depth(depth, KinectNoise(edge_hole_probability=0.0, flying_pixel_probability=1.0, **NO_NOISE),
+                        np.random.default_rng(0))
+    changed = np.abs(out - depth) > 1e-6
+    assert set(np.nonzero(changed.any(axis=0))[0]) == set(range(317, 323))
+    assert changed[:, 317].all() and changed[:, 322].all()
 
 
 def test_shadow_holes_fall_on_the_far_side():
@@ -55,6 +66,8 @@ def test_depth_edges_find_the_jump():
     edges, near, far = depth_edges(_step_depth(), 0.08)
     assert set(np.nonzero(edges.any(axis=0))[0]) == {159, 160}
     assert near[0, 159] == 1.0 and far[0, 159] == 3.0
+    wide, near, far = depth_edges(_step_depth(), 0.08, radius=2)
+    assert set(np.nonzero(wide.any(axis=0))[0]) == {158, 159, 160, 161} and far[0, 158] == 3.0
 
 
 def test_pose_jitter_is_small_and_rigid():

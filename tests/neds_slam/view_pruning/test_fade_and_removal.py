@@ -32,6 +32,18 @@ def test_fade_follows_compaction():
     assert fade.mask.tolist() == [False, True, False]
     with pytest.raises(ValueError, match="fade_to"):
         OpacityFade.over(torch.ones(2, dtype=torch.bool), 0.0, 10)
+    with pytest.raises(ValueError, match="fade_to"):
+        OpacityFade.over(torch.ones(2, dtype=torch.bool), 1.0, 10)
+
+
+def test_fade_is_finite_at_saturated_opacities():
+    """A saturated opacity (logit 100) and a factor within 1e-8 of 1: log(1 - e^x) at x ~ -1e-8, where
+    float32's exp rounds to 1 and log1p(-exp(x)) gives -inf (an infinite logit); log(-expm1(x)) does not."""
+    gmap = GaussianMap.from_tensors(torch.zeros(2, 3), torch.full((2,), 0.1), torch.tensor([0.5, 0.5]), torch.zeros(2, 3))
+    gmap.opacity_logits.copy_(torch.tensor([30.0, 100.0]))
+    OpacityFade(torch.tensor([True, True]), 1.0 - 1e-8).apply(gmap)
+    assert torch.isfinite(gmap.opacity_logits).all()
+    assert float(gmap.opacity_logits[1]) == pytest.approx(18.42, abs=0.05)  # logit(1 - 1e-8)
 
 
 def _images_of(gmap: GaussianMap, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -48,8 +48,8 @@ def test_orbit_rotates_by_theta_about_the_camera_axis_through_the_pivot(axis, an
 
 
 def test_positive_yaw_swings_the_camera_in_its_horizontal_plane():
-    """VC1 (+theta about y, OpenCV y down) rotates the view towards +x: a point straight ahead at the
-    pivot stays centred while a nearer point moves in image x (parallax), and camera y is unchanged."""
+    """VC1 (+theta about y, OpenCV y down) swings the camera to the left of the pivot (-x), forward
+    (+z), at the same height: it looks to its right, at the pivot."""
     real = torch.eye(4)
     virtual = orbit_about_focal_point(real, torch.tensor(2.0), 1, math.radians(10))
     centre = _centre(virtual)
