@@ -79,6 +79,8 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         loss = fused_tracking_loss(out.color, out.depth, out.alpha, color, depth,
                                    silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
                                    depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
+        if config.normalise_loss:
+            loss = loss / masked_pixels(out.alpha, depth, config.silhouette_threshold)
         keep_best_pose(loss, quat, trans, best_loss, best_quat, best_trans)
         if config.log_every and iteration % config.log_every == 0:
             history.append(float(loss.detach()))
@@ -90,6 +92,13 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
     return _accept(best_pose, initial, float(best_loss), config, tuple(history))
+
+
+def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_threshold: float) -> torch.Tensor:
+    """The number of pixels in the tracking loss's mask (valid depth, silhouette above the threshold), as a
+    0-d float tensor of at least 1, without gradient and without a host read."""
+    mask = (depth > 0) & (rendered_alpha.detach() > silhouette_threshold)
+    return mask.sum(dtype=torch.float32).clamp_min(1.0)
 
 
 def _accept(pose: torch.Tensor, initial: torch.Tensor, loss: float, config: TrackingConfig,

@@ -58,6 +58,10 @@ class TrackingConfig:
     #: z w (Eq. 3). Under the mask the two differ by < 1 - silhouette_threshold relative, but that bias is
     #: systematic (the map looks nearer than it is) and pulls the camera forward by about (1 - alpha) z.
     normalise_depth: bool = True
+    #: Divide the loss by the number of masked pixels (a mean, not Eq. 10's sum). The mask depends on the
+    #: pose, so a summed loss is lower for a pose that sees less of the map, and the lowest-loss pose kept
+    #: is biased towards it; Adam's steps are nearly unchanged (it is scale-invariant), the choice is not.
+    normalise_loss: bool = False
     #: Use the constant-velocity motion model for the initial pose (otherwise the previous pose).
     constant_velocity: bool = True
     #: A result further than this from the motion-model pose (metres) counts as divergence.

@@ -95,3 +95,48 @@ def test_decaying_learning_rate_changes_the_steps(device):
     # The first two losses precede any decayed step (equal up to the order of CUDA's gradient atomics).
     assert histories[1.0][:2] == pytest.approx(histories[0.01][:2], rel=1e-4)
     assert histories[1.0][-1] != pytest.approx(histories[0.01][-1], rel=1e-3)
+
+
+def test_normalised_loss_prefers_the_true_pose_where_the_sum_prefers_seeing_less():
+    """A textured wall the map holds only part of, and a measured frame 0.2 brighter everywhere (an
+    exposure change): Eq. 10's sum is lower 0.5 m to the side, where the map's edge enters the view and
+    fewer pixels are masked; the mean (normalise_loss) is lowest at the true pose."""
+    from neds_slam.fused import fused_tracking_loss
+    from neds_slam.tracking import masked_pixels
+    from tests.neds_slam.view_pruning.walls import HEIGHT, K, WIDTH, wall_scene
+
+    gmap = wall_scene([], half_extent_m=0.85).gmap
+    gmap.colors[:] = (0.5 + 0.1 * gmap.means[:, :1]).expand(-1, 3)
+    g = gmap.render_tensors()
+
+    def losses(dx: float) -> tuple[float, float]:
+        pose = torch.eye(4)
+        pose[0, 3] = dx
+        out = wsplat.render(g.means, g.opacities, g.colors, pose, K, WIDTH, HEIGHT, radii=g.radii)
+        total = fused_tracking_loss(out.color, out.depth, out.alpha, color, depth, silhouette_threshold=0.99,
+                                    color_weight=0.5, depth_weight=1.0, normalise_depth=True)
+        return float(total), float(total / masked_pixels(out.alpha, depth, 0.99))
+
+    reference = wsplat.render(g.means, g.opacities, g.colors, torch.eye(4), K, WIDTH, HEIGHT, radii=g.radii)
+    color = (reference.color + 0.2).clamp(0, 1)
+    depth = torch.full((HEIGHT, WIDTH), 2.0)  # the sensor sees more of the wall than the map holds
+    (sum_true, mean_true), (sum_aside, mean_aside) = losses(0.0), losses(0.5)
+    assert sum_aside < sum_true
+    assert mean_true < mean_aside
+
+
+def test_normalise_loss_divides_by_the_masked_pixels(device):
+    """With normalise_loss the reported best loss is the summed one over the mask's pixel count."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    pose = torch.eye(4, device=device)
+    color, depth = _rendered_frame(gmap, pose, K, 64, 48)
+    color = (color + 0.05).clamp(0, 1)
+    base = TrackingConfig(iterations=1, lr_rotation=0.0, lr_translation=0.0)
+    summed = track_frame(gmap.render_tensors(), color, depth, K, pose, base)
+    mean = track_frame(gmap.render_tensors(), color, depth, K, pose, replace(base, normalise_loss=True))
+    g = gmap.render_tensors()
+    out = wsplat.render(g.means, g.opacities, g.colors, pose, K, 64, 48, radii=g.radii)
+    count = int(((depth > 0) & (out.alpha > base.silhouette_threshold)).sum())
+    assert count > 100
+    assert mean.loss == pytest.approx(summed.loss / count, rel=1e-5)
