@@ -63,9 +63,14 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     quat = quat0.clone().requires_grad_(True)
     trans = trans0.clone().requires_grad_(True)
     # Fused on CUDA: one kernel per step instead of a dozen, which matters at ~5 ms per iteration.
-    optimizer = torch.optim.Adam([{"params": [quat], "lr": config.lr_rotation},
-                                  {"params": [trans], "lr": config.lr_translation}],
-                                 fused=quat.device.type == "cuda")
+    groups = [{"params": [quat], "lr": config.lr_rotation}, {"params": [trans], "lr": config.lr_translation}]
+    exposure = None
+    if config.exposure_compensation:
+        # (log gain, offset) of the render's colours for this frame only: a real camera's auto-exposure
+        # changes the frame's brightness, which the pose must not be moved to explain.
+        exposure = torch.zeros(2, dtype=depth.dtype, device=depth.device, requires_grad=True)
+        groups.append({"params": [exposure], "lr": config.lr_exposure})
+    optimizer = torch.optim.Adam(groups, fused=quat.device.type == "cuda")
     decay = config.lr_final_fraction ** (1.0 / max(config.iterations - 1, 1))
     # A constant rate needs no scheduler: its Python step costs about as much host time as Adam's.
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay) if decay != 1.0 else None
@@ -76,7 +81,8 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         camera_from_world = pose_matrix(quat, trans)
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
-        loss = fused_tracking_loss(out.color, out.depth, out.alpha, color, depth,
+        rendered_color = out.color if exposure is None else out.color * exposure[0].exp() + exposure[1]
+        loss = fused_tracking_loss(rendered_color, out.depth, out.alpha, color, depth,
                                    silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
                                    depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
         if config.normalise_loss:

@@ -62,6 +62,11 @@ class TrackingConfig:
     #: pose, so a summed loss is lower for a pose that sees less of the map, and the lowest-loss pose kept
     #: is biased towards it; Adam's steps are nearly unchanged (it is scale-invariant), the choice is not.
     normalise_loss: bool = False
+    #: Fit a per-frame affine brightness (gain and offset, one each) of the render to the frame along with
+    #: the pose, as MonoGS does for auto-exposure; the map's colours never see it.
+    exposure_compensation: bool = False
+    #: Adam learning rate of the log gain and of the offset.
+    lr_exposure: float = 0.01
     #: Use the constant-velocity motion model for the initial pose (otherwise the previous pose).
     constant_velocity: bool = True
     #: A result further than this from the motion-model pose (metres) counts as divergence.

@@ -140,3 +140,24 @@ def test_normalise_loss_divides_by_the_masked_pixels(device):
     count = int(((depth > 0) & (out.alpha > base.silhouette_threshold)).sum())
     assert count > 100
     assert mean.loss == pytest.approx(summed.loss / count, rel=1e-5)
+
+
+def test_exposure_compensation_tracks_a_brighter_frame_to_the_same_pose(device):
+    """The frame of test_recovers_perturbed_pose with its brightness changed (gain 0.8, offset +0.1, as
+    auto-exposure does), colour only: with exposure_compensation tracking lands within 5 mm of the true
+    pose (3.2 mm on the CPU; 5.3 mm from the original frame), less than half the error without it (9.4 mm)."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
+                                      torch.tensor([0.05, -0.03, 0.1], device=device))
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    shifted = (0.8 * color + 0.1).clamp(0, 1)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.08, -0.01, 0.12], device=device))
+    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003, depth_weight=0.0)
+    errors = {}
+    for name, frame, compensate in (("shifted", shifted, False), ("compensated", shifted, True)):
+        result = track_frame(gmap.render_tensors(), frame, depth, K, start, replace(config, exposure_compensation=compensate))
+        errors[name] = float(camera_distance_m(result.camera_from_world, true))
+    assert errors["compensated"] < 0.005
+    assert errors["compensated"] < 0.5 * errors["shifted"]
