@@ -1,0 +1,3 @@
+base: /tmp/rk/it100lr.yaml
+mapping:
+  iterations: 60

@@ -1,0 +1,3 @@
+base: /tmp/rk/lr.yaml
+mapping:
+  iterations: 60

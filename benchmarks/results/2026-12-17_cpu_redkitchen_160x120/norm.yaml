@@ -1,0 +1,3 @@
+base: /tmp/rk/base.yaml
+tracking:
+  normalise_loss: true
