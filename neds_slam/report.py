@@ -87,7 +87,8 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
     """
     positions = list(range(0, len(slam.poses), max(1, config.eval_stride)))
     grid_positions = set(np.linspace(0, len(slam.poses) - 1, min(config.grid_frames, len(slam.poses))).round().astype(int).tolist())
-    scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": []}
+    scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": [], "psnr_splatam": [],
+                                      "ssim_splatam": []}
     grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
                              "rendered_depths": [], "semantic_rows": {}}
     semantics = None
@@ -108,6 +109,10 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
             scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
             scores["ssim"].append(float(image_metrics.ssim(rendered, color)))
             scores["depth_l1_cm"].append(float(image_metrics.depth_l1_cm(out.depth, depth)))
+            # SplaTAM's way, for comparison with its tables (labelled, like ate_splatam_mean_cm).
+            masked_render, masked_color = image_metrics.depth_masked(rendered, depth), image_metrics.depth_masked(color, depth)
+            scores["psnr_splatam"].append(float(image_metrics.psnr(masked_render, masked_color)))
+            scores["ssim_splatam"].append(float(image_metrics.ssim(masked_render, masked_color)))
             lpips = image_metrics.lpips(rendered, color, weights_path=config.lpips_weights)
             if lpips is not None:
                 scores["lpips"].append(float(lpips))
@@ -173,7 +178,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     metrics = {
         "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
         "ate_splatam_mean_cm": trajectory.get("ate_splatam_mean_cm"),
-        **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips")},
+        **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips", "psnr_splatam", "ssim_splatam")},
         **{k: v for k, v in renders.items() if k.startswith(("miou", "semantic_"))},
         **semantic_timings(slam),
         **view_pruning_summary(slam),

@@ -47,6 +47,13 @@ def psnr(pred: ArrayLike, target: ArrayLike, *, max_value: float = 1.0) -> float
     return float("inf") if mse == 0.0 else float(10.0 * np.log10(max_value**2 / mse))
 
 
+def depth_masked(image: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+    """image [H, W, 3] with the pixels of invalid depth (depth [H, W] == 0) set to 0: SplaTAM scores PSNR
+    and SSIM on the rendered and measured images both multiplied by the valid-depth mask, averaging over
+    every pixel (the zeroed ones count as exact), which reads higher than a PSNR over the whole image."""
+    return image * (depth > 0).unsqueeze(-1).to(image.dtype)
+
+
 def _gaussian_window(window_size: int, sigma: float, like: torch.Tensor) -> torch.Tensor:
     return ssim_window(window_size, sigma, like.dtype, like.device)
 

@@ -46,7 +46,8 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
     metrics = _run(scene, tmp_path / "run")
     _assert_complete(tmp_path / "run")
     saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    for key in ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "tracking_ms_per_iter",
+    for key in ("ate_rmse_cm", "ate_mean_cm", "psnr", "ssim", "psnr_splatam", "ssim_splatam", "depth_l1_cm", "lpips",
+                "tracking_ms_per_iter",
                 "mapping_ms_per_iter", "fps", "num_gaussians", "map_mb", "gpu_peak_mb", "gpu_memory", "frames"):
         assert key in saved, key
     assert saved["frames"] == FRAMES and saved["lpips"] is None
@@ -56,6 +57,7 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
     assert len(timings) == FRAMES + 1 and timings[1].startswith("0,0,,")  # frame 0 is mapped, not tracked
     assert metrics["ate_rmse_cm"] < 3.0
     assert metrics["psnr"] > 20.0
+    assert saved["psnr_splatam"] >= saved["psnr"] - 1e-6  # the zeroed invalid pixels count as exact
     # The synthetic preset maps semantics (GT labels, simulated features): the decoded map is scored.
     assert saved["semantic_source"]["simulated"] == ["features"] and saved["miou_head"] == 1.0
     assert saved["miou"] > 0.5 and saved["scff_ms_per_keyframe"] > 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from neds_slam.evaluation import image
 from neds_slam.evaluation.image import depth_l1_cm, lpips, psnr, ssim
 
 
@@ -147,3 +149,19 @@ def test_lpips_incomplete_weights_file(tmp_path: Path):
     image = np.zeros((64, 64, 3))
     with pytest.warns(UserWarning, match="unusable"):
         assert lpips(image, image, weights_path=tmp_path / "bad.pth") is None
+
+
+def test_splatam_psnr_masks_both_images_and_averages_over_every_pixel():
+    """2 x 2 image, depth valid on the top row; an error of 0.1 in every channel of one valid pixel and of
+    0.5 on an invalid one. SplaTAM's way: the invalid pixels are zeroed in both images, so the MSE is
+    3 x 0.01 / 12 = 0.0025 over all 12 values and PSNR = 10 log10(400) = 26.02 dB; the whole-image PSNR
+    also sees the invalid pixel's error."""
+    target = torch.full((2, 2, 3), 0.5)
+    pred = target.clone()
+    pred[0, 0] += 0.1
+    pred[1, 1] += 0.5
+    depth = torch.tensor([[1.0, 2.0], [0.0, 0.0]])
+    splatam = image.psnr(image.depth_masked(pred, depth), image.depth_masked(target, depth))
+    assert splatam == pytest.approx(10 * math.log10(1 / 0.0025), abs=1e-5)  # float32 images
+    whole = image.psnr(pred, target)
+    assert whole == pytest.approx(10 * math.log10(12 / (3 * 0.01 + 3 * 0.25)), abs=1e-5)  # float32 images
