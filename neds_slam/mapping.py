@@ -45,6 +45,7 @@ class MappingStats:
         loss: the last iteration's loss (Python float; NaN when no iteration ran).
         outliers: Gaussians the view-consistency test found (faded, then pruned); 0 when it did not run.
         view_check_s: seconds of that test (its visibility passes), device-synchronised; 0 when it did not run.
+        densify_s: seconds of the densification, device-synchronised.
     """
 
     added: int
@@ -53,6 +54,7 @@ class MappingStats:
     loss: float
     outliers: int = 0
     view_check_s: float = 0.0
+    densify_s: float = 0.0
 
 
 def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, config: MappingConfig, *,
@@ -160,8 +162,10 @@ class Mapper:
         if not window:
             raise ValueError("window: needs at least the current view")
         current = window[0]
+        start = synchronized_now(gmap.device)
         added = densify_frame(gmap, current.color, current.depth, K, current.camera_from_world, self.densify,
                               self.map_config, current.semantics, current.codes)
+        densify_s = synchronized_now(gmap.device) - start
         height, width = current.depth.shape
         context = PruningContext(window, K, width, height, scene_radius_m)
         config = self.mapping if iterations is None else replace(self.mapping, iterations=iterations)
@@ -172,7 +176,7 @@ class Mapper:
         loss, pruned = optimise_map(gmap, window, K, config, generator=self.generator, rules=self.rules,
                                     context=context, semantics=self.semantics, fade=fade)
         pruned += prune(gmap, self.rules, context) + removed_at_once
-        return MappingStats(added, pruned, config.iterations, float(loss), outliers, check_s)
+        return MappingStats(added, pruned, config.iterations, float(loss), outliers, check_s, densify_s)
 
     def _check_views(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, width: int, height: int,
                      iterations: int) -> tuple[OpacityFade | None, int, float, int]:

@@ -49,6 +49,10 @@ class Timers:
     view_check_s: float = 0.0
     view_checks: int = 0
     view_outliers: int = 0
+    #: Parts of the mapping time that are not optimisation: the window's selection with its keyframes'
+    #: copies from host memory, and densification.
+    window_s: float = 0.0
+    densify_s: float = 0.0
     per_frame: list[dict] = field(default_factory=list)
     """One row per processed frame: position, tracking and mapping seconds and iterations, map size
     (the run folder's timings.csv)."""
@@ -165,12 +169,15 @@ class Slam:
         if mapped and number % self.config.mapping.every == 0:
             start = synchronized_now(self.device)
             window = self.keyframes.select_window(view, self.K)
+            window_s = synchronized_now(self.device) - start
             first = self.config.mapping.first_frame_iterations
             stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
                                     iterations=first if number == 0 and first > 0 else None,
                                     keyframe=self.keyframes.is_keyframe(number))
             timing["mapping_s"] = synchronized_now(self.device) - start
             timing["mapping_iterations"] = stats.iterations
+            self.timers.window_s += window_s
+            self.timers.densify_s += stats.densify_s
             if self.keyframes.is_keyframe(number) and self.mapper.view_consistency.enabled:
                 self.timers.view_check_s += stats.view_check_s
                 self.timers.view_checks += 1

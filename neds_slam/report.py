@@ -184,6 +184,10 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         **view_pruning_summary(slam),
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
+        # The optimisation alone: without the window's selection and copies, densification and the view check.
+        "mapping_optimise_ms_per_iter": 1e3 * (timers.mapping_s - timers.window_s - timers.densify_s - timers.view_check_s)
+        / max(timers.mapping_iterations, 1),
+        "mapping_window_seconds": timers.window_s, "mapping_densify_seconds": timers.densify_s,
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
         "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(),
         "gpu_peak_mb": memory["peak_reserved_mb"] if memory else None, "gpu_memory": memory,

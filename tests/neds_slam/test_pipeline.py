@@ -58,6 +58,9 @@ def test_tiny_sequence_has_bounded_ate(scene, tmp_path):
     assert metrics["ate_rmse_cm"] < 3.0
     assert metrics["psnr"] > 20.0
     assert saved["psnr_splatam"] >= saved["psnr"] - 1e-6  # the zeroed invalid pixels count as exact
+    # The optimisation's share of the mapping time, without the window's copies and the densification.
+    assert saved["mapping_densify_seconds"] > 0 and saved["mapping_window_seconds"] > 0
+    assert 0 < saved["mapping_optimise_ms_per_iter"] < saved["mapping_ms_per_iter"]
     # The synthetic preset maps semantics (GT labels, simulated features): the decoded map is scored.
     assert saved["semantic_source"]["simulated"] == ["features"] and saved["miou_head"] == 1.0
     assert saved["miou"] > 0.5 and saved["scff_ms_per_keyframe"] > 0
