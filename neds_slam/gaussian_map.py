@@ -229,6 +229,14 @@ class GaussianMap:
                            clamp=clamps.get(name))
         step += 1.0
 
+    def reset_optimizer(self) -> None:
+        """Zero every row's Adam moments and step count, as a fresh torch.optim.Adam would start (SplaTAM
+        makes a new optimiser for every mapping call)."""
+        for name in self.param_names:
+            self._store[f"exp_avg/{name}"][: self._num].zero_()
+            self._store[f"exp_avg_sq/{name}"][: self._num].zero_()
+        self._store["adam_step"][: self._num].zero_()
+
     # ------------------------------------------------------------------------------------- add/remove
     def _reserve(self, rows: int) -> None:
         if rows <= self.capacity:

@@ -80,6 +80,8 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         (the last loss as a 0-d tensor on the map's device, Gaussians pruned mid-optimisation).
     """
     lrs = config.lr.as_dict()
+    if config.reset_adam_per_call:
+        gmap.reset_optimizer()
     last_loss = torch.full((), float("nan"), device=gmap.device)
     pruned = 0
     params = gmap.leaf_parameters()

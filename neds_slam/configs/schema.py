@@ -97,6 +97,9 @@ class MappingConfig:
     """Map optimisation over the keyframe window."""
 
     iterations: int = 60
+    #: Start every mapping call with fresh Adam moments (SplaTAM's new optimiser per call) instead of
+    #: carrying them from the previous call.
+    reset_adam_per_call: bool = False
     #: Map every this many frames (the first frame is always mapped).
     every: int = 1
     lr: LearningRates = field(default_factory=LearningRates)

@@ -74,3 +74,28 @@ def test_final_refinement_runs_over_the_keyframes(device):
     stats = mapper.refine(gmap, [View(0, color, depth, pose)], K, 1.3)
     assert stats.iterations == 30 and stats.added == 0 and gmap.num_gaussians <= count
     assert float((_render(gmap, pose, K).color - color).abs().mean()) < 0.8 * before
+
+
+def test_reset_adam_per_call_starts_each_call_from_fresh_moments(device):
+    """With mapping.reset_adam_per_call the second call's first step is a fresh Adam step (lr-sized, in
+    the gradient's sign) whatever the first call left in the moments; without it the moments carry over."""
+    from dataclasses import replace
+
+    color, depth, K = plane_frame(device=device)
+    view = View(0, color, depth, torch.eye(4, device=device))
+    config = MappingConfig(iterations=5)
+    gmap = GaussianMap(device=device)
+    Mapper(config, DensifyConfig(), MapConfig()).map(gmap, [view], K, 1.3)
+    assert float(gmap._store["adam_step"][: gmap.num_gaussians].min()) == 5.0
+    gmap.reset_optimizer()
+    n = gmap.num_gaussians
+    assert float(gmap._store["adam_step"][:n].abs().max()) == 0.0
+    assert float(gmap._store["exp_avg/means"][:n].abs().max()) == 0.0
+    carried = GaussianMap(device=device)
+    fresh = GaussianMap(device=device)
+    for target, reset in ((carried, False), (fresh, True)):
+        mapper = Mapper(replace(config, reset_adam_per_call=reset), DensifyConfig(), MapConfig())
+        mapper.map(target, [view], K, 1.3)
+        mapper.map(target, [view], K, 1.3, iterations=1)
+    steps = lambda m: float(m._store["adam_step"][: m.num_gaussians].max())  # noqa: E731
+    assert steps(carried) == 6.0 and steps(fresh) == 1.0
