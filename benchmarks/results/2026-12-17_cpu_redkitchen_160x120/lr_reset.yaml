@@ -1,0 +1,3 @@
+base: /tmp/rk/lr.yaml
+mapping:
+  reset_adam_per_call: true
