@@ -131,6 +131,7 @@ class Slam:
     def process(self, position: int, frame) -> FrameReport:
         """Track (after the first frame), then map when due and store keyframes; returns the frame's report."""
         number = len(self.poses)
+        keyframe = self.keyframes.is_keyframe(number)
         loss, diverged = float("nan"), None
         mapped = True
         timing = {"position": position, "tracking_s": 0.0, "tracking_iterations": 0, "mapping_s": 0.0,
@@ -159,10 +160,10 @@ class Slam:
                 # keyframe at a wrong pose into every later window. Track the next frame from it only.
                 mapped = False
             view = replace(view, camera_from_world=pose)
-            due = mapped and (number % self.config.mapping.every == 0 or self.keyframes.is_keyframe(number))
+            due = mapped and (number % self.config.mapping.every == 0 or keyframe)
             if due:
                 start = synchronized_now(self.device)
-                view = self.with_semantics(view, frame, keyframe=self.keyframes.is_keyframe(number))
+                view = self.with_semantics(view, frame, keyframe=keyframe)
                 timing["semantic_s"] = synchronized_now(self.device) - start
         self.poses.append(pose.detach())
         self.timestamps.append(float(frame.timestamp))
@@ -172,17 +173,16 @@ class Slam:
             window_s = synchronized_now(self.device) - start
             first = self.config.mapping.first_frame_iterations
             stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
-                                    iterations=first if number == 0 and first > 0 else None,
-                                    keyframe=self.keyframes.is_keyframe(number))
+                                    iterations=first if number == 0 and first > 0 else None, keyframe=keyframe)
             timing["mapping_s"] = synchronized_now(self.device) - start
             timing["mapping_iterations"] = stats.iterations
             self.timers.window_s += window_s
             self.timers.densify_s += stats.densify_s
-            if self.keyframes.is_keyframe(number) and self.mapper.view_consistency.enabled:
+            if keyframe and self.mapper.view_consistency.enabled:
                 self.timers.view_check_s += stats.view_check_s
                 self.timers.view_checks += 1
                 self.timers.view_outliers += stats.outliers
-        if mapped and self.keyframes.is_keyframe(number):
+        if mapped and keyframe:
             self.keyframes.add(view)
         self.timers.tracking_s += timing["tracking_s"]
         self.timers.tracking_iterations += timing["tracking_iterations"]

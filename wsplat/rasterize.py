@@ -362,13 +362,7 @@ class Rasterization:
         # time during which the GPU idles (a timed render starts on an idle GPU), while everything made
         # after it overlaps the projection and the depth sort.
         self.views = self._scene_views()
-        # project_gaussians writes every element of these, so no zero-fill.
-        # One allocation for the three that live until the backward (host time per allocation counts);
-        # means2d first, so that its 8-byte rows stay 8-byte aligned.
-        self.means2d, self.conics, self.depths = _carve(_empty(dev, 6 * cn), [(cn, 2), (cn, 3), (cn,)])
-        self.gaussian_records = _empty(dev, cn, 8)  # written where a Gaussian touches a tile; read only there
-        self.radii_px = _empty(dev, cn, dtype=torch.int32)
-        self.tile_counts = _empty(dev, cn, dtype=torch.int32)
+        self._allocate_projection()
         if cn > 0:
             self._project()
         images = self._allocate_images()
@@ -396,46 +390,52 @@ class Rasterization:
             (visibility [C*N] float32, each Gaussian's largest blend weight per camera; radii_px [C*N] int32).
         """
         s = self.scene
-        dev = self.device
-        cn = s.num_cameras * s.num_gaussians
         self.views = self._scene_views()
-        self.means2d, self.conics, self.depths = _carve(_empty(dev, 6 * cn), [(cn, 2), (cn, 3), (cn,)])
-        self.gaussian_records = _empty(dev, cn, 8)
-        self.radii_px = _empty(dev, cn, dtype=torch.int32)
-        self.tile_counts = _empty(dev, cn, dtype=torch.int32)
-        range_rows = s.num_cameras * s.tiles_per_camera + 1
-        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
-        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
-        visibility = zeroed[2 * range_rows:].view(torch.float32)
-        if cn == 0:
-            return visibility, self.radii_px
-        self._project()
-        self._bin_and_sort()
+        self._allocate_projection()
+        if s.num_cameras * s.num_gaussians > 0:
+            self._project()
+        visibility = self._allocate_ranges_and_visibility()
+        if s.num_cameras * s.num_gaussians > 0:
+            self._bin_and_sort()
         if self.num_intersections > 0:
-            parts = [visibility] + [torch.zeros_like(visibility) for _ in range(self._tile_parts() - 1)]
-            self._simple_launch(
+            self._simple_launch_into_visibility(
                 visibility_tiles_kernel,
                 [self._view(self.ranges), self._view(self.sorted_ids), self._view(self.means2d, dtype=wp.vec2),
                  self._view(self.conics, dtype=wp.vec3), self.views["opacities"], s.num_gaussians, s.width, s.height,
                  s.tiles_x, s.tiles_per_camera],
-                lambda part: [self._view(parts[part])],
-            )
-            for extra in parts[1:]:
-                torch.maximum(visibility, extra, out=visibility)
+                [], visibility)
         return visibility, self.radii_px
+
+    def _allocate_projection(self) -> None:
+        """The projection's outputs, uninitialised: project_gaussians writes every element of them."""
+        dev = self.device
+        cn = self.scene.num_cameras * self.scene.num_gaussians
+        # One allocation for the three that live until the backward (host time per allocation counts);
+        # means2d first, so that its 8-byte rows stay 8-byte aligned.
+        self.means2d, self.conics, self.depths = _carve(_empty(dev, 6 * cn), [(cn, 2), (cn, 3), (cn,)])
+        self.gaussian_records = _empty(dev, cn, 8)  # written where a Gaussian touches a tile; read only there
+        self.radii_px = _empty(dev, cn, dtype=torch.int32)
+        self.tile_counts = _empty(dev, cn, dtype=torch.int32)
+
+    def _allocate_ranges_and_visibility(self) -> torch.Tensor:
+        """The tile ranges (zeroed: a tile no Gaussian reaches keeps an empty range) and the per-Gaussian
+        visibility [C*N] (zeroed: a running max); returns the visibility."""
+        s = self.scene
+        cn = s.num_cameras * s.num_gaussians
+        # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
+        # The ranges and the visibility share one zero-filled block (zero bits are 0.0 too): one fill.
+        range_rows = s.num_cameras * s.tiles_per_camera + 1
+        zeroed = _zeros(self.device, 2 * range_rows + cn, dtype=torch.int32)
+        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
+        return zeroed[2 * range_rows:].view(torch.float32)
 
     def _allocate_images(self) -> Images:
         """The output images and per-pixel state, and the tile ranges (zeroed: a tile no Gaussian reaches
         keeps an empty range)."""
         s = self.scene
         dev = self.device
-        cn = s.num_cameras * s.num_gaussians
         pixels = s.num_cameras * s.height * s.width
-        # One spare row past the last tile: the key of emission slots left unfilled (see binning.py).
-        # The ranges and the visibility share one zero-filled block (zero bits are 0.0 too): one fill.
-        range_rows = s.num_cameras * s.tiles_per_camera + 1
-        zeroed = _zeros(dev, 2 * range_rows + cn, dtype=torch.int32)
-        self.ranges = zeroed[:2 * range_rows].view(range_rows, 2)
+        visibility = self._allocate_ranges_and_visibility()
         per_pixel = _empty(dev, 2 * pixels, dtype=torch.int32)  # the backward reads both: one allocation
         self.final_transmittance = per_pixel[:pixels].view(torch.float32)
         self.last_index = per_pixel[pixels:]
@@ -443,7 +443,7 @@ class Rasterization:
             channels=_empty(dev, pixels, s.num_channels),
             depth=_empty(dev, pixels),
             alpha=_empty(dev, pixels),
-            visibility=zeroed[2 * range_rows:].view(torch.float32),
+            visibility=visibility,
             radii_px=self.radii_px,
         )
 
@@ -627,15 +627,18 @@ class Rasterization:
             self._tiled_launch(kernel,
                                [*self._batched_views(), s.width, s.height, s.tiles_x, s.tiles_per_camera], outputs)
             return
-        # Parts past the first keep their own visibility (a max over parts after).
-        visibility = [images.visibility] + [torch.zeros_like(images.visibility) for _ in range(self._tile_parts() - 1)]
-        self._simple_launch(
+        self._simple_launch_into_visibility(
             composite_tiles_kernel(s.num_channels),
             [*self._geometry_views(), s.num_gaussians, s.width, s.height, s.tiles_x, s.tiles_per_camera],
-            lambda part: [*outputs[:-1], self._view(visibility[part])],
-        )
-        for extra in visibility[1:]:
-            torch.maximum(images.visibility, extra, out=images.visibility)
+            outputs[:-1], images.visibility)
+
+    def _simple_launch_into_visibility(self, kernel, inputs: list, outputs: list, visibility: torch.Tensor) -> None:
+        """_simple_launch of a kernel whose last output is the visibility running max: parts past the first
+        keep their own zeroed visibility (CPU threads must not race on it), maxed into `visibility` after."""
+        parts = [visibility] + [torch.zeros_like(visibility) for _ in range(self._tile_parts() - 1)]
+        self._simple_launch(kernel, inputs, lambda part: [*outputs, self._view(parts[part])])
+        for extra in parts[1:]:
+            torch.maximum(visibility, extra, out=visibility)
 
     # ----------------------------------------------------------------------------------------------
     # backward

@@ -90,7 +90,7 @@ class ViewConsistency:
 
     def checked(self, window: Sequence[View]) -> Sequence[View]:
         """The keyframes checked: the window's first `config.keyframes` (the new keyframe first)."""
-        return window[: max(1, self.config.keyframes)]
+        return window[: self.config.keyframes]  # >= 1 (ViewPruningConfig checks it)
 
     def outliers(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, width: int, height: int) -> torch.Tensor:
         """[N] bool, the union of the checked keyframes' outliers (all False when the method is none)."""
