@@ -85,6 +85,8 @@ class Slam:
     poses: list[torch.Tensor] = field(init=False, default_factory=list)
     timestamps: list[float] = field(init=False, default_factory=list)
     divergences: list[tuple[int, str]] = field(init=False, default_factory=list)
+    recoveries: list[tuple[int, str]] = field(init=False, default_factory=list)
+    """Frames whose first tracking attempt diverged and whose recovery was accepted, with the first's reason."""
     timers: Timers = field(init=False, default_factory=Timers)
     scene_radius_m: float = field(init=False, default=1.0)
     world_is_ground_truth: bool = field(init=False, default=False)
@@ -149,11 +151,16 @@ class Slam:
         else:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
             start = synchronized_now(self.device)
+            # A second attempt from the previous pose only where the first started elsewhere.
+            recovery = self.poses[-1] if len(self.poses) > 1 and self.config.tracking.constant_velocity else None
             result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
-                                 self.config.tracking)
+                                 self.config.tracking, recovery_camera_from_world=recovery,
+                                 limit_scale=float(self.config.dataset.stride))
             timing["tracking_s"] = synchronized_now(self.device) - start
             timing["tracking_iterations"] = result.iterations
             pose, loss, diverged = result.camera_from_world, result.loss, result.reason
+            if result.recovered_from is not None:
+                self.recoveries.append((position, result.recovered_from))
             if result.diverged:
                 self.divergences.append((position, result.reason or "diverged"))
                 # The fallback pose is a guess: mapping it would put Gaussians in the wrong place and a
@@ -167,7 +174,9 @@ class Slam:
                 timing["semantic_s"] = synchronized_now(self.device) - start
         self.poses.append(pose.detach())
         self.timestamps.append(float(frame.timestamp))
-        if mapped and number % self.config.mapping.every == 0:
+        # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
+        # never mapped would put images the map was never fitted or densified on into every later window.
+        if mapped and (number % self.config.mapping.every == 0 or keyframe):
             start = synchronized_now(self.device)
             window = self.keyframes.select_window(view, self.K)
             window_s = synchronized_now(self.device) - start
@@ -206,6 +215,7 @@ class Slam:
                 "poses": torch.stack(self.poses).cpu() if self.poses else torch.zeros(0, 4, 4),
                 "timestamps": list(self.timestamps), "keyframes": self.keyframes.state(),
                 "mapper_generator": self.mapper.generator.get_state(), "divergences": list(self.divergences),
+                "recoveries": list(self.recoveries),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
                 "world_is_ground_truth": self.world_is_ground_truth,
                 "semantics": None if self.semantics is None else self.semantics.state_dict()}
@@ -218,6 +228,7 @@ class Slam:
         self.poses = [p.to(self.device) for p in state["poses"]]
         self.timestamps = list(state["timestamps"])
         self.divergences = [tuple(d) for d in state["divergences"]]
+        self.recoveries = [tuple(r) for r in state.get("recoveries", [])]
         self.timers = Timers(**state["timers"])
         self.scene_radius_m = float(state["scene_radius_m"])
         self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))

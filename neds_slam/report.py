@@ -197,6 +197,7 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "warmup_seconds": timers.warmup_s,
         "device": str(slam.device),
         "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
+        "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in slam.recoveries],
     }
     run_folder.write_json(folder.metrics, metrics)
     run_folder.write_text(folder.timings, timings_csv(timers.per_frame))
@@ -287,6 +288,9 @@ def format_metrics(metrics: dict) -> str:
     lines += [f"{k.ljust(width)}  {v}" for k, v in rows]
     if metrics.get("divergences"):
         lines.append(f"tracking divergences at frames {[d['frame'] for d in metrics['divergences']]}")
+    if metrics.get("tracking_recoveries"):
+        lines.append(f"tracking recovered from the previous pose at frames "
+                     f"{[r['frame'] for r in metrics['tracking_recoveries']]}")
     return "\n".join(lines)
 
 

@@ -7,7 +7,7 @@ is the paper's Eq. 10; the lowest-loss pose seen is kept on the device (no host 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -30,6 +30,7 @@ class TrackingResult:
         diverged: whether the optimised pose was rejected.
         reason: why it was rejected, or None.
         loss_history: losses read back every `log_every` iterations (empty when log_every == 0).
+        recovered_from: why the first attempt was rejected when the recovery's pose was accepted, else None.
     """
 
     camera_from_world: torch.Tensor
@@ -38,10 +39,12 @@ class TrackingResult:
     diverged: bool = False
     reason: str | None = None
     loss_history: tuple[float, ...] = ()
+    recovered_from: str | None = None
 
 
 def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
-                initial_camera_from_world: torch.Tensor, config: TrackingConfig) -> TrackingResult:
+                initial_camera_from_world: torch.Tensor, config: TrackingConfig, *,
+                recovery_camera_from_world: torch.Tensor | None = None, limit_scale: float = 1.0) -> TrackingResult:
     """Optimise camera_from_world for one RGB-D frame against the (fixed) map.
 
     Args:
@@ -51,14 +54,37 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         K: [3, 3] pinhole intrinsics in pixels.
         initial_camera_from_world: [4, 4] initial guess (the motion-model prediction), world -> camera.
         config: the tracking settings.
+        recovery_camera_from_world: [4, 4] where a second attempt starts when the first diverges (the
+            previous frame's pose: a camera that stopped or turned back leaves the constant-velocity guess
+            behind), run for `config.recovery_iterations`; None (or 0 iterations) for no second attempt.
+        limit_scale: multiplies the divergence limits (the run's frame stride: the limits are per frame
+            of the sequence, and every 4th frame moves about 4 times as far).
 
     Returns:
-        The accepted pose and diagnostics; divergence (non-finite loss, or a pose further from the initial
-        guess than the config allows) falls back to the initial guess.
+        The accepted pose and diagnostics; divergence (non-finite loss, or a pose further from its attempt's
+        start than the config allows) that the recovery does not fix falls back to the initial guess.
     """
     _check_frame(color, depth, K, initial_camera_from_world)
-    height, width = depth.shape
     initial = initial_camera_from_world.detach()
+    pose, loss, history = _optimise_pose(gaussians, color, depth, K, initial, config, config.iterations)
+    first = _accept(pose, initial, loss, config, history, config.iterations, limit_scale)
+    if not first.diverged or recovery_camera_from_world is None or config.recovery_iterations == 0:
+        return first
+    restart = recovery_camera_from_world.detach()
+    pose, loss, history = _optimise_pose(gaussians, color, depth, K, restart, config, config.recovery_iterations)
+    second = _accept(pose, restart, loss, config, history, config.recovery_iterations, limit_scale)
+    iterations = first.iterations + second.iterations
+    if second.diverged:
+        return replace(first, iterations=iterations, reason=f"{first.reason}; the recovery too: {second.reason}")
+    return replace(second, iterations=iterations, recovered_from=first.reason)
+
+
+def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                   initial: torch.Tensor, config: TrackingConfig,
+                   iterations: int) -> tuple[torch.Tensor, float, tuple[float, ...]]:
+    """`iterations` Adam steps on the pose from `initial`: (the lowest-loss pose [4, 4], its loss, the logged
+    losses)."""
+    height, width = depth.shape
     quat0, trans0 = (t.contiguous() for t in quat_translation_from_pose(initial))
     quat = quat0.clone().requires_grad_(True)
     trans = trans0.clone().requires_grad_(True)
@@ -71,13 +97,13 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         exposure = torch.zeros(2, dtype=depth.dtype, device=depth.device, requires_grad=True)
         groups.append({"params": [exposure], "lr": config.lr_exposure})
     optimizer = torch.optim.Adam(groups, fused=quat.device.type == "cuda")
-    decay = config.lr_final_fraction ** (1.0 / max(config.iterations - 1, 1))
+    decay = config.lr_final_fraction ** (1.0 / max(iterations - 1, 1))
     # A constant rate needs no scheduler: its Python step costs about as much host time as Adam's.
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=decay) if decay != 1.0 else None
     best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)
     best_quat, best_trans = quat0.clone(), trans0.clone()
     history: list[float] = []
-    for iteration in range(config.iterations):
+    for iteration in range(iterations):
         camera_from_world = pose_matrix(quat, trans)
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
@@ -97,7 +123,7 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
             schedule.step()
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
-    return _accept(best_pose, initial, float(best_loss), config, tuple(history))
+    return best_pose, float(best_loss), tuple(history)
 
 
 def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_threshold: float) -> torch.Tensor:
@@ -108,18 +134,19 @@ def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_
 
 
 def _accept(pose: torch.Tensor, initial: torch.Tensor, loss: float, config: TrackingConfig,
-            history: tuple[float, ...]) -> TrackingResult:
+            history: tuple[float, ...], iterations: int, limit_scale: float) -> TrackingResult:
     """Reject a non-finite or implausibly far pose, falling back to the initial guess."""
-    iterations = config.iterations
     if iterations == 0:
         return TrackingResult(initial.clone(), loss if loss != float("inf") else float("nan"), 0, loss_history=history)
     if not (loss < float("inf")) or not bool(torch.isfinite(pose).all()):
         return TrackingResult(initial.clone(), float("nan"), iterations, True, "non-finite tracking loss", history)
     jump_m = float(camera_distance_m(pose, initial))
     turn_deg = float(rotation_angle_deg(pose, initial))
-    if jump_m > config.divergence_translation_m or turn_deg > config.divergence_rotation_deg:
-        reason = (f"pose jumped {jump_m * 100:.1f} cm / {turn_deg:.1f} deg from the motion model "
-                  f"(limits {config.divergence_translation_m * 100:.1f} cm / {config.divergence_rotation_deg:.1f} deg)")
+    limit_m = config.divergence_translation_m * limit_scale
+    limit_deg = config.divergence_rotation_deg * limit_scale
+    if jump_m > limit_m or turn_deg > limit_deg:
+        reason = (f"pose jumped {jump_m * 100:.1f} cm / {turn_deg:.1f} deg from its start "
+                  f"(limits {limit_m * 100:.1f} cm / {limit_deg:.1f} deg)")
         return TrackingResult(initial.clone(), loss, iterations, True, reason, history)
     return TrackingResult(pose, loss, iterations, loss_history=history)
 

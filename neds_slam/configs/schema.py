@@ -69,10 +69,16 @@ class TrackingConfig:
     lr_exposure: float = 0.01
     #: Use the constant-velocity motion model for the initial pose (otherwise the previous pose).
     constant_velocity: bool = True
-    #: A result further than this from the motion-model pose (metres) counts as divergence.
+    #: A result further than this from its start (the motion-model pose; metres) counts as divergence.
+    #: The limits are per frame of the sequence: a run on every n-th frame (`dataset.stride`) allows n times
+    #: as much.
     divergence_translation_m: float = 0.25
     #: ... or rotated further than this from it (degrees).
     divergence_rotation_deg: float = 25.0
+    #: When a frame diverges, track it again for this many iterations from the previous frame's pose (a
+    #: hand-held camera that stops or turns back leaves the constant-velocity guess behind) before falling
+    #: back to the motion model; 0 falls back at once. Costs nothing on frames that track.
+    recovery_iterations: int = 100
     #: Read the loss back to the host every this many iterations (progress only; 0 = only at the end).
     log_every: int = 0
 

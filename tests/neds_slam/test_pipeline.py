@@ -160,3 +160,17 @@ def test_splatam_variant_is_null_outside_the_ground_truth_world():
     gt[:, 0, 3] = np.linspace(0, 1, 5)
     assert trajectory_summary(gt, gt, same_world=True)["ate_splatam_mean_cm"] == pytest.approx(0.0, abs=1e-9)
     assert trajectory_summary(gt, gt, same_world=False)["ate_splatam_mean_cm"] is None
+
+
+def test_keyframes_are_mapped_between_mapping_frames(scene):
+    """With mapping every 2nd frame and a keyframe every 3rd, frame 3 (a keyframe) is mapped too, and frames
+    that are neither are not."""
+    overrides = {**TINY, "mapping": {"iterations": 2, "every": 2}, "keyframes": {"every": 3}}
+    config = load_config("synthetic", overrides=overrides)
+    dataset = datasets.open(scene, config.dataset)
+    slam = pipeline.Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32))
+    for position in range(5):
+        slam.process(position, dataset[position])
+    mapped = [row["position"] for row in slam.timers.per_frame if row["mapping_iterations"] > 0]
+    assert mapped == [0, 2, 3, 4]
+    assert [view.frame_index for view in slam.keyframes.keyframes] == [0, 3]

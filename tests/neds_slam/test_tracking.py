@@ -161,3 +161,41 @@ def test_exposure_compensation_tracks_a_brighter_frame_to_the_same_pose(device):
         errors[name] = float(camera_distance_m(result.camera_from_world, true))
     assert errors["compensated"] < 0.005
     assert errors["compensated"] < 0.5 * errors["shifted"]
+
+
+def _stopped_camera(device):
+    """A camera that stopped: the true pose is the previous one, while the constant-velocity guess runs on
+    3 cm past it (beyond a 2 cm divergence limit, within the optimiser's reach)."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    previous = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                          torch.tensor([0.0, 0.0, 0.1], device=device))
+    color, depth = _rendered_frame(gmap, previous, K, 64, 48)
+    guess = previous.clone()
+    guess[2, 3] += 0.03
+    config = TrackingConfig(iterations=60, lr_rotation=0.003, lr_translation=0.003, divergence_translation_m=0.02,
+                            recovery_iterations=40)
+    return gmap, K, previous, color, depth, guess, config
+
+
+def test_divergence_is_recovered_from_the_previous_pose(device):
+    """A frame whose first attempt runs beyond the limit from the guess is tracked again from the previous
+    pose and lands on the true pose; without a recovery it falls back to the guess, 3 cm off."""
+    gmap, K, previous, color, depth, guess, config = _stopped_camera(device)
+    result = track_frame(gmap.render_tensors(), color, depth, K, guess, config, recovery_camera_from_world=previous)
+    assert not result.diverged and "jumped" in result.recovered_from
+    assert result.iterations == 100
+    assert float(camera_distance_m(result.camera_from_world, previous)) < 0.003
+    no_recovery = track_frame(gmap.render_tensors(), color, depth, K, guess, replace(config, recovery_iterations=0),
+                              recovery_camera_from_world=previous)
+    assert no_recovery.diverged and torch.equal(no_recovery.camera_from_world, guess)
+
+
+def test_divergence_limits_scale_with_the_frame_stride(device):
+    """The limits are per frame of the sequence: at stride 2 the same 3 cm jump from the guess is accepted."""
+    gmap, K, previous, color, depth, guess, config = _stopped_camera(device)
+    config = replace(config, recovery_iterations=0)
+    assert track_frame(gmap.render_tensors(), color, depth, K, guess, config).diverged
+    result = track_frame(gmap.render_tensors(), color, depth, K, guess, config, limit_scale=2.0)
+    assert not result.diverged
+    assert float(camera_distance_m(result.camera_from_world, previous)) < 0.003
