@@ -28,7 +28,7 @@ class PruningContext:
             that reads them takes `view.images_to(device)` (VCVP needs only the poses).
         K: [3, 3] intrinsics in pixels.
         width, height: image size in pixels.
-        scene_radius_m: the scene's scale (half the first frame's largest depth), metres.
+        scene_radius_m: the scene's scale (half the largest depth of the mapped frames so far), metres.
     """
 
     window: Sequence[View]

@@ -216,8 +216,8 @@ class PruningConfig:
 
     #: Remove Gaussians with opacity below this.
     min_opacity: float = 0.005
-    #: Remove Gaussians with radius above this fraction of the scene radius (half the first frame's
-    #: largest depth); 0 disables.
+    #: Remove Gaussians with radius above this fraction of the scene radius (half the largest depth of
+    #: the frames mapped so far); 0 disables.
     max_radius_scene_fraction: float = 0.1
     #: View-consistency pruning (VCVP or RCVP) when a keyframe is added.
     views: ViewPruningConfig = field(default_factory=ViewPruningConfig)

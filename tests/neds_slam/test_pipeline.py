@@ -174,3 +174,32 @@ def test_keyframes_are_mapped_between_mapping_frames(scene):
     mapped = [row["position"] for row in slam.timers.per_frame if row["mapping_iterations"] > 0]
     assert mapped == [0, 2, 3, 4]
     assert [view.frame_index for view in slam.keyframes.keyframes] == [0, 3]
+
+
+def test_scene_radius_grows_with_the_mapped_frames():
+    """A first frame that sees only a wall 0.4 m away sets a 0.2 m scene radius; when the far half of the
+    room (4 m) comes into view, its new Gaussians (8 cm wide at focal 50 px) survive the size rule, which a
+    radius frozen at the first frame (limit 2 cm) would have pruned."""
+    from neds_slam.datasets.base import Frame
+    from tests.neds_slam.slam_scenes import intrinsics, texture
+
+    width, height = 32, 24
+    K = intrinsics(width, height)
+    overrides = {"tracking": {"iterations": 0}, "mapping": {"iterations": 2}, "keyframes": {"every": 1},
+                 "run": {"progress": False}}
+    slam = pipeline.Slam(load_config("synthetic", overrides=overrides), K)
+
+    def frame(index: int, far_depth: float) -> Frame:
+        depth = torch.full((height, width), 0.4)
+        depth[:, width // 2:] = far_depth
+        v, u = torch.meshgrid(torch.arange(height, dtype=torch.float32), torch.arange(width, dtype=torch.float32),
+                              indexing="ij")
+        points = torch.stack([(u - K[0, 2]) / K[0, 0] * depth, (v - K[1, 2]) / K[1, 1] * depth, depth], dim=-1)
+        color = texture(points.reshape(-1, 3)).reshape(height, width, 3)
+        return Frame(index, index / 30, color.numpy(), depth.numpy(), None, K.double().numpy(), np.eye(4), True)
+
+    slam.process(0, frame(0, 0.0))
+    assert slam.scene_radius_m == pytest.approx(0.2)
+    slam.process(1, frame(1, 4.0))
+    assert int((slam.gmap.means[:, 2] > 3.0).sum()) >= (height * width) // 2 * 0.9
+    assert slam.scene_radius_m == pytest.approx(2.0)
