@@ -11,6 +11,24 @@ import torch
 from neds_slam.evaluation.image import ssim
 
 
+def depth_noise_weights(depth: torch.Tensor) -> torch.Tensor:
+    """Per-pixel weights [H, W] of the depth residual for a sensor whose noise grows as depth squared.
+
+    A structured-light or stereo sensor (Kinect v1, RealSense) measures disparity, so its depth error grows
+    roughly as z^2 (Khoshelham and Elberink 2012); L1 residuals weighted by 1 / z^2 count every pixel by its
+    expected noise. The weights are (z_median / z)^2: 1 at the frame's median valid depth, so the depth
+    term keeps its scale against the colour term. 0 where the depth is invalid.
+
+    Args:
+        depth: [H, W] measured depth in metres, 0 where invalid.
+    """
+    valid = depth > 0
+    if not bool(valid.any()):
+        return torch.zeros_like(depth)
+    median = depth[valid].median()
+    return torch.where(valid, (median / depth.clamp_min(1e-6)) ** 2, torch.zeros_like(depth))
+
+
 def tracking_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tensor, rendered_alpha: torch.Tensor,
                   color: torch.Tensor, depth: torch.Tensor, *, silhouette_threshold: float,
                   color_weight: float, depth_weight: float, normalise_depth: bool = False) -> torch.Tensor:

@@ -16,7 +16,7 @@ from neds_slam.densify import densify_frame
 from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import View
 from neds_slam.fused import fused_mapping_loss
-from neds_slam.losses import mapping_loss
+from neds_slam.losses import depth_noise_weights, mapping_loss
 from neds_slam.pruning import PruningContext, PruningRule, marked, prune
 from neds_slam.timing import synchronized_now
 from neds_slam.view_pruning import OpacityFade, ViewConsistency
@@ -97,7 +97,11 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         g = gmap.render_from_parameters(params)
         out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
                             features=g.features)
-        loss = loss_fn(out.color, out.depth, view.color, view.depth, color_weight=config.color_weight,
+        rendered_depth, target_depth = out.depth, view.depth
+        if config.depth_noise_weighting:  # as in tracking: the weights ride on both depths
+            weights = depth_noise_weights(view.depth)
+            rendered_depth, target_depth = out.depth * weights, view.depth * weights
+        loss = loss_fn(out.color, rendered_depth, view.color, target_depth, color_weight=config.color_weight,
                        depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
         if semantics is not None and view.semantics is not None and out.features is not None:
             loss = loss + semantics.mapping_term(out.features, view.semantics)

@@ -15,6 +15,7 @@ import wsplat
 from neds_slam.configs import TrackingConfig
 from neds_slam.gaussian_map import RenderTensors
 from neds_slam.fused import fused_tracking_loss, keep_best_pose, pose_matrix
+from neds_slam.losses import depth_noise_weights
 from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
                              rotation_angle_deg)
 
@@ -103,12 +104,17 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
     best_loss = torch.full((), float("inf"), dtype=depth.dtype, device=depth.device)
     best_quat, best_trans = quat0.clone(), trans0.clone()
     history: list[float] = []
+    # |w D_render - w D| = w |D_render - D| for w > 0: the weights ride on both depths, so the fused loss
+    # needs no per-pixel weight input (and the mask, depth > 0, is unchanged).
+    weights = depth_noise_weights(depth) if config.depth_noise_weighting else None
+    target_depth = depth if weights is None else depth * weights
     for iteration in range(iterations):
         camera_from_world = pose_matrix(quat, trans)
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
         rendered_color = out.color if exposure is None else out.color * exposure[0].exp() + exposure[1]
-        loss = fused_tracking_loss(rendered_color, out.depth, out.alpha, color, depth,
+        rendered_depth = out.depth if weights is None else out.depth * weights
+        loss = fused_tracking_loss(rendered_color, rendered_depth, out.alpha, color, target_depth,
                                    silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
                                    depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
         if config.normalise_loss:

@@ -62,6 +62,9 @@ class TrackingConfig:
     #: pose, so a summed loss is lower for a pose that sees less of the map, and the lowest-loss pose kept
     #: is biased towards it; Adam's steps are nearly unchanged (it is scale-invariant), the choice is not.
     normalise_loss: bool = False
+    #: Weigh each pixel's depth residual by (median depth / its depth)^2, for a sensor whose depth noise
+    #: grows as depth squared (Kinect v1, RealSense); `neds_slam.losses.depth_noise_weights`.
+    depth_noise_weighting: bool = False
     #: Fit a per-frame affine brightness (gain and offset, one each) of the render to the frame along with
     #: the pose, as MonoGS does for auto-exposure; the map's colours never see it.
     exposure_compensation: bool = False
@@ -113,6 +116,8 @@ class MappingConfig:
     color_weight: float = 0.5
     #: lambda_d: weight of the depth L1 term.
     depth_weight: float = 1.0
+    #: Weigh each pixel's depth residual by (median depth / its depth)^2 (as `tracking.depth_noise_weighting`).
+    depth_noise_weighting: bool = False
     #: lambda: color term = lambda L1 + (1 - lambda)(1 - SSIM).
     ssim_lambda: float = 0.8
     #: Prune (see PruningConfig) every this many mapping iterations and after the last one; 0 = only after.

@@ -1,5 +1,6 @@
 """Mapping: from an empty map one frame is reproduced to high PSNR; the pruning hook runs on the window."""
 
+import pytest
 import torch
 
 import wsplat
@@ -17,12 +18,15 @@ def _render(gmap, pose, K, width=64, height=48):
     return wsplat.render(g.means, g.opacities, g.colors, pose, K, width, height, radii=g.radii)
 
 
-def test_empty_map_reproduces_frame(device):
-    """Densify + 60 mapping iterations from nothing give PSNR > 32 dB and depth L1 < 1 cm on the frame."""
+@pytest.mark.parametrize("depth_noise_weighting", [False, True], ids=["plain", "depth_noise_weighted"])
+def test_empty_map_reproduces_frame(device, depth_noise_weighting):
+    """Densify + 60 mapping iterations from nothing give PSNR > 32 dB and depth L1 < 1 cm on the frame
+    (also with the depth residuals weighted by (median / z)^2)."""
     color, depth, K = plane_frame(device=device)
     pose = torch.eye(4, device=device)
     gmap = GaussianMap(device=device)
-    config = MappingConfig(iterations=60, lr=LearningRates(means=0.001, log_radii=0.005, colors=0.005))
+    config = MappingConfig(iterations=60, lr=LearningRates(means=0.001, log_radii=0.005, colors=0.005),
+                           depth_noise_weighting=depth_noise_weighting)
     mapper = Mapper(config, DensifyConfig(), MapConfig(radius_scale=0.5, initial_opacity=0.9))
     stats = mapper.map(gmap, [View(0, color, depth, pose)], K, scene_radius_m=1.3)
     assert stats.added == 64 * 48 and stats.iterations == 60

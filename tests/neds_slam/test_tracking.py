@@ -199,3 +199,18 @@ def test_divergence_limits_scale_with_the_frame_stride(device):
     result = track_frame(gmap.render_tensors(), color, depth, K, guess, config, limit_scale=2.0)
     assert not result.diverged
     assert float(camera_distance_m(result.camera_from_world, previous)) < 0.003
+
+
+def test_depth_noise_weighting_still_recovers_the_pose(device):
+    """With the depth residuals weighted by (median / z)^2 the perturbed start still lands on the true pose
+    (the weights carry the gradient through both depths)."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
+                                      torch.tensor([0.05, -0.03, 0.1], device=device))
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.08, -0.01, 0.12], device=device))
+    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003, depth_noise_weighting=True)
+    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+    assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
