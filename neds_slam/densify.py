@@ -55,6 +55,22 @@ def densify_mask(rendered_depth: torch.Tensor, rendered_alpha: torch.Tensor, dep
     return mask & stride_mask(*depth.shape, config.pixel_stride, depth.device)
 
 
+def depth_edges(depth: torch.Tensor, threshold: float) -> torch.Tensor:
+    """[H, W] bool, True at valid pixels whose depth differs from a valid 3 x 3 neighbour's by more than
+    `threshold` x their own depth (both sides of a depth discontinuity). Invalid neighbours are ignored.
+
+    Args:
+        depth: [H, W] metres, 0 = invalid.
+        threshold: relative depth jump, > 0.
+    """
+    valid = depth > 0
+    padded_max = torch.nn.functional.max_pool2d(depth[None, None], 3, stride=1, padding=1)[0, 0]
+    far = torch.where(valid, depth, torch.full_like(depth, float("inf")))
+    padded_min = -torch.nn.functional.max_pool2d(-far[None, None], 3, stride=1, padding=1)[0, 0]
+    jump = torch.maximum(padded_max - depth, depth - padded_min)
+    return valid & (jump > threshold * depth)
+
+
 def backproject(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """World points [M, 3] of the masked pixels (row-major order) at their measured depth.
 
@@ -84,11 +100,13 @@ def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: tor
         K: [3, 3] intrinsics in pixels.
         world_from_camera: [4, 4] the frame's pose.
         mask: [H, W] bool of candidate pixels.
-        config: initial opacity and radius scale.
+        config: initial opacity and radius scale, and which depth edges to skip.
         semantics: [H, W] int64 class ids, stored as labels when the map has labels.
         codes: [H, W, D] per-pixel semantic codes, the new Gaussians' features (zeros when None).
     """
     mask = mask & (depth > 0)
+    if config.depth_edge_threshold > 0:
+        mask = mask & ~depth_edges(depth, config.depth_edge_threshold)
     means = backproject(depth, K, world_from_camera, mask)
     count = means.shape[0]
     if count == 0:

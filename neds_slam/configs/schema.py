@@ -36,6 +36,10 @@ class MapConfig:
     initial_opacity: float = 0.5
     #: New radius = radius_scale x depth / focal (one pixel's footprint at that depth).
     radius_scale: float = 1.0
+    #: No new Gaussian at a pixel whose depth differs from a valid 3 x 3 neighbour's by more than this
+    #: fraction of its own (a depth edge): a sensor whose colour and depth are registered imperfectly
+    #: (Kinect v1) gives edge pixels the colour of the other side, floaters in the map. 0 keeps them all.
+    depth_edge_threshold: float = 0.0
 
 
 @dataclass(frozen=True)

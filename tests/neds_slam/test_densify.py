@@ -4,7 +4,8 @@ Gaussian is added per masked pixel, on its back-projected depth with a one-pixel
 import torch
 
 from neds_slam.configs import DensifyConfig, DepthErrorMode, MapConfig
-from neds_slam.densify import add_gaussians_from_pixels, backproject, densify_frame, densify_mask, initialise_map
+from neds_slam.densify import (add_gaussians_from_pixels, backproject, densify_frame, densify_mask, depth_edges,
+                              initialise_map)
 from neds_slam.gaussian_map import GaussianMap
 
 from tests.neds_slam.slam_scenes import plane_frame
@@ -78,3 +79,36 @@ def test_initialise_map_subsamples_pixels(device):
     color, depth, K = plane_frame(device=device)
     gmap = GaussianMap(device=device)
     assert initialise_map(gmap, color, depth, K, torch.eye(4, device=device), MapConfig(init_pixel_stride=2)) == 24 * 32
+
+
+def _step_frame(device):
+    """(color, depth, K) of a 16 x 12 frame: a box 1 m away in columns 0-7, a wall 2 m away behind it,
+    and an invalid pixel inside the wall."""
+    color, _, K = plane_frame(16, 12, device=device)
+    depth = torch.full((12, 16), 2.0, device=device)
+    depth[:, :8] = 1.0
+    depth[5, 12] = 0.0
+    return color, depth, K
+
+
+def test_depth_edges_mark_both_sides_of_a_step_only(device):
+    _, depth, _ = _step_frame(device)
+    edges = depth_edges(depth, 0.1)
+    expected = torch.zeros_like(edges)
+    expected[:, 7:9] = True  # the last box column and the first wall column; the hole's neighbours are not edges
+    assert torch.equal(edges, expected)
+    assert not bool(depth_edges(depth, 1.5).any())  # a 2x jump is within 150 %
+
+
+def test_depth_edge_pixels_get_no_gaussians(device):
+    """With `depth_edge_threshold` the two columns along the step get no Gaussians; without it they do."""
+    color, depth, K = _step_frame(device)
+    counts = []
+    for threshold in (0.0, 0.1):
+        gmap = GaussianMap(device=device)
+        counts.append(initialise_map(gmap, color, depth, K, torch.eye(4, device=device),
+                                     MapConfig(depth_edge_threshold=threshold)))
+        if threshold:
+            near_step = (gmap.means[:, 0] / gmap.means[:, 2] * K[0, 0] + K[0, 2]).round()
+            assert not bool(((near_step == 7) | (near_step == 8)).any())
+    assert counts == [12 * 16 - 1, 12 * 16 - 1 - 2 * 12]
