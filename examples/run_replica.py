@@ -21,6 +21,7 @@ import shutil
 import sys
 from pathlib import Path
 
+from neds_slam.cli import run_guarded, split_debug_flag
 from neds_slam.commands.run import add_run_arguments, pick_device, resolve_config, run_sequence
 
 DEFAULT_SCENE = Path("data/synthetic_240x180")
@@ -54,9 +55,16 @@ def synthetic_scene(path: Path = DEFAULT_SCENE) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="--debug: show the traceback of every error.")
     add_run_arguments(parser, data_required=False)
+    argv, debug = split_debug_flag(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    return run_guarded(lambda: run(args), debug=debug)
+
+
+def run(args: argparse.Namespace) -> int:
+    device = pick_device(args.device)  # before anything is created
     data = args.data if args.data is not None else synthetic_scene()
     if args.data is not None and args.config is None:
         args.config = "replica"
@@ -64,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         args.config = "synthetic"
     config = resolve_config(args, data)
     out = args.out or Path("runs") / (DEFAULT_SCENE.name if args.data is None else data.name)
-    run_sequence(data, config, out, pick_device(args.device), args.resume)
+    run_sequence(data, config, out, device, args.resume, args.overwrite)
     return 0
 
 

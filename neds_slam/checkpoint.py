@@ -15,11 +15,13 @@ from typing import Any
 import torch
 
 from neds_slam import run_folder
+from neds_slam.errors import UserError
+from neds_slam.run_folder import config_differences
 
 FORMAT_VERSION = 1
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(UserError, RuntimeError):
     """A checkpoint that cannot be resumed from (wrong version, or written under another config)."""
 
 
@@ -48,9 +50,11 @@ def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None
     state = torch.load(path, map_location="cpu", weights_only=False)
     if state.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(f"{path}: unsupported checkpoint format {state.get('format_version')!r}")
-    if expected_config_yaml is not None and state.get("config_yaml") != expected_config_yaml:
-        raise CheckpointError(f"{path}: written under a different config than this run's; resume with the same "
-                              "--config/--frames/--downscale, or start a new --out folder")
+    differences = [] if expected_config_yaml is None else config_differences(state.get("config_yaml") or "",
+                                                                             expected_config_yaml)
+    if differences:
+        raise CheckpointError(f"{path}: written under a different config than this run's ({'; '.join(differences[:4])}); "
+                              "resume with the same --config/--frames/--downscale, or start a new --out folder")
     saved = state.get("dataset")
     if expected_dataset is not None and saved is not None and saved != expected_dataset:
         raise CheckpointError(f"{path}: written for another sequence ({saved}) than this run's ({expected_dataset}); "

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Callable
+
+from neds_slam.errors import UserError
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
 COMMAND_MODULES = ("synth", "run", "export", "render", "ablate")
@@ -25,7 +28,8 @@ def _register_unavailable(subparsers, name: str, error: ImportError) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
-    parser = argparse.ArgumentParser(prog="neds-slam", description="Dense semantic RGB-D SLAM on Gaussian splatting.")
+    parser = argparse.ArgumentParser(prog="neds-slam", description="Dense semantic RGB-D SLAM on Gaussian splatting.",
+                                     epilog="--debug (anywhere on the line): show the traceback of every error.")
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
         try:
@@ -37,10 +41,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Anywhere on the command line: show the traceback of every error instead of one line.
+DEBUG_FLAG = "--debug"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the process exit code."""
+    """Entry point of the console script; returns the process exit code.
+
+    A user error (`neds_slam.errors.UserError`: a bad file, config key, argument or output folder) and a
+    failing file operation (permission, missing file, full disk) print one line,
+    `neds-slam: error: <file or key>: <what is wrong>`, and return 2; anything else is a bug and keeps its
+    traceback. `--debug`, anywhere on the line, shows the traceback of every error.
+    """
+    argv, debug = split_debug_flag(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    return run_guarded(lambda: args.func(args), debug=debug)
+
+
+def split_debug_flag(argv: list[str]) -> tuple[list[str], bool]:
+    """(argv without `--debug`, whether it was there)."""
+    return [a for a in argv if a != DEBUG_FLAG], DEBUG_FLAG in argv
+
+
+def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
+    """Call `body` and return its exit code, reporting user errors as one line (exit 2); see `main`."""
+    try:
+        return int(body() or 0)
+    except (UserError, OSError) as error:
+        if debug:
+            raise
+        print(f"neds-slam: error: {describe_error(error)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("neds-slam: interrupted", file=sys.stderr)
+        return 130
+
+
+def describe_error(error: BaseException) -> str:
+    """The one-line text of a user error: its message, or for an OSError `<file>: <reason>`."""
+    if isinstance(error, OSError) and not isinstance(error, UserError) and error.filename is not None:
+        return f"{error.filename}: {error.strerror or error}"
+    return str(error)
 
 
 if __name__ == "__main__":

@@ -258,7 +258,7 @@ def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem 
 
 
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
-        resume: bool = False) -> dict:
+        resume: bool = False, overwrite: bool = False) -> dict:
     """Run SLAM over `dataset`, writing the run folder `out_dir`; returns the metrics dict.
 
     Args:
@@ -266,25 +266,34 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         config: the resolved configuration (saved as config.yaml).
         out_dir: the run folder.
         device: where the map and the optimisation live.
-        resume: continue from out_dir's checkpoint when there is one.
+        resume: continue the run in out_dir (from its checkpoint when there is one); its config must match.
+        overwrite: replace whatever run is in out_dir, or write into a non-empty folder that is not one.
+
+    Raises:
+        RunFolderError: out_dir holds a run (or other files) and neither flag allows using it, or a resume
+            whose config differs from the run's (see `RunFolder.prepare`).
     """
-    folder = run_folder.RunFolder(Path(out_dir)).create()
+    folder = run_folder.RunFolder(Path(out_dir))
     config_yaml = dump_yaml(config)
+    found = folder.prepare(config_yaml, resume=resume, overwrite=overwrite)
     device = torch.device(device)
     semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)
     start_position = 0
-    if resume:
+    if resume and found.checkpoint:
         state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml,
                                            expected_dataset=checkpoint.dataset_identity(dataset))
-        if state is not None:
-            slam.load_state_dict(state["slam"], dataset)
-            start_position = int(state["next_position"])
-        elif folder.metrics.is_file() and folder.config.is_file() and folder.config.read_text() == config_yaml:
-            print(f"{folder.root}: run already complete; nothing to resume")
-            metrics = json.loads(folder.metrics.read_text())
-            report.print_metrics(metrics)
-            return metrics
+        slam.load_state_dict(state["slam"], dataset)
+        start_position = int(state["next_position"])
+        print(f"{folder.root}: resuming at frame {start_position} of {len(dataset)}")
+    elif resume and found.complete:
+        print(f"{folder.root}: run already complete; nothing to resume")
+        metrics = json.loads(folder.metrics.read_text())
+        report.print_metrics(metrics)
+        return metrics
+    elif resume:
+        print(f"{folder.root}: no checkpoint, starting from frame 0")
+    folder.create()
     run_folder.write_text(folder.config, config_yaml)
     run_folder.write_intrinsics(folder.intrinsics, dataset.K, dataset.width, dataset.height)
     if config.run.warmup and start_position < len(dataset):

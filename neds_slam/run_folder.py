@@ -17,6 +17,8 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
+from neds_slam.errors import RunFolderError
+
 
 @dataclass(frozen=True)
 class RunFolder:
@@ -79,8 +81,92 @@ class RunFolder:
 
     def create(self) -> "RunFolder":
         """Make the folder (and parents) if missing; returns self."""
-        self.root.mkdir(parents=True, exist_ok=True)
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise RunFolderError(f"{self.root}: exists and is not a folder; choose another --out") from None
         return self
+
+    def output_files(self) -> tuple[Path, ...]:
+        """Every file a run writes here (the checkpoint included)."""
+        return (self.config, self.intrinsics, self.trajectory_est, self.trajectory_gt, self.map, self.semantics,
+                self.metrics, self.checkpoint, self.trajectory_plot, self.error_plot, self.render_grid, self.timings,
+                self.log)
+
+    def is_run_folder(self) -> bool:
+        """Whether a run was started here (its config.yaml is written before the first frame)."""
+        return self.config.is_file()
+
+    def prepare(self, config_yaml: str, *, resume: bool, overwrite: bool) -> "FolderState":
+        """Check that a run with `config_yaml` may write here, and say what it finds; nothing is written
+        except, with `overwrite`, the removal of a previous run's files.
+
+        - A missing or empty folder is always fine.
+        - A non-empty folder that is not a run folder is refused unless `overwrite` (then same-name files
+          are replaced, others kept).
+        - A run folder is refused without `resume` or `overwrite`. With `resume` its config must match
+          `config_yaml` (up to `NON_RESULT_KEYS`), whether or not a checkpoint exists. With `overwrite`
+          the previous run's files are removed first, so nothing of it can mix into the new one.
+
+        Raises:
+            RunFolderError: naming the folder (or its config.yaml), what is there and the flag that allows it.
+        """
+        if self.root.exists() and not self.root.is_dir():
+            raise RunFolderError(f"{self.root}: exists and is not a folder; choose another --out")
+        entries = sorted(p.name for p in self.root.iterdir()) if self.root.is_dir() else []
+        if not entries:
+            return FolderState(checkpoint=False, complete=False)
+        if not self.is_run_folder():
+            if overwrite:
+                return FolderState(checkpoint=False, complete=False)
+            shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+            raise RunFolderError(f"{self.root}: not empty and not a run folder ({len(entries)} entries: {shown}); "
+                                 "choose another --out, or pass --overwrite to write a run into it")
+        complete = self.metrics.is_file()
+        if overwrite:
+            for path in self.output_files():
+                path.unlink(missing_ok=True)
+            return FolderState(checkpoint=False, complete=False)
+        if not resume:
+            what = "a completed run" if complete else "an unfinished run" + (" with a checkpoint" if self.checkpoint.is_file() else "")
+            raise RunFolderError(f"{self.root}: holds {what}; --resume {'reuses' if complete else 'continues'} it, "
+                                 "--overwrite replaces it, or choose another --out")
+        differences = config_differences(self.config.read_text(), config_yaml)
+        if differences:
+            shown = "; ".join(differences[:4]) + ("; ..." if len(differences) > 4 else "")
+            raise RunFolderError(f"{self.config}: the run here was made with a different config ({shown}); "
+                                 "resume with the same --config/--frames/--downscale, or pass --overwrite to replace it")
+        return FolderState(checkpoint=self.checkpoint.is_file(), complete=complete)
+
+
+@dataclass(frozen=True)
+class FolderState:
+    """What `RunFolder.prepare` found: a checkpoint to resume from, and whether the run there completed."""
+
+    checkpoint: bool
+    complete: bool
+
+
+#: Config keys that change no result (display only): a resume may differ in them.
+NON_RESULT_KEYS = ("run.progress",)
+
+
+def config_differences(saved_yaml: str, new_yaml: str) -> list[str]:
+    """The dotted keys whose values differ between two resolved configs, as 'key: saved -> new', ignoring
+    `NON_RESULT_KEYS`."""
+    import yaml
+
+    def flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+        if not isinstance(tree, dict):
+            return {prefix: tree}
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(flat(value, f"{prefix}.{key}" if prefix else str(key)))
+        return out
+
+    saved, new = flat(yaml.safe_load(saved_yaml) or {}), flat(yaml.safe_load(new_yaml) or {})
+    keys = sorted((set(saved) | set(new)) - set(NON_RESULT_KEYS))
+    return [f"{key}: {saved.get(key)!r} -> {new.get(key)!r}" for key in keys if saved.get(key) != new.get(key)]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], None]) -> Path:
@@ -96,6 +182,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], N
     path = Path(path)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp makes the file 0600; the result is an ordinary output and gets the user's umask.
+        os.fchmod(fd, 0o666 & ~current_umask())
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
@@ -106,6 +194,13 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], N
             os.unlink(tmp_name)
         raise
     return path
+
+
+def current_umask() -> int:
+    """The process's file-creation mask (read by setting it and restoring it at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -43,7 +43,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Export as asked; returns 0, or 2 with a message on stderr when an input or output is bad."""
     if args.usd is None and args.ply is None:
-        print("neds-slam export: nothing to do; give --usd and/or --ply", file=sys.stderr)
+        print("neds-slam: error: nothing to do; give --usd and/or --ply", file=sys.stderr)
         return 2
     try:
         splats = with_semantic_classes(load_splats(args.run_dir, args.map), args.run_dir)
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
             frames = 0 if trajectory is None else len(trajectory)
             print(f"wrote {args.usd} ({splats.num_gaussians} Gaussians, {args.usd_mode}, {frames} camera frames)")
     except (ExportError, FileNotFoundError) as error:
-        print(f"neds-slam export: {error}", file=sys.stderr)
+        print(f"neds-slam: error: {error}", file=sys.stderr)
         return 2
     return 0
 

@@ -64,10 +64,10 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Render as asked; returns 0, or 2 with a message on stderr when an input or output is bad."""
     if args.run_dir is None and (args.map is None or args.trajectory != "orbit"):
-        print("neds-slam render: without RUN_DIR, give --map and --trajectory orbit", file=sys.stderr)
+        print("neds-slam: error: without RUN_DIR, give --map and --trajectory orbit", file=sys.stderr)
         return 2
     if args.every < 1:
-        print("neds-slam render: --every must be >= 1", file=sys.stderr)
+        print("neds-slam: error: --every: must be >= 1", file=sys.stderr)
         return 2
     try:
         splats = load_splats(args.run_dir, args.map, device=args.device)
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps,
                                   semantics=semantics, semantic_video=args.semantic_video)
     except (ExportError, FileNotFoundError) as error:
-        print(f"neds-slam render: {error}", file=sys.stderr)
+        print(f"neds-slam: error: {error}", file=sys.stderr)
         return 2
     print(f"rendered {written} views of {splats.num_gaussians} Gaussians to {args.out}"
           + (f" and {args.video}" if args.video else ""))

@@ -10,6 +10,7 @@ import torch
 from neds_slam import datasets
 from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
+from neds_slam.errors import DeviceError
 
 #: The preset used when --config is not given, by detected dataset layout.
 DEFAULT_PRESETS = {"synthetic": "synthetic", "replica": "replica", "tum": "tum", "scannet": "scannet", "own": "replica"}
@@ -34,7 +35,10 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
     parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B:S",
                         help="frame range start:stop:stride (any part may be empty)")
     parser.add_argument("--downscale", type=float, default=None, help="divide the image size by this factor")
-    parser.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out (from its checkpoint); its config must match")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the run in --out, or write into a non-empty folder that is not a run folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -73,13 +77,32 @@ def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
 
 
 def pick_device(name: str | None) -> torch.device:
-    """The requested device, or CUDA when available, else the CPU."""
-    if name:
-        return torch.device(name)
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    """The requested device, or CUDA when available, else the CPU.
+
+    Raises:
+        DeviceError: a name torch does not know, CUDA on a machine without it, or a GPU index beyond the
+            machine's (checked before anything is created).
+    """
+    if not name:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise DeviceError(f"--device: unknown device {name!r} (expected cpu, cuda or cuda:N)") from None
+    if device.type not in ("cpu", "cuda"):
+        raise DeviceError(f"--device: {name!r} is not supported (expected cpu, cuda or cuda:N)")
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            reason = "torch is a CPU-only build" if torch.version.cuda is None else "no GPU or driver found"
+            raise DeviceError(f"--device: no CUDA device on this machine ({reason}); use --device cpu")
+        count = torch.cuda.device_count()
+        if device.index is not None and device.index >= count:
+            raise DeviceError(f"--device: {name!r} does not exist; this machine has {count} CUDA device(s)")
+    return device
 
 
-def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch.device, resume: bool) -> dict:
+def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch.device, resume: bool,
+                 overwrite: bool = False) -> dict:
     """Open the dataset with the config's dataset section and run the pipeline into `out`."""
     from neds_slam import pipeline  # the renderer is only imported when a run starts
 
@@ -87,13 +110,14 @@ def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch
     out = out or Path("runs") / dataset.name
     print(f"neds-slam: {dataset.name} ({len(dataset)} frames, {dataset.width}x{dataset.height}), config "
           f"{config.name!r}, device {device}, run folder {out}")
-    return pipeline.run(dataset, config, out, device=device, resume=resume)
+    return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite)
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam run`."""
+    device = pick_device(args.device)  # before anything is created
     config = resolve_config(args, args.data)
-    run_sequence(args.data, config, args.out, pick_device(args.device), args.resume)
+    run_sequence(args.data, config, args.out, device, args.resume, args.overwrite)
     return 0
 
 

@@ -4,6 +4,7 @@ and the simulated semantic features' parameters)."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 
@@ -36,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
             kinect=KinectNoise() if args.kinect else None,
         )
     except ValueError as error:
-        print(f"neds-slam synth: {error}")
+        print(f"neds-slam: error: {error}", file=sys.stderr)
         return 2
     print(f"wrote {args.frames} frames of {args.width}x{args.height} to {out} in {time.perf_counter() - start:.1f} s")
     return 0

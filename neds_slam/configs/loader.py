@@ -16,11 +16,13 @@ from typing import Any, TypeVar
 
 import yaml
 
+from neds_slam.errors import UserError
+
 PRESET_DIR = Path(__file__).resolve().parent
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A config value or key that does not fit the schema; the message names the key's dotted path."""
 
 

@@ -10,6 +10,7 @@ import enum
 from dataclasses import dataclass, field
 
 from neds_slam.configs.loader import ConfigError
+from neds_slam.configs.ranges import check_ranges
 from neds_slam.datasets import DatasetConfig
 
 
@@ -390,3 +391,6 @@ class SlamConfig:
     pruning: PruningConfig = field(default_factory=PruningConfig)
     semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
     run: RunConfig = field(default_factory=RunConfig)
+
+    def __post_init__(self) -> None:
+        check_ranges(self)

@@ -42,18 +42,18 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         if self.type not in DATASET_TYPES:
-            raise DatasetError(None, f"dataset type {self.type!r} is not one of {DATASET_TYPES}")
+            raise DatasetError(None, f"dataset.type: {self.type!r} is not one of {DATASET_TYPES}")
         if self.start < 0:
-            raise DatasetError(None, f"start must be >= 0, got {self.start}")
+            raise DatasetError(None, f"dataset.start: must be >= 0, got {self.start}")
         if self.stop is not None and self.stop <= self.start:
-            raise DatasetError(None, f"stop ({self.stop}) must be greater than start ({self.start})")
+            raise DatasetError(None, f"dataset.stop: must be greater than dataset.start ({self.start}), got {self.stop}")
         if self.stride < 1:
-            raise DatasetError(None, f"stride must be >= 1, got {self.stride}")
+            raise DatasetError(None, f"dataset.stride: must be >= 1, got {self.stride}")
         if not self.downscale >= 1.0:
-            raise DatasetError(None, f"downscale must be >= 1, got {self.downscale}")
+            raise DatasetError(None, f"dataset.downscale: must be >= 1, got {self.downscale}")
         for name in ("fx", "fy", "depth_scale", "max_depth_m"):
             value = getattr(self, name)
             if value is not None and not value > 0:
-                raise DatasetError(None, f"{name} must be positive, got {value}")
+                raise DatasetError(None, f"dataset.{name}: must be positive, got {value}")
         if not self.max_time_difference_s > 0:
-            raise DatasetError(None, f"max_time_difference_s must be positive, got {self.max_time_difference_s}")
+            raise DatasetError(None, f"dataset.max_time_difference_s: must be positive, got {self.max_time_difference_s}")

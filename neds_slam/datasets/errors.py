@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from neds_slam.errors import UserError
 
-class DatasetError(ValueError):
+
+class DatasetError(UserError, ValueError):
     """A dataset file or folder is malformed; the message names the file and what is wrong."""
 
     def __init__(self, path: str | Path | None, problem: str) -> None:

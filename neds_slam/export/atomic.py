@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Iterator
 
 from neds_slam.export.errors import ExportError
+from neds_slam.run_folder import current_umask
 
 
 @contextlib.contextmanager
@@ -40,6 +41,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise ExportError(f"{path}: the writer produced no data")
+        os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp's 0600 would outlive the rename
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

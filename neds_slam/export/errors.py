@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from neds_slam.errors import UserError
 
-class ExportError(ValueError):
+
+class ExportError(UserError, ValueError):
     """A map could not be written (or read back) in an exchange format."""
 
 

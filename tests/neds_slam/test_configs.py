@@ -69,3 +69,34 @@ def test_resolved_config_round_trips(tmp_path):
     assert load_config(path) == config
     with pytest.raises(dataclasses.FrozenInstanceError):
         config.tracking.iterations = 3
+
+
+def test_every_numeric_key_has_a_range():
+    """Each int and float key of the schema (outside the self-checked dataset section) is in RANGES, and
+    RANGES names no key the schema lacks."""
+    from neds_slam.configs.ranges import RANGES, SELF_CHECKED, numeric_fields
+
+    keys = {key for key, _ in numeric_fields(SlamConfig()) if not key.startswith(SELF_CHECKED)}
+    assert keys - set(RANGES) == set()
+    assert set(RANGES) - keys == set()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"tracking": {"iterations": -1}}, r"tracking\.iterations: -1 is out of range; allowed: \[0, inf\)"),
+    ({"mapping": {"every": 0}}, r"mapping\.every: 0 is out of range; allowed: \[1, inf\)"),
+    ({"map": {"initial_opacity": 1.5}}, r"map\.initial_opacity: 1\.5 is out of range; allowed: \(0, 1\)"),
+    ({"tracking": {"lr_translation": float("nan")}}, r"tracking\.lr_translation: nan is out of range"),
+    ({"pruning": {"views": {"theta_deg": 95.0}}}, r"pruning\.views\.theta_deg"),
+    ({"dataset": {"stride": 0}}, r"dataset\.stride: must be >= 1, got 0"),
+])
+def test_out_of_range_values_name_the_key_value_and_range(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        load_config("replica", overrides=overrides)
+
+
+def test_range_bounds():
+    from neds_slam.configs.ranges import Range
+
+    assert 0 in Range(0) and -1e-9 not in Range(0)
+    assert 0 not in Range(0, open_low=True) and 1 in Range(0, 1) and 1 not in Range(0, 1, open_high=True)
+    assert float("inf") not in Range(0) and str(Range(0, 1, open_low=True)) == "(0, 1]"

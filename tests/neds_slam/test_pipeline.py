@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from neds_slam import datasets, pipeline
-from neds_slam.configs import load_config
+from neds_slam import checkpoint, datasets, pipeline
+from neds_slam.configs import dump_yaml, load_config
+from neds_slam.errors import RunFolderError
 from neds_slam.datasets.synthetic import write_synthetic_scene
 from neds_slam.evaluation.trajectory_io import read_tum
 from neds_slam.gaussian_map import GaussianMap
@@ -132,8 +133,11 @@ def test_resume_refuses_a_different_config(scene, tmp_path, monkeypatch):
     with pytest.raises(_Killed):
         _run(scene, out)
     config = load_config("synthetic", overrides={**TINY, "tracking": {"iterations": 13}})
-    with pytest.raises(CheckpointError, match="different config"):
+    with pytest.raises(RunFolderError, match=r"config.yaml: .*different config \(tracking.iterations: 12 -> 13\)"):
         pipeline.run(datasets.open(scene, config.dataset), config, out, resume=True)
+    # The checkpoint itself refuses too, for a caller that gets past the folder's check.
+    with pytest.raises(CheckpointError, match="different config"):
+        checkpoint.load_checkpoint(out / "checkpoint.pt", expected_config_yaml=dump_yaml(config))
 
 
 def test_diverged_frame_is_not_mapped(scene):

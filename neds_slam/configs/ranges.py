@@ -1,0 +1,149 @@
+"""The allowed range of every numeric config key, checked when a `SlamConfig` is built.
+
+A value outside its range is a `ConfigError` naming the dotted key, the value and the range, before anything
+runs: negative iterations would run and report nonsense timings, `every: 0` would divide by zero, a
+threshold above 1 would silently disable what it gates. `tests/neds_slam/test_configs.py` checks that
+every int and float key of the schema has an entry here (the dataset section checks its own).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass
+from typing import Any, Iterator
+
+from neds_slam.configs.loader import ConfigError
+
+
+@dataclass(frozen=True)
+class Range:
+    """An interval of allowed values; None is unbounded, `open_low` / `open_high` exclude the bound."""
+
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    open_high: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        if not math.isfinite(value):
+            return False
+        if self.low is not None and (value < self.low or (self.open_low and value == self.low)):
+            return False
+        return not (self.high is not None and (value > self.high or (self.open_high and value == self.high)))
+
+    def __str__(self) -> str:
+        low = "-inf" if self.low is None else f"{self.low:g}"
+        high = "inf" if self.high is None else f"{self.high:g}"
+        left = "(" if self.open_low or self.low is None else "["
+        right = ")" if self.open_high or self.high is None else "]"
+        return f"{left}{low}, {high}{right}"
+
+
+COUNT = Range(0)  # iterations, sizes that may be 0 (off)
+AT_LEAST_ONE = Range(1)
+POSITIVE = Range(0, open_low=True)
+NON_NEGATIVE = Range(0)
+UNIT = Range(0, 1)
+UNIT_POSITIVE = Range(0, 1, open_low=True)
+SEED = Range(0, 2**63 - 1)
+
+RANGES: dict[str, Range] = {
+    "map.feature_dim": COUNT,
+    "map.init_pixel_stride": AT_LEAST_ONE,
+    "map.initial_opacity": Range(0, 1, open_low=True, open_high=True),
+    "map.radius_scale": POSITIVE,
+    "map.depth_edge_threshold": NON_NEGATIVE,
+    "tracking.iterations": COUNT,
+    "tracking.lr_rotation": NON_NEGATIVE,
+    "tracking.lr_translation": NON_NEGATIVE,
+    "tracking.lr_final_fraction": UNIT_POSITIVE,
+    "tracking.silhouette_threshold": Range(0, 1, open_high=True),
+    "tracking.color_weight": NON_NEGATIVE,
+    "tracking.depth_weight": NON_NEGATIVE,
+    "tracking.lr_exposure": NON_NEGATIVE,
+    "tracking.divergence_translation_m": POSITIVE,
+    "tracking.divergence_rotation_deg": Range(0, 180, open_low=True),
+    "tracking.recovery_iterations": COUNT,
+    "tracking.log_every": COUNT,
+    "mapping.iterations": COUNT,
+    "mapping.every": AT_LEAST_ONE,
+    "mapping.lr.means": NON_NEGATIVE,
+    "mapping.lr.log_radii": NON_NEGATIVE,
+    "mapping.lr.opacity_logits": NON_NEGATIVE,
+    "mapping.lr.colors": NON_NEGATIVE,
+    "mapping.lr.features": NON_NEGATIVE,
+    "mapping.color_weight": NON_NEGATIVE,
+    "mapping.depth_weight": NON_NEGATIVE,
+    "mapping.ssim_lambda": UNIT,
+    "mapping.prune_every": COUNT,
+    "mapping.first_frame_iterations": COUNT,
+    "mapping.final_iterations": COUNT,
+    "keyframes.every": AT_LEAST_ONE,
+    "keyframes.window_size": AT_LEAST_ONE,
+    "keyframes.overlap_samples": AT_LEAST_ONE,
+    "densify.silhouette_threshold": UNIT,
+    "densify.depth_error_threshold": NON_NEGATIVE,
+    "densify.pixel_stride": AT_LEAST_ONE,
+    "pruning.min_opacity": Range(0, 1, open_high=True),
+    "pruning.max_radius_scene_fraction": NON_NEGATIVE,
+    "pruning.views.theta_deg": Range(0, 90, open_low=True, open_high=True),
+    "pruning.views.keyframes": AT_LEAST_ONE,
+    "pruning.views.visible_weight": UNIT_POSITIVE,
+    "pruning.views.hidden_fraction": UNIT_POSITIVE,
+    "pruning.views.frame_margin": Range(0, 0.5, open_high=True),
+    "pruning.views.fade_to": Range(0, 1, open_high=True),
+    "semantics.code_dim": AT_LEAST_ONE,
+    "semantics.loss_weight": NON_NEGATIVE,
+    "semantics.scff_iterations": COUNT,
+    "semantics.scff_lr": NON_NEGATIVE,
+    "semantics.codec_lr": NON_NEGATIVE,
+    "semantics.label_smoothing": Range(0, 1, open_high=True),
+    "semantics.code_penalty": NON_NEGATIVE,
+    "semantics.scff_crop_px": AT_LEAST_ONE,
+    "semantics.decoder_lr": NON_NEGATIVE,
+    "semantics.replay_keyframes": COUNT,
+    "semantics.decoder_hidden": AT_LEAST_ONE,
+    "semantics.num_classes": Range(2),
+    "semantics.sim_patch_px": AT_LEAST_ONE,
+    "semantics.noisy.seed": SEED,
+    "semantics.noisy.object_flip_probability": UNIT,
+    "semantics.noisy.region_flips": COUNT,
+    "semantics.noisy.region_radius_fraction": UNIT,
+    "semantics.noisy.boundary_px": NON_NEGATIVE,
+    "run.checkpoint_every_keyframes": COUNT,
+    "run.eval_stride": AT_LEAST_ONE,
+    "run.grid_frames": AT_LEAST_ONE,
+    "run.seed": SEED,
+}
+
+#: Sections that check their own values where they are built (with messages naming their dotted keys).
+SELF_CHECKED = ("dataset.",)
+
+
+def numeric_fields(config: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """(dotted key, value) of every int and float field (optional ones included) under a config dataclass."""
+    hints = typing.get_type_hints(type(config))
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        key = f"{prefix}{field.name}"
+        if dataclasses.is_dataclass(value):
+            yield from numeric_fields(value, key + ".")
+        elif _is_numeric(hints[field.name]):
+            yield key, value
+
+
+def _is_numeric(annotation: Any) -> bool:
+    options = typing.get_args(annotation) or (annotation,)
+    return any(option in (int, float) for option in options)
+
+
+def check_ranges(config: Any) -> None:
+    """Raise a ConfigError for the first numeric key of `config` (a SlamConfig) outside its range."""
+    for key, value in numeric_fields(config):
+        if value is None or key.startswith(SELF_CHECKED):
+            continue
+        allowed = RANGES.get(key)
+        if allowed is not None and value not in allowed:
+            raise ConfigError(f"{key}: {value!r} is out of range; allowed: {allowed}")
