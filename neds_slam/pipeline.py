@@ -17,7 +17,8 @@ import torch
 
 from neds_slam import checkpoint, report, run_folder
 from neds_slam.timing import synchronized_now
-from neds_slam.configs import SlamConfig, dump_yaml
+from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
+from neds_slam.datasets import DatasetError
 from neds_slam.densify import initialise_map
 from neds_slam.gaussian_map import GaussianMap
 from neds_slam.keyframes import KeyframeStore, View
@@ -66,6 +67,7 @@ class FrameReport:
     tracking_loss: float
     num_gaussians: int
     diverged: str | None = None
+    skipped: str | None = None
 
 
 @dataclass
@@ -85,6 +87,10 @@ class Slam:
     poses: list[torch.Tensor] = field(init=False, default_factory=list)
     timestamps: list[float] = field(init=False, default_factory=list)
     divergences: list[tuple[int, str]] = field(init=False, default_factory=list)
+    positions: list[int] = field(init=False, default_factory=list)
+    """The dataset position of each entry of `poses`."""
+    skipped: list[tuple[int, str]] = field(init=False, default_factory=list)
+    """Frames not processed (position, why): their `poses` entry is NaN."""
     recoveries: list[tuple[int, str]] = field(init=False, default_factory=list)
     """Frames whose first tracking attempt diverged and whose recovery was accepted, with the first's reason."""
     timers: Timers = field(init=False, default_factory=Timers)
@@ -125,14 +131,40 @@ class Slam:
             return invert_rigid(torch.as_tensor(frame.world_from_camera, dtype=torch.float32, device=self.device))
         return torch.eye(4, device=self.device)
 
+    def tracked_poses(self) -> list[torch.Tensor]:
+        """The poses of the frames that were processed (not skipped), oldest first."""
+        return [pose for pose, skipped in zip(self.poses, self.skipped_mask()) if not skipped]
+
+    def skipped_mask(self) -> list[bool]:
+        skipped = {position for position, _ in self.skipped}
+        return [position in skipped for position in self.positions]
+
     def predicted_pose(self) -> torch.Tensor:
-        """The motion model's guess for the next frame's camera_from_world."""
-        before = self.poses[-2] if len(self.poses) > 1 and self.config.tracking.constant_velocity else None
-        return predict_constant_velocity(self.poses[-1], before)
+        """The motion model's guess for the next frame's camera_from_world (from the last tracked poses)."""
+        tracked = self.tracked_poses()
+        before = tracked[-2] if len(tracked) > 1 and self.config.tracking.constant_velocity else None
+        return predict_constant_velocity(tracked[-1], before)
+
+    def skip(self, position: int, frame, reason: str) -> FrameReport:
+        """Record a frame that is not processed: its pose is NaN (the trajectory, ATE and evaluation leave it
+        out), and it neither tracks, maps nor becomes a keyframe."""
+        self.skipped.append((position, reason))
+        self.poses.append(torch.full((4, 4), float("nan"), device=self.device))
+        self.positions.append(position)
+        self.timestamps.append(float(frame.timestamp))
+        self.timers.per_frame.append({"position": position, "tracking_s": 0.0, "tracking_iterations": 0,
+                                      "mapping_s": 0.0, "mapping_iterations": 0, "semantic_s": 0.0,
+                                      "num_gaussians": self.gmap.num_gaussians})
+        self.timers.frames += 1
+        return FrameReport(position, float("nan"), self.gmap.num_gaussians, skipped=reason)
 
     def process(self, position: int, frame) -> FrameReport:
-        """Track (after the first frame), then map when due and store keyframes; returns the frame's report."""
-        number = len(self.poses)
+        """Track (after the first frame), then map when due and store keyframes; returns the frame's report.
+        A frame without a single valid depth pixel is skipped (`skip`): it can neither start the map nor
+        be tracked against it."""
+        if not bool((frame.depth > 0).any()):
+            return self.skip(position, frame, "no valid depth")
+        number = len(self.tracked_poses())
         keyframe = self.keyframes.is_keyframe(number)
         loss, diverged = float("nan"), None
         mapped = True
@@ -152,7 +184,8 @@ class Slam:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
             start = synchronized_now(self.device)
             # A second attempt from the previous pose only where the first started elsewhere.
-            recovery = self.poses[-1] if len(self.poses) > 1 and self.config.tracking.constant_velocity else None
+            tracked = self.tracked_poses()
+            recovery = tracked[-1] if len(tracked) > 1 and self.config.tracking.constant_velocity else None
             result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
                                  self.config.tracking, recovery_camera_from_world=recovery,
                                  limit_scale=float(self.config.dataset.stride))
@@ -173,6 +206,7 @@ class Slam:
                 view = self.with_semantics(view, frame, keyframe=keyframe)
                 timing["semantic_s"] = synchronized_now(self.device) - start
         self.poses.append(pose.detach())
+        self.positions.append(position)
         self.timestamps.append(float(frame.timestamp))
         # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
         # never mapped would put images the map was never fitted or densified on into every later window.
@@ -219,7 +253,7 @@ class Slam:
                 "poses": torch.stack(self.poses).cpu() if self.poses else torch.zeros(0, 4, 4),
                 "timestamps": list(self.timestamps), "keyframes": self.keyframes.state(),
                 "mapper_generator": self.mapper.generator.get_state(), "divergences": list(self.divergences),
-                "recoveries": list(self.recoveries),
+                "recoveries": list(self.recoveries), "skipped": list(self.skipped), "positions": list(self.positions),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
                 "world_is_ground_truth": self.world_is_ground_truth,
                 "semantics": None if self.semantics is None else self.semantics.state_dict()}
@@ -233,6 +267,8 @@ class Slam:
         self.timestamps = list(state["timestamps"])
         self.divergences = [tuple(d) for d in state["divergences"]]
         self.recoveries = [tuple(r) for r in state.get("recoveries", [])]
+        self.skipped = [tuple(r) for r in state.get("skipped", [])]
+        self.positions = list(state.get("positions", range(len(self.poses))))
         self.timers = Timers(**state["timers"])
         self.scene_radius_m = float(state["scene_radius_m"])
         self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))
@@ -257,6 +293,32 @@ def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem 
 
 
 
+#: The smallest image side a run accepts: SSIM's 11 x 11 window must fit.
+MIN_IMAGE_SIZE_PX = 16
+
+
+def check_dataset(dataset, config: RunConfig) -> None:
+    """What can be checked before the first frame: the image size and (with `run.check_frames`) every
+    frame's files, decoded once; prints what it found.
+
+    Raises:
+        DatasetError: images too small for SLAM, the first bad file, or no frame with valid depth.
+    """
+    dataset.check_size_for_slam(MIN_IMAGE_SIZE_PX)
+    if not config.check_frames:
+        return
+    start = time.perf_counter()
+    no_depth = dataset.check_frames()
+    if len(no_depth) == len(dataset):
+        raise DatasetError(dataset.root, f"none of the {len(dataset)} frames has a valid depth pixel "
+                                         "(check dataset.depth_scale and dataset.max_depth_m)")
+    note = ""
+    if no_depth:
+        shown = ", ".join(str(p) for p in no_depth[:8]) + (", ..." if len(no_depth) > 8 else "")
+        note = f"; {len(no_depth)} without valid depth will be skipped (frames {shown})"
+    print(f"checked the files of {len(dataset)} frames in {time.perf_counter() - start:.1f} s{note}")
+
+
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
         resume: bool = False, overwrite: bool = False) -> dict:
     """Run SLAM over `dataset`, writing the run folder `out_dir`; returns the metrics dict.
@@ -276,6 +338,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     folder = run_folder.RunFolder(Path(out_dir))
     config_yaml = dump_yaml(config)
     found = folder.prepare(config_yaml, resume=resume, overwrite=overwrite)
+    check_dataset(dataset, config.run)
     device = torch.device(device)
     semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)

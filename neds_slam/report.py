@@ -34,6 +34,8 @@ class Progress:
         self._bar = tqdm(total=total, initial=initial, unit="frame", disable=not enabled, dynamic_ncols=True)
 
     def update(self, frame: "FrameReport", timers: "Timers") -> None:
+        if frame.skipped:
+            tqdm.write(f"frame {frame.position}: skipped ({frame.skipped})")
         if frame.diverged:
             tqdm.write(f"frame {frame.position}: tracking diverged ({frame.diverged}); using the motion-model pose")
         fps = timers.frames / timers.loop_s if timers.loop_s > 0 else 0.0
@@ -51,7 +53,8 @@ def estimated_world_from_camera(slam: "Slam") -> np.ndarray:
 
 
 def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_world: bool = True) -> dict:
-    """ATE metrics (cm) of the estimate against the ground truth over frames with a valid GT pose.
+    """ATE metrics (cm) of the estimate against the ground truth over frames with a valid GT pose and an
+    estimate (skipped frames have none).
 
     `ate_mean_cm` is the mean of the aligned camera-centre errors; `ate_splatam_mean_cm` is SplaTAM's
     variant (see evaluation.trajectory), which depends on the world frame: it is None unless the estimate
@@ -59,7 +62,7 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_wor
     """
     if gt is None:
         return {"ate_rmse_cm": None, "ate_mean_cm": None, "per_frame_cm": None, "ate_frames": 0}
-    valid = np.isfinite(gt).all(axis=(1, 2))
+    valid = np.isfinite(gt).all(axis=(1, 2)) & np.isfinite(estimated).all(axis=(1, 2))
     if valid.sum() < 3:
         return {"ate_rmse_cm": None, "ate_mean_cm": None, "per_frame_cm": None, "ate_frames": int(valid.sum())}
     result = trajectory_metrics.ate(estimated[valid], gt[valid])
@@ -85,8 +88,12 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
     Returns:
         (metrics, grid) where grid holds the images of `config.grid_frames` evenly spaced frames.
     """
-    positions = list(range(0, len(slam.poses), max(1, config.eval_stride)))
-    grid_positions = set(np.linspace(0, len(slam.poses) - 1, min(config.grid_frames, len(slam.poses))).round().astype(int).tolist())
+    # Skipped frames (no valid depth, no pose) are left out; positions index the dataset.
+    evaluable = [position for position, pose in zip(slam.positions, slam.poses) if bool(torch.isfinite(pose).all())]
+    positions = evaluable[::max(1, config.eval_stride)]
+    picks = np.linspace(0, len(evaluable) - 1, min(config.grid_frames, len(evaluable))).round().astype(int)
+    grid_positions = {evaluable[i] for i in picks.tolist()}
+    pose_at = dict(zip(slam.positions, slam.poses))
     scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": [], "psnr_splatam": [],
                                       "ssim_splatam": []}
     grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
@@ -98,7 +105,7 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
         frame = dataset[position]
         color = torch.from_numpy(frame.color).to(slam.device)
         depth = torch.from_numpy(frame.depth).to(slam.device)
-        out = render_final_map(slam, slam.poses[position], dataset.width, dataset.height)
+        out = render_final_map(slam, pose_at[position], dataset.width, dataset.height)
         rendered = out.color.clamp(0.0, 1.0)
         decoded = head = None
         if semantics is not None:  # the head once per frame: the noisy one is a simulation per call
@@ -108,7 +115,8 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
         if position in positions:
             scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
             scores["ssim"].append(float(image_metrics.ssim(rendered, color)))
-            scores["depth_l1_cm"].append(float(image_metrics.depth_l1_cm(out.depth, depth)))
+            if bool((depth > 0).any()):
+                scores["depth_l1_cm"].append(float(image_metrics.depth_l1_cm(out.depth, depth)))
             # SplaTAM's way, for comparison with its tables (labelled, like ate_splatam_mean_cm).
             masked_render, masked_color = image_metrics.depth_masked(rendered, depth), image_metrics.depth_masked(color, depth)
             scores["psnr_splatam"].append(float(image_metrics.psnr(masked_render, masked_color)))
@@ -164,7 +172,8 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     estimated = estimated_world_from_camera(slam)
     timestamps = np.asarray(slam.timestamps, dtype=np.float64)
     gt = dataset.gt_world_from_camera() if dataset.has_poses else None
-    _write_tum(folder.trajectory_est, timestamps, estimated)
+    tracked = np.isfinite(estimated).all(axis=(1, 2))  # skipped frames have no pose
+    _write_tum(folder.trajectory_est, timestamps[tracked], estimated[tracked])
     if gt is not None:
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
@@ -198,10 +207,11 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         "device": str(slam.device),
         "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
         "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in slam.recoveries],
+        "skipped_frames": [{"frame": position, "reason": reason} for position, reason in slam.skipped],
     }
     run_folder.write_json(folder.metrics, metrics)
     run_folder.write_text(folder.timings, timings_csv(timers.per_frame))
-    centres = estimated[:, :3, 3]
+    centres = estimated[tracked, :3, 3]
     if trajectory.get("alignment") is not None:  # plot the estimate in the ground truth's frame
         centres = centres @ np.asarray(trajectory["alignment"].rotation).T + np.asarray(trajectory["alignment"].translation)
     plots.plot_trajectory(folder.trajectory_plot, centres, gt[:, :3, 3] if gt is not None else None)

@@ -237,6 +237,9 @@ class PruningConfig:
 class RunConfig:
     """Run-loop settings: checkpoints, evaluation, progress."""
 
+    #: Before the first frame, read every frame's files once (decode, channels, sizes; a few seconds for
+    #: thousands of frames) so a bad file stops the run at once, and list frames without valid depth.
+    check_frames: bool = True
     #: Write a checkpoint every this many keyframes (0 = never).
     checkpoint_every_keyframes: int = 5
     #: Evaluate PSNR/SSIM/depth L1 with the final map on every this-many-th frame.

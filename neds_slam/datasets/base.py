@@ -190,6 +190,34 @@ class RGBDDataset(abc.ABC):
             pose_valid=pose is not None,
         )
 
+    def check_size_for_slam(self, minimum: int) -> None:
+        """Raise a DatasetError when the output images are smaller than `minimum` pixels on a side (a run's
+        SSIM needs its 11 x 11 window), naming `dataset.downscale` when it is the cause."""
+        if min(self._size) >= minimum:
+            return
+        native = f"{self._native_size[0]}x{self._native_size[1]}"
+        cause = (f"dataset.downscale: {self.config.downscale:g} makes the {native} frames of {self.root}"
+                 if self.config.downscale > 1 else f"{self.root}: the frames are")
+        raise DatasetError(None, f"{cause} {self._size[0]}x{self._size[1]}; SLAM needs at least {minimum} px on a side")
+
+    def check_frames(self) -> list[int]:
+        """Read every frame's files once, as a run will (decode, channels, bit depth, sizes), so that a bad
+        file stops the run before its first frame rather than an hour into it.
+
+        Returns:
+            The positions (0-based, in this dataset) of frames without a single valid depth pixel.
+
+        Raises:
+            DatasetError: naming the first bad file.
+        """
+        no_depth = []
+        for position, index in enumerate(self._indices):
+            images = self._read_images(index)
+            self._check_sizes(images)
+            if not (self._depth_metres(images.depth_raw) > 0).any():
+                no_depth.append(position)
+        return no_depth
+
     def timestamps(self) -> np.ndarray:
         """float64 [N] timestamps in seconds of this dataset's frames, without reading images."""
         return np.array([self._timestamp(i) for i in self._indices], dtype=np.float64)

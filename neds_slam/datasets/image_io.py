@@ -6,6 +6,9 @@ wrong kind, so a bad file never turns into a wrong number later.
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -40,10 +43,33 @@ def _check_complete(path: Path, data: bytes) -> None:
 def _decode(path: Path) -> np.ndarray:
     data = _read_bytes(path)
     _check_complete(path, data)
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    if data.startswith(_JPEG_START):
+        # libjpeg decodes corrupt data with only a warning printed to stderr ("Corrupt JPEG data: ...") and
+        # garbage pixels; OpenCV reports nothing, so its stderr is read instead.
+        image, warning = _decode_reading_stderr(data)
+        if warning:
+            raise DatasetError(path, f"corrupt JPEG data (the decoder says: {warning.splitlines()[0]})")
+    else:
+        image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise DatasetError(path, "not a readable image")
     return image
+
+
+def _decode_reading_stderr(data: bytes) -> tuple[np.ndarray | None, str]:
+    """cv2.imdecode with file descriptor 2 (where C libraries print) redirected into a temporary file:
+    (the image or None, what the decoder printed, stripped)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as file:
+        os.dup2(file.fileno(), 2)
+        try:
+            image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        file.seek(0)
+        return image, file.read().decode("utf-8", errors="replace").strip()
 
 
 def read_color(path: str | Path) -> np.ndarray:

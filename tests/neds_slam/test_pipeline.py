@@ -207,3 +207,36 @@ def test_scene_radius_grows_with_the_mapped_frames():
     slam.process(1, frame(1, 4.0))
     assert int((slam.gmap.means[:, 2] > 3.0).sum()) >= (height * width) // 2 * 0.9
     assert slam.scene_radius_m == pytest.approx(2.0)
+
+
+def test_frames_without_valid_depth_are_skipped(tmp_path):
+    """An all-zero first depth (and a later one) does not start the map with a 0 scene radius or crash the
+    evaluation: those frames are skipped and reported, the map starts at frame 1, and every other frame
+    is tracked and scored."""
+    from neds_slam.datasets.image_io import write_depth
+
+    scene = write_synthetic_scene(tmp_path / "scene", frames=6, width=64, height=48, seed=0)
+    for index in (0, 3):
+        write_depth(scene / "results" / f"depth{index:06d}.png", np.zeros((48, 64)), 6553.5)
+    config = load_config("synthetic", overrides=TINY)
+    dataset = datasets.open(scene, config.dataset)
+    assert dataset.check_frames() == [0, 3]
+    metrics = pipeline.run(dataset, config, tmp_path / "run", device="cpu")
+    assert [s["frame"] for s in metrics["skipped_frames"]] == [0, 3]
+    assert metrics["ate_frames"] == 4 and metrics["eval_frames"] == 2  # frames 1, 2, 4, 5; eval_stride 2
+    assert np.isfinite(metrics["ate_rmse_cm"]) and metrics["ate_rmse_cm"] < 3.0
+    timestamps, est = read_tum(tmp_path / "run" / "trajectory_est.txt")
+    assert est.shape == (4, 4, 4) and np.isfinite(est).all()
+
+
+def test_a_sequence_without_any_valid_depth_is_refused_before_the_run(tmp_path):
+    from neds_slam.datasets import DatasetError
+    from neds_slam.datasets.image_io import write_depth
+
+    scene = write_synthetic_scene(tmp_path / "scene", frames=2, width=32, height=24, seed=0)
+    for index in (0, 1):
+        write_depth(scene / "results" / f"depth{index:06d}.png", np.zeros((24, 32)), 6553.5)
+    config = load_config("synthetic", overrides=TINY)
+    with pytest.raises(DatasetError, match="none of the 2 frames has a valid depth pixel"):
+        pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
+    assert not (tmp_path / "run").exists()

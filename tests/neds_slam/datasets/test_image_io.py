@@ -54,6 +54,21 @@ def test_truncated_jpeg(tmp_path: Path):
         read_color(tmp_path / "c.jpg")
 
 
+def test_corrupt_jpeg_with_an_end_marker_is_rejected(tmp_path: Path, capfd):
+    """Zeroed bytes in the middle of a complete JPEG: libjpeg decodes garbage with only a warning on stderr;
+    the reader turns that warning into an error naming the file (and the warning does not leak)."""
+    rng = np.random.default_rng(0)
+    write_color(tmp_path / "c.jpg", rng.random((64, 64, 3)).astype(np.float32))
+    data = bytearray((tmp_path / "c.jpg").read_bytes())
+    data[len(data) // 3: len(data) // 3 + 600] = bytes(600)
+    (tmp_path / "c.jpg").write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match=r"c.jpg: corrupt JPEG data \(the decoder says: Corrupt JPEG data"):
+        read_color(tmp_path / "c.jpg")
+    assert "Corrupt JPEG" not in capfd.readouterr().err
+    write_color(tmp_path / "ok.jpg", rng.random((64, 64, 3)).astype(np.float32))
+    assert read_color(tmp_path / "ok.jpg").shape == (64, 64, 3)
+
+
 def test_garbage_and_empty_files(tmp_path: Path):
     """A file that is not an image, or is empty, is rejected naming it."""
     (tmp_path / "x.png").write_bytes(b"not an image at all")
