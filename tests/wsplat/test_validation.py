@@ -129,6 +129,45 @@ def test_non_finite_gaussian_reaches_nothing(device, field):
     assert out.radii_px[3] == 0
 
 
+@pytest.mark.parametrize("field, value", [("opacities", 1.5), ("opacities", -0.2), ("radii", -0.05),
+                                          ("scales", -0.05)])
+def test_out_of_range_gaussian_reaches_nothing(device, field, value):
+    """An opacity outside [0, 1] or a negative radius or scale is culled (not drawn as |r|, not clamped):
+    the image equals the render without that Gaussian, and it gets radii_px 0 and no gradient."""
+    isotropic = field != "scales"
+    scene = make_scene(n=20, isotropic=isotropic).to(device)
+    assert _render(scene).radii_px[3] > 0  # drawn when in range
+    kwargs = dict(scene.kwargs)
+    opacities = scene.opacities.clone()
+    if field == "opacities":
+        opacities[3] = value
+    else:
+        bad = kwargs[field].clone()
+        bad[3] = value
+        kwargs[field] = bad
+    means = scene.means.clone().requires_grad_(True)
+    out = wsplat.render(means, opacities, scene.colors, scene.camera_from_world, scene.K, scene.width, scene.height,
+                        **kwargs)
+    keep = torch.arange(20, device=device) != 3
+    kept = {k: (v[keep] if k in ("radii", "scales", "quats", "features") else v) for k, v in scene.kwargs.items()}
+    ref = wsplat.render(scene.means[keep], scene.opacities[keep], scene.colors[keep], scene.camera_from_world, scene.K,
+                        scene.width, scene.height, **kept)
+    assert torch.allclose(out.color, ref.color, atol=1e-6) and torch.allclose(out.depth, ref.depth, atol=1e-6)
+    assert out.radii_px[3] == 0
+    (out.color.sum() + out.depth.sum()).backward()
+    assert torch.all(means.grad[3] == 0) and bool(means.grad[keep].abs().sum() > 0)
+
+
+def test_non_finite_camera_culls_everything(device):
+    """A NaN in camera_from_world renders the background with zero silhouette and radii_px 0 everywhere."""
+    scene = make_scene(n=20, background=True).to(device)
+    pose = scene.camera_from_world.clone()
+    pose[0, 3] = float("nan")
+    out = wsplat.render(scene.means, scene.opacities, scene.colors, pose, scene.K, scene.width, scene.height,
+                        **scene.kwargs)
+    _assert_empty(out, scene.kwargs["background"], 20)
+
+
 def test_repeated_renders_are_identical(device):
     """Rendering the same scene twice (buffers reused) gives bit-identical images."""
     scene = make_scene(feature_dim=3).to(device)

@@ -37,13 +37,18 @@ def gaussian_is_finite(
     opacities: wp.array(dtype=float),
     channels: wp.array2d(dtype=float),
 ) -> bool:
-    """True if every parameter of Gaussian g is finite (a NaN anywhere must not poison the image)."""
-    ok = is_finite3(means[g]) and wp.isfinite(opacities[g])
+    """True if every parameter of Gaussian g is finite (a NaN anywhere must not poison the image) and in
+    its range: opacity in [0, 1], radius or scales >= 0 (a negative one would otherwise render as its
+    absolute value, since only its square enters the covariance)."""
+    o = opacities[g]
+    ok = is_finite3(means[g]) and wp.isfinite(o) and o >= 0.0 and o <= 1.0
     if isotropic != 0:
-        ok = ok and wp.isfinite(radii[g])
+        ok = ok and wp.isfinite(radii[g]) and radii[g] >= 0.0
     else:
         q = quats[g]
-        ok = ok and is_finite3(scales[g]) and wp.isfinite(q[0] + q[1] + q[2] + q[3]) and wp.length(q) > 0.0
+        s = scales[g]
+        ok = ok and is_finite3(s) and wp.min(wp.min(s[0], s[1]), s[2]) >= 0.0
+        ok = ok and wp.isfinite(q[0] + q[1] + q[2] + q[3]) and wp.length(q) > 0.0
     for k in range(channels.shape[1]):
         ok = ok and wp.isfinite(channels[g, k])
     return ok
