@@ -83,7 +83,7 @@ def describe_error(error: BaseException) -> str:
     """The one-line text of a user error: its message, or for an OSError `<file>: <reason>`."""
     if isinstance(error, OSError) and not isinstance(error, UserError) and error.filename is not None:
         return f"{error.filename}: {error.strerror or error}"
-    return str(error)
+    return " ".join(str(error).split())  # one line, whatever the message held
 
 
 if __name__ == "__main__":

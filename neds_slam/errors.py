@@ -19,3 +19,10 @@ class DeviceError(UserError, ValueError):
 class RunFolderError(UserError):
     """The run folder cannot be used as asked (it holds something that would be overwritten, or a resume
     does not match it)."""
+
+
+def yaml_error_text(error: Exception) -> str:
+    """A PyYAML parse error in one line, what is wrong and where (its own text spans several lines)."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or (str(error).splitlines() or ["unreadable"])[0]
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else problem

@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from neds_slam.errors import UserError
+from neds_slam.errors import UserError, yaml_error_text
 
 PRESET_DIR = Path(__file__).resolve().parent
 T = TypeVar("T")
@@ -56,7 +56,7 @@ def load_yaml_tree(name_or_path: str | Path, *, _chain: tuple[Path, ...] = ()) -
         try:
             data = yaml.safe_load(f) or {}
         except yaml.YAMLError as error:
-            raise ConfigError(f"{path}: not valid YAML: {error}") from None
+            raise ConfigError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     base = data.pop("base", None)
@@ -64,7 +64,13 @@ def load_yaml_tree(name_or_path: str | Path, *, _chain: tuple[Path, ...] = ()) -
         return data
     if not isinstance(base, str):
         raise ConfigError(f"{path}: base: expected a preset name or a path, got {base!r}")
-    return merge_trees(load_yaml_tree(base, _chain=_chain + (path,)), data)
+    try:
+        base_tree = load_yaml_tree(base, _chain=_chain + (path,))
+    except ConfigError as error:
+        if str(error).startswith(("unknown config preset", "config file not found")):
+            raise ConfigError(f"{path}: base: {error}") from None  # name the file that asked for it
+        raise
+    return merge_trees(base_tree, data)
 
 
 def merge_trees(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:

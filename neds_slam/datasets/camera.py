@@ -9,6 +9,7 @@ import numpy as np
 import yaml
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
+from neds_slam.errors import yaml_error_text
 
 CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
 
@@ -47,20 +48,24 @@ def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
-        raise DatasetError(path, f"not valid YAML ({error})") from None
+        raise DatasetError(path, f"not valid YAML ({yaml_error_text(error)})") from None
     if not isinstance(data, dict):
         raise DatasetError(path, "expected a mapping with keys " + ", ".join(CAMERA_KEYS))
     missing = [key for key in CAMERA_KEYS if key not in data]
     if missing:
         raise DatasetError(path, f"missing keys: {', '.join(missing)}")
-    try:
-        values = {key: float(data[key]) for key in CAMERA_KEYS}
-    except (TypeError, ValueError):
-        raise DatasetError(path, "every intrinsics value must be a number") from None
-    if not all(np.isfinite(v) for v in values.values()) or min(values["fx"], values["fy"], values["depth_scale"]) <= 0:
-        raise DatasetError(path, "fx, fy and depth_scale must be positive finite numbers")
-    if values["width"] < 1 or values["height"] < 1 or not values["width"].is_integer() or not values["height"].is_integer():
-        raise DatasetError(path, "width and height must be positive integers")
+    values = {}
+    for key in CAMERA_KEYS:
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise DatasetError(path, f"{key}: expected a finite number, got {value!r}")
+        values[key] = float(value)
+    for key in ("fx", "fy", "depth_scale"):
+        if values[key] <= 0:
+            raise DatasetError(path, f"{key}: must be positive, got {data[key]!r}")
+    for key in ("width", "height"):
+        if values[key] < 1 or not values[key].is_integer():
+            raise DatasetError(path, f"{key}: must be a positive integer, got {data[key]!r}")
     return CameraIntrinsics(
         fx=values["fx"], fy=values["fy"], cx=values["cx"], cy=values["cy"],
         width=int(values["width"]), height=int(values["height"]), depth_scale=values["depth_scale"],

@@ -36,7 +36,7 @@ def test_cli_runs_a_tiny_scene(tmp_path, capsys):
 
     scene = write_synthetic_scene(tmp_path / "scene", frames=4, width=48, height=32, seed=1)
     config = tmp_path / "tiny.yaml"
-    config.write_text("base: ci\ntracking:\n  iterations: 5\nmapping:\n  iterations: 5\n")
+    config.write_text("base: ci\ndataset:\n  downscale: 1.0\ntracking:\n  iterations: 5\nmapping:\n  iterations: 5\n")
     code = build_parser().parse_args(["run", "--data", str(scene), "--config", str(config), "--out", str(tmp_path / "run"),
                                       "--device", "cpu", "--no-progress"])
     assert code.func(code) == 0

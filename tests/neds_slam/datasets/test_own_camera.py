@@ -80,7 +80,7 @@ def test_camera_yaml_bad_value(tmp_path: Path):
     """A non-numeric intrinsic is rejected."""
     root = make_own(tmp_path / "cam")
     write_camera(root / "camera.yaml", 16, 12, fx="wide")
-    with pytest.raises(DatasetError, match="must be a number"):
+    with pytest.raises(DatasetError, match="camera.yaml: fx: expected a finite number"):
         datasets.open(root)
 
 

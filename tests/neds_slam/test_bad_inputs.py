@@ -1,0 +1,253 @@
+"""Bad input through the `neds-slam` command line: each case exits 2 with one line that names the file or
+key (`neds-slam: error: ...`), and nothing the user already had changes (checksums before and after)."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from neds_slam.cli import main
+from neds_slam.datasets.synthetic import write_synthetic_scene
+
+TINY_CONFIG = ("base: ci\ndataset:\n  downscale: 1.0\ntracking:\n  iterations: 3\nmapping:\n  iterations: 3\n"
+               "run:\n  warmup: false\n  eval_stride: 2\n  grid_frames: 1\n")
+
+
+def checksums(*roots: Path) -> dict[str, str]:
+    """sha256 of every file under the given folders (and of single files), keyed by path."""
+    sums = {}
+    for root in roots:
+        paths = [root] if root.is_file() else sorted(p for p in root.rglob("*") if p.is_file())
+        for path in paths:
+            sums[str(path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return sums
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    """A 4-frame 48 x 32 scene, a tiny config, and a completed run of it (the things a user already has)."""
+    root = tmp_path_factory.mktemp("bad_inputs")
+    scene = write_synthetic_scene(root / "scene", frames=4, width=48, height=32, seed=1)
+    config = root / "tiny.yaml"
+    config.write_text(TINY_CONFIG)
+    run = root / "done"
+    assert main(["run", "--data", str(scene), "--config", str(config), "--out", str(run), "--device", "cpu",
+                 "--no-progress"]) == 0
+    return {"scene": scene, "config": config, "run": run, "root": root}
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str]:
+    """(exit code, stderr) of `neds-slam ARGS`; the output streams are read (and so emptied)."""
+    code = main(args)
+    return code, capsys.readouterr().err
+
+
+def assert_one_line_error(code: int, err: str, *names: str) -> None:
+    assert code == 2
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: "), err
+    for name in names:
+        assert name in lines[0], (name, lines[0])
+
+
+def run_args(workspace, out: Path, *extra: str, data: Path | None = None, config: Path | None = None) -> list[str]:
+    return ["run", "--data", str(data or workspace["scene"]), "--config", str(config or workspace["config"]),
+            "--out", str(out), "--device", "cpu", "--no-progress", *extra]
+
+
+def copied_scene(workspace, tmp_path: Path) -> Path:
+    scene = tmp_path / "scene"
+    shutil.copytree(workspace["scene"], scene)
+    return scene
+
+
+# ------------------------------------------------------------------------------------ the output folder
+def test_a_non_empty_folder_that_is_not_a_run_folder_is_refused(workspace, tmp_path, capsys):
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "config.yml").write_text("my own notes\n")
+    (out / "metrics.json").write_text("{\"mine\": 1}\n")
+    before = checksums(out, workspace["scene"])
+    code, err = run_cli(run_args(workspace, out), capsys)
+    assert_one_line_error(code, err, str(out), "not a run folder", "--overwrite")
+    assert checksums(out, workspace["scene"]) == before
+
+
+def test_a_completed_run_is_not_overwritten_without_a_flag(workspace, capsys):
+    before = checksums(workspace["run"])
+    code, err = run_cli(run_args(workspace, workspace["run"]), capsys)
+    assert_one_line_error(code, err, str(workspace["run"]), "completed run", "--resume", "--overwrite")
+    assert checksums(workspace["run"]) == before
+
+
+def test_resume_with_another_frame_range_is_refused(workspace, capsys):
+    """The issue's case: `--resume --frames 0:2` on a completed 4-frame run used to replace it."""
+    before = checksums(workspace["run"])
+    code, err = run_cli(run_args(workspace, workspace["run"], "--resume", "--frames", "0:2"), capsys)
+    assert_one_line_error(code, err, "config.yaml", "different config", "dataset.stop: ", " -> 2")
+    assert checksums(workspace["run"]) == before
+
+
+def test_resume_of_a_completed_run_ignores_the_progress_display(workspace, capsys):
+    """The run was made with --no-progress; resuming with the bar on changes no result, so it is accepted
+    (and, the run being complete, nothing is redone)."""
+    before = checksums(workspace["run"])
+    args = [a for a in run_args(workspace, workspace["run"], "--resume") if a != "--no-progress"]
+    assert main(args) == 0
+    assert "run already complete" in capsys.readouterr().out
+    assert checksums(workspace["run"]) == before
+
+
+def test_resume_without_a_checkpoint_says_so_and_starts_at_frame_0(workspace, tmp_path, capsys):
+    out = tmp_path / "started"
+    out.mkdir()
+    shutil.copy(workspace["run"] / "config.yaml", out / "config.yaml")  # killed before its first checkpoint
+    assert main(run_args(workspace, out, "--resume")) == 0
+    assert "no checkpoint, starting from frame 0" in capsys.readouterr().out
+    assert (out / "metrics.json").is_file()
+
+
+def test_overwrite_replaces_a_run_and_removes_its_old_files(workspace, tmp_path, capsys):
+    out = tmp_path / "old"
+    shutil.copytree(workspace["run"], out)
+    stale = out / "checkpoint.pt"
+    stale.write_bytes(b"an old run's checkpoint")
+    assert main(run_args(workspace, out, "--overwrite")) == 0
+    assert not stale.exists() and (out / "metrics.json").is_file()
+
+
+def test_outputs_follow_the_umask(workspace, tmp_path, capsys):
+    """Run-folder files were created 0600 by mkstemp while the trajectories were 0644."""
+    old = os.umask(0o022)
+    try:
+        assert main(run_args(workspace, tmp_path / "perm")) == 0
+        assert main(["export", str(tmp_path / "perm"), "--ply", str(tmp_path / "map.ply")]) == 0
+    finally:
+        os.umask(old)
+    for path in [*(tmp_path / "perm").iterdir(), tmp_path / "map.ply"]:
+        assert path.stat().st_mode & 0o777 == 0o644, path
+
+
+# ------------------------------------------------------------------------------- config and arguments
+@pytest.mark.parametrize("yaml_text, names", [
+    ("base: ci\ntracking:\n  iterations: -1\n", ["tracking.iterations", "-1", "[0, inf)"]),
+    ("base: ci\nmapping:\n  every: 0\n", ["mapping.every", "0", "[1, inf)"]),
+    ("base: ci\nmap:\n  initial_opacity: 2\n", ["map.initial_opacity"]),
+    ("base: ci\ntracking:\n  iterationz: 3\n", ["iterationz", "tracking"]),
+    ("base: ci\ntracking:\n  iterations: many\n", ["tracking.iterations", "expected an int"]),
+    ("base: no_such_preset\n", ["bad.yaml", "no_such_preset"]),
+    ("tracking: [1, 2\n", ["bad.yaml", "not valid YAML"]),
+])
+def test_a_bad_config_names_its_key_and_creates_nothing(workspace, tmp_path, capsys, yaml_text, names):
+    config = tmp_path / "bad.yaml"
+    config.write_text(yaml_text)
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, config=config), capsys)
+    assert_one_line_error(code, err, *names)
+    assert not out.exists()
+
+
+def test_a_downscale_that_leaves_no_image_names_the_key(workspace, tmp_path, capsys):
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, "--downscale", "100"), capsys)
+    assert_one_line_error(code, err, "dataset.downscale", "100")
+    assert not out.exists()
+
+
+def test_a_frame_range_that_selects_nothing_names_the_folder(workspace, tmp_path, capsys):
+    code, err = run_cli(run_args(workspace, tmp_path / "run", "--frames", "10:20"), capsys)
+    assert_one_line_error(code, err, str(workspace["scene"]), "selects none")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA device")
+def test_cuda_without_a_gpu_is_refused_before_anything_is_created(workspace, tmp_path, capsys):
+    out = tmp_path / "run"
+    args = run_args(workspace, out)
+    args[args.index("--device") + 1] = "cuda"
+    code, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, "--device", "no CUDA device")
+    assert not out.exists()
+
+
+def test_an_unknown_device_is_refused(workspace, tmp_path, capsys):
+    args = run_args(workspace, tmp_path / "run")
+    args[args.index("--device") + 1] = "tpu"
+    code, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, "--device", "tpu")
+
+
+def test_debug_shows_the_traceback(workspace, tmp_path):
+    from neds_slam.configs import ConfigError
+
+    config = tmp_path / "bad.yaml"
+    config.write_text("base: ci\nmapping:\n  every: 0\n")
+    with pytest.raises(ConfigError, match="mapping.every"):
+        main(run_args(workspace, tmp_path / "run", "--debug", config=config))
+
+
+# ------------------------------------------------------------------------------------------ the data
+def test_a_missing_data_folder_is_named(workspace, tmp_path, capsys):
+    code, err = run_cli(run_args(workspace, tmp_path / "run", data=tmp_path / "nowhere"), capsys)
+    assert_one_line_error(code, err, "nowhere")
+
+
+def test_a_corrupt_jpeg_in_the_last_frame_stops_the_run_before_its_first_frame(workspace, tmp_path, capsys):
+    """Zeroed bytes in the middle of a JPEG that still ends properly: found by the up-front check, so no
+    frame is processed and no run folder is made."""
+    scene = copied_scene(workspace, tmp_path)
+    jpeg = scene / "results" / "frame000003.jpg"
+    data = bytearray(jpeg.read_bytes())
+    data[len(data) // 3: len(data) // 3 + 300] = bytes(300)
+    jpeg.write_bytes(bytes(data))
+    before = checksums(scene)
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, data=scene), capsys)
+    assert_one_line_error(code, err, "frame000003.jpg", "corrupt JPEG data")
+    assert not out.exists() and checksums(scene) == before
+
+
+def test_a_truncated_depth_png_is_named(workspace, tmp_path, capsys):
+    scene = copied_scene(workspace, tmp_path)
+    png = scene / "results" / "depth000002.png"
+    png.write_bytes(png.read_bytes()[:100])
+    code, err = run_cli(run_args(workspace, tmp_path / "run", data=scene), capsys)
+    assert_one_line_error(code, err, "depth000002.png", "truncated")
+
+
+def test_a_depth_image_of_another_size_is_named(workspace, tmp_path, capsys):
+    from neds_slam.datasets.image_io import write_depth
+
+    scene = copied_scene(workspace, tmp_path)
+    write_depth(scene / "results" / "depth000001.png", np.ones((16, 16)), 6553.5)
+    code, err = run_cli(run_args(workspace, tmp_path / "run", data=scene), capsys)
+    assert_one_line_error(code, err, "depth000001.png", "16x16")
+
+
+@pytest.mark.parametrize("line, names", [("fx: -16.0", ["fx", "positive"]), ("fx: sixteen", ["fx", "finite number"]),
+                                         ("width: 47.5", ["width", "positive integer"])])
+def test_bad_intrinsics_name_the_file_and_key(workspace, tmp_path, capsys, line, names):
+    scene = copied_scene(workspace, tmp_path)
+    camera = scene / "camera.yaml"
+    key = line.split(":")[0]
+    camera.write_text("\n".join(line if row.startswith(f"{key}:") else row for row in camera.read_text().splitlines()) + "\n")
+    code, err = run_cli(run_args(workspace, tmp_path / "run", data=scene), capsys)
+    assert_one_line_error(code, err, "camera.yaml", *names)
+
+
+def test_an_unwritable_output_folder_is_one_line(workspace, tmp_path, capsys):
+    if os.geteuid() == 0:
+        pytest.skip("root writes through any permission bits")
+    parent = tmp_path / "locked"
+    parent.mkdir()
+    parent.chmod(0o500)
+    try:
+        code, err = run_cli(run_args(workspace, parent / "run"), capsys)
+    finally:
+        parent.chmod(0o700)
+    assert_one_line_error(code, err, "run", "ermission")
