@@ -8,6 +8,7 @@ it with the progress bar, checkpoints and the final report.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -240,6 +241,18 @@ class Slam:
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
 
+    def forget_from(self, position: int) -> None:
+        """Drop every record of frames at `position` and later (an interrupted frame's pose, timings, log
+        entries and keyframe), so that a checkpoint taken now resumes at `position`. The map keeps what
+        the interrupted frame already changed in it."""
+        kept = sum(1 for p in self.positions if p < position)
+        del self.poses[kept:], self.positions[kept:], self.timestamps[kept:]
+        self.timers.per_frame = [row for row in self.timers.per_frame if row["position"] < position]
+        self.timers.frames = len(self.timers.per_frame)
+        for log in (self.skipped, self.divergences, self.recoveries):
+            log[:] = [entry for entry in log if entry[0] < position]
+        self.keyframes.keyframes[:] = [view for view in self.keyframes.keyframes if view.frame_index < position]
+
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
         start = synchronized_now(self.device)
@@ -364,17 +377,33 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         slam.timers.warmup_s += warm_up(config, device)
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
     keyframes_at_last_save = len(slam.keyframes)
-    for position in range(start_position, len(dataset)):
-        tick = time.perf_counter()
-        frame_report = slam.process(position, dataset[position])
-        slam.timers.loop_s += time.perf_counter() - tick
-        progress.update(frame_report, slam.timers)
-        every = config.run.checkpoint_every_keyframes
-        if every and len(slam.keyframes) - keyframes_at_last_save >= every and position + 1 < len(dataset):
-            checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": position + 1,
-                                                           "config_yaml": config_yaml,
-                                                           "dataset": checkpoint.dataset_identity(dataset)})
-            keyframes_at_last_save = len(slam.keyframes)
+    def save(next_position: int) -> None:
+        checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": next_position,
+                                                       "config_yaml": config_yaml,
+                                                       "dataset": checkpoint.dataset_identity(dataset)})
+
+    saved_at = start_position
+    position = start_position
+    try:
+        for position in range(start_position, len(dataset)):
+            tick = time.perf_counter()
+            frame_report = slam.process(position, dataset[position])
+            slam.timers.loop_s += time.perf_counter() - tick
+            progress.update(frame_report, slam.timers)
+            every = config.run.checkpoint_every_keyframes
+            if every and len(slam.keyframes) - keyframes_at_last_save >= every and position + 1 < len(dataset):
+                save(position + 1)
+                saved_at, keyframes_at_last_save = position + 1, len(slam.keyframes)
+    except BaseException:
+        # A crash or Ctrl-C keeps the frames done since the last checkpoint: the interrupted frame's records
+        # are dropped (its partial densification stays in the map) and it is redone on --resume.
+        progress.close()
+        if position > saved_at:
+            slam.forget_from(position)
+            save(position)
+            print(f"{folder.checkpoint}: saved after frame {position - 1}; --resume continues at frame {position}",
+                  file=sys.stderr)
+        raise
     progress.close()
     slam.refine()
     metrics = report.finish_run(slam, dataset, folder, config.run)

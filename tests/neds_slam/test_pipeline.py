@@ -240,3 +240,33 @@ def test_a_sequence_without_any_valid_depth_is_refused_before_the_run(tmp_path):
     with pytest.raises(DatasetError, match="none of the 2 frames has a valid depth pixel"):
         pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_crash_mid_frame_keeps_the_frames_before_it(scene, tmp_path, monkeypatch):
+    """An error inside frame 5's mapping (after its pose was recorded) saves a checkpoint at frame 5 with
+    frames 0-4 only; the resumed run redoes frame 5 and ends with one pose per frame."""
+    from neds_slam.mapping import Mapper
+
+    out = tmp_path / "run"
+    original = Mapper.map
+    calls = []
+
+    def failing_map(self, gmap, window, *args, **kwargs):
+        calls.append(window[0].frame_index)
+        if window[0].frame_index == 5:
+            raise _Killed
+        return original(self, gmap, window, *args, **kwargs)
+
+    monkeypatch.setattr(Mapper, "map", failing_map)
+    overrides = {**TINY, "run": {**TINY["run"], "checkpoint_every_keyframes": 0}}  # no regular checkpoints
+    config = load_config("synthetic", overrides=overrides)
+    with pytest.raises(_Killed):
+        pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu")
+    state = checkpoint.load_checkpoint(out / "checkpoint.pt")
+    assert state["next_position"] == 5
+    assert state["slam"]["positions"] == [0, 1, 2, 3, 4] and state["slam"]["poses"].shape[0] == 5
+    assert max(state["slam"]["keyframes"]["frame_indices"]) < 5
+    monkeypatch.setattr(Mapper, "map", original)
+    metrics = pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu", resume=True)
+    assert metrics["frames"] == FRAMES and metrics["ate_frames"] == FRAMES
+    _assert_complete(out)
