@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         args.config = "synthetic"
     config = resolve_config(args, data)
     out = args.out or Path("runs") / (DEFAULT_SCENE.name if args.data is None else data.name)
-    run_sequence(data, config, out, device, args.resume, args.overwrite)
+    run_sequence(data, config, out, device, args.resume, args.overwrite, args.viewer, args.viewer_host)
     return 0
 
 

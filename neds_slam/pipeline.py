@@ -12,6 +12,7 @@ import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -333,7 +334,7 @@ def check_dataset(dataset, config: RunConfig) -> None:
 
 
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
-        resume: bool = False, overwrite: bool = False) -> dict:
+        resume: bool = False, overwrite: bool = False, observer: Callable | None = None) -> dict:
     """Run SLAM over `dataset`, writing the run folder `out_dir`; returns the metrics dict.
 
     Args:
@@ -343,6 +344,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         device: where the map and the optimisation live.
         resume: continue the run in out_dir (from its checkpoint when there is one); its config must match.
         overwrite: replace whatever run is in out_dir, or write into a non-empty folder that is not one.
+        observer: called as observer(slam, frame_report, frame) after each frame (the live viewer).
 
     Raises:
         RunFolderError: out_dir holds a run (or other files) and neither flag allows using it, or a resume
@@ -387,7 +389,10 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     try:
         for position in range(start_position, len(dataset)):
             tick = time.perf_counter()
-            frame_report = slam.process(position, dataset[position])
+            frame = dataset[position]
+            frame_report = slam.process(position, frame)
+            if observer is not None:  # inside the timed loop: what the viewer costs shows in the FPS
+                observer(slam, frame_report, frame)
             slam.timers.loop_s += time.perf_counter() - tick
             progress.update(frame_report, slam.timers)
             every = config.run.checkpoint_every_keyframes

@@ -40,6 +40,10 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the run in --out, or write into a non-empty folder that is not a run folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--viewer", type=int, nargs="?", const=8080, default=None, metavar="PORT",
+                        help="watch the run in a browser at http://localhost:PORT (default 8080; needs viser)")
+    parser.add_argument("--viewer-host", default="127.0.0.1",
+                        help="interface the viewer listens on (default localhost; others are warned about)")
 
 
 def parse_frames(text: str) -> tuple[int | None, int | None, int | None]:
@@ -102,22 +106,37 @@ def pick_device(name: str | None) -> torch.device:
 
 
 def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch.device, resume: bool,
-                 overwrite: bool = False) -> dict:
-    """Open the dataset with the config's dataset section and run the pipeline into `out`."""
+                 overwrite: bool = False, viewer_port: int | None = None, viewer_host: str = "127.0.0.1") -> dict:
+    """Open the dataset with the config's dataset section and run the pipeline into `out` (with the live
+    viewer on `viewer_port` when given)."""
     from neds_slam import pipeline  # the renderer is only imported when a run starts
 
     dataset = datasets.open(data, config.dataset)
     out = out or Path("runs") / dataset.name
     print(f"neds-slam: {dataset.name} ({len(dataset)} frames, {dataset.width}x{dataset.height}), config "
           f"{config.name!r}, device {device}, run folder {out}")
-    return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite)
+    if viewer_port is None:
+        return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite)
+    from neds_slam.viewer.live import LiveViewer  # viser only when the viewer is asked for
+    from neds_slam.viewer.server import open_viewer
+
+    viewer = open_viewer(viewer_port, viewer_host, title=f"neds_slam: {dataset.name}")
+    try:
+        observer = LiveViewer(viewer, dataset.gt_world_from_camera() if dataset.has_poses else None)
+        metrics = pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite,
+                               observer=observer)
+        print(f"viewer: {observer.updates} updates took {observer.seconds:.1f} s; look at the saved map with "
+              f"neds-slam view {out}")
+        return metrics
+    finally:
+        viewer.stop()
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam run`."""
     device = pick_device(args.device)  # before anything is created
     config = resolve_config(args, args.data)
-    run_sequence(args.data, config, args.out, device, args.resume, args.overwrite)
+    run_sequence(args.data, config, args.out, device, args.resume, args.overwrite, args.viewer, args.viewer_host)
     return 0
 
 

@@ -251,3 +251,28 @@ def test_an_unwritable_output_folder_is_one_line(workspace, tmp_path, capsys):
     finally:
         parent.chmod(0o700)
     assert_one_line_error(code, err, "run", "ermission")
+
+
+def test_a_full_disk_or_a_permission_error_is_one_line(capsys):
+    """File-system failures anywhere in a command (here raised directly) print the file and the reason."""
+    import errno
+
+    from neds_slam.cli import run_guarded
+
+    def full_disk():
+        raise OSError(errno.ENOSPC, "No space left on device", "/runs/room0/map.pt")
+
+    assert run_guarded(full_disk) == 2
+    assert capsys.readouterr().err == "neds-slam: error: /runs/room0/map.pt: No space left on device\n"
+
+    def denied():
+        raise PermissionError(errno.EACCES, "Permission denied", "/runs")
+
+    assert run_guarded(denied) == 2
+    assert capsys.readouterr().err == "neds-slam: error: /runs: Permission denied\n"
+
+    def bug():
+        raise KeyError("a bug keeps its traceback")
+
+    with pytest.raises(KeyError):
+        run_guarded(bug)
