@@ -1,0 +1,5 @@
+base: base.yaml
+tracking:
+  depth_noise_weighting: true
+mapping:
+  depth_noise_weighting: true

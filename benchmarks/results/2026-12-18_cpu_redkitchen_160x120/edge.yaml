@@ -1,0 +1,3 @@
+base: base.yaml
+map:
+  depth_edge_threshold: 0.1
