@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from neds_slam import run_folder
 from neds_slam.configs import SlamConfig, load_config
+from neds_slam.errors import UserError
 
 
 @dataclass(frozen=True)
@@ -112,18 +113,20 @@ def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) ->
     return load_config(base, overrides=overrides)
 
 
-def _run_row(data: str, config: SlamConfig, out: str, device: str, threads: int) -> dict:
-    """One row in a worker process (its own torch and Warp thread counts)."""
+def _run_row(data: str, config: SlamConfig, out: str, device: str, threads: int, overwrite: bool = False) -> dict:
+    """One row in a worker process (its own torch and Warp thread counts): a completed row with the same
+    config is reused, an unfinished one continued; with `overwrite` every row starts over."""
     import torch
 
     torch.set_num_threads(threads)
     from neds_slam.commands.run import run_sequence
 
-    return run_sequence(Path(data), config, Path(out), torch.device(device), resume=True)
+    return run_sequence(Path(data), config, Path(out), torch.device(device), resume=not overwrite,
+                        overwrite=overwrite)
 
 
 def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: str, workers: int = 1,
-              extra: dict | None = None) -> tuple[Path, str]:
+              extra: dict | None = None, overwrite: bool = False) -> tuple[Path, str]:
     """Run every row of `table` (in `workers` processes) and write `<out>/ablation_<table>.md`.
 
     Returns:
@@ -132,12 +135,12 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
     if table not in TABLES:
         raise ValueError(f"table: expected one of {sorted(TABLES)}, got {table!r}")
     if workers < 1:
-        raise ValueError(f"--workers: must be >= 1, got {workers}")
+        raise UserError(f"--workers: must be >= 1, got {workers}")
     rows = TABLES[table]
     configs = [row_config(base, row, extra) for row in rows]
     out.mkdir(parents=True, exist_ok=True)
     threads = max(1, (os.cpu_count() or 1) // workers)
-    jobs = [(str(data), config, str(out / row.slug), device, threads) for row, config in zip(rows, configs)]
+    jobs = [(str(data), config, str(out / row.slug), device, threads, overwrite) for row, config in zip(rows, configs)]
     if workers == 1:
         metrics = [_run_row(*job) for job in jobs]
     else:

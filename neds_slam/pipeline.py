@@ -217,7 +217,8 @@ class Slam:
             if number > 0:
                 # The scale grows with what the camera sees: frozen at a first frame close to a wall, it
                 # would prune the new Gaussians of a far room (they are born one pixel wide, so larger).
-                self.scene_radius_m = max(self.scene_radius_m, float(view.depth.max()) / 2.0)
+                # From the host copy of the frame: no device read in the loop.
+                self.scene_radius_m = max(self.scene_radius_m, float(np.max(frame.depth)) / 2.0)
             window = self.keyframes.select_window(view, self.K)
             window_s = synchronized_now(self.device) - start
             first = self.config.mapping.first_frame_iterations

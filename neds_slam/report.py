@@ -89,7 +89,8 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
         (metrics, grid) where grid holds the images of `config.grid_frames` evenly spaced frames.
     """
     # Skipped frames (no valid depth, no pose) are left out; positions index the dataset.
-    evaluable = [position for position, pose in zip(slam.positions, slam.poses) if bool(torch.isfinite(pose).all())]
+    finite = torch.isfinite(torch.stack(slam.poses)).all(dim=(1, 2)).tolist() if slam.poses else []  # one host read
+    evaluable = [position for position, ok in zip(slam.positions, finite) if ok]
     positions = evaluable[::max(1, config.eval_stride)]
     picks = np.linspace(0, len(evaluable) - 1, min(config.grid_frames, len(evaluable))).round().astype(int)
     grid_positions = {evaluable[i] for i in picks.tolist()}

@@ -22,6 +22,8 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=1, help="rows run in this many processes at once")
     parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B:S", help="frame range for every row")
     parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="run every row again (default: reuse completed rows of the same config, continue others)")
     parser.set_defaults(func=run)
 
 
@@ -32,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     if args.frames is not None:
         extra["dataset"] = {k: v for k, v in zip(("start", "stop", "stride"), args.frames) if v is not None}
     path, text = run_table(args.table, args.data, args.out, base=args.config, device=str(pick_device(args.device)),
-                           workers=args.workers, extra=extra)
+                           workers=args.workers, extra=extra, overwrite=args.overwrite)
     print(text)
     print(f"wrote {path}")
     return 0

@@ -70,8 +70,8 @@ class LiveViewer:
         thumbnail = (np.clip(frame.color[::4, ::4], 0, 1) * 255).astype(np.uint8)
         self.viewer.set_camera(camera, thumbnail)
         self.viewer.set_frame_images(frame.color, rendered)
-        tracked = [p for p in slam.poses if bool(torch.isfinite(p).all())]
-        centres = invert_rigid(torch.stack(tracked).double())[:, :3, 3].cpu().numpy()
+        centres = invert_rigid(torch.stack(slam.poses).double())[:, :3, 3].cpu().numpy()  # one copy, NaN rows
+        centres = centres[np.isfinite(centres).all(axis=1)]  # for skipped frames dropped on the host
         self.viewer.set_trajectory("estimate", centres, (230, 60, 40))
         if self.gt_world_from_camera is not None and not self._sent_gt:
             self.viewer.set_trajectory("ground_truth", self.gt_world_from_camera[:, :3, 3], (60, 60, 60))

@@ -61,11 +61,15 @@ def test_table_from_parallel_runs_and_resume(tiny_room, tmp_path):
     _, again = run_table("scff", tiny_room, tmp_path, base="ci", device="cpu", workers=1, extra=extra)
     assert again == text
     assert (tmp_path / SCFF_ROWS[0].slug / "metrics.json").stat().st_mtime_ns == stamp
+    run_table("scff", tiny_room, tmp_path, base="ci", device="cpu", workers=1, extra=extra, overwrite=True)
+    assert (tmp_path / SCFF_ROWS[0].slug / "metrics.json").stat().st_mtime_ns != stamp  # --overwrite reran it
 
 
 def test_unknown_table_and_bad_workers():
-    """An unknown table or fewer than one worker is a ValueError naming it."""
+    """An unknown table is a ValueError naming it, fewer than one worker a user error naming the flag."""
     with pytest.raises(ValueError, match="table: expected one of"):
         run_table("nope", None, None, base="ci", device="cpu")
-    with pytest.raises(ValueError, match="--workers"):
+    from neds_slam.errors import UserError
+
+    with pytest.raises(UserError, match="--workers: must be >= 1, got 0"):
         run_table("scff", None, None, base="ci", device="cpu", workers=0)
