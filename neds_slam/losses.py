@@ -23,9 +23,9 @@ def depth_noise_weights(depth: torch.Tensor) -> torch.Tensor:
         depth: [H, W] measured depth in metres, 0 where invalid.
     """
     valid = depth > 0
-    if not bool(valid.any()):
-        return torch.zeros_like(depth)
-    median = depth[valid].median()
+    # nanmedian over the masked image: no host read (no any(), no boolean indexing), so a mapping loop
+    # on the GPU stays free of synchronisations; all-invalid gives NaN, which the where() drops.
+    median = torch.nanmedian(torch.where(valid, depth, torch.full_like(depth, float("nan"))))
     return torch.where(valid, (median / depth.clamp_min(1e-6)) ** 2, torch.zeros_like(depth))
 
 

@@ -23,6 +23,7 @@ from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.densify import initialise_map
 from neds_slam.gaussian_map import GaussianMap
+from neds_slam.interrupts import DeferredInterrupt
 from neds_slam.keyframes import KeyframeStore, View
 from neds_slam.mapping import Mapper
 from neds_slam.poses import invert_rigid, predict_constant_velocity
@@ -137,6 +138,10 @@ class Slam:
         """The poses of the frames that were processed (not skipped), oldest first."""
         return [pose for pose, skipped in zip(self.poses, self.skipped_mask()) if not skipped]
 
+    def last_tracked_position(self) -> int:
+        """The dataset position of the latest processed (not skipped) frame."""
+        return next(p for p, skipped in zip(reversed(self.positions), reversed(self.skipped_mask())) if not skipped)
+
     def skipped_mask(self) -> list[bool]:
         skipped = {position for position, _ in self.skipped}
         return [position in skipped for position in self.positions]
@@ -185,12 +190,16 @@ class Slam:
         else:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
             start = synchronized_now(self.device)
-            # A second attempt from the previous pose only where the first started elsewhere.
             tracked = self.tracked_poses()
-            recovery = tracked[-1] if len(tracked) > 1 and self.config.tracking.constant_velocity else None
-            result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, self.predicted_pose(),
+            # After skipped frames the camera moved for `gap` frames: one constant-velocity step would be
+            # wrong, so the start is the last pose and the divergence limits widen by the gap.
+            gap = position - self.last_tracked_position()
+            initial = self.predicted_pose() if gap == 1 else tracked[-1]
+            # A second attempt from the previous pose only where the first started elsewhere.
+            recovery = tracked[-1] if gap == 1 and len(tracked) > 1 and self.config.tracking.constant_velocity else None
+            result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, initial,
                                  self.config.tracking, recovery_camera_from_world=recovery,
-                                 limit_scale=float(self.config.dataset.stride))
+                                 limit_scale=float(self.config.dataset.stride * gap))
             timing["tracking_s"] = synchronized_now(self.device) - start
             timing["tracking_iterations"] = result.iterations
             pose, loss, diverged = result.camera_from_world, result.loss, result.reason
@@ -243,18 +252,6 @@ class Slam:
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
 
-    def forget_from(self, position: int) -> None:
-        """Drop every record of frames at `position` and later (an interrupted frame's pose, timings, log
-        entries and keyframe), so that a checkpoint taken now resumes at `position`. The map keeps what
-        the interrupted frame already changed in it."""
-        kept = sum(1 for p in self.positions if p < position)
-        del self.poses[kept:], self.positions[kept:], self.timestamps[kept:]
-        self.timers.per_frame = [row for row in self.timers.per_frame if row["position"] < position]
-        self.timers.frames = len(self.timers.per_frame)
-        for log in (self.skipped, self.divergences, self.recoveries):
-            log[:] = [entry for entry in log if entry[0] < position]
-        self.keyframes.keyframes[:] = [view for view in self.keyframes.keyframes if view.frame_index < position]
-
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
         start = synchronized_now(self.device)
@@ -296,6 +293,48 @@ class Slam:
                 view = replace(view, semantics=torch.from_numpy(self.semantics.head.labels(frame)).to(self.device))
             self.keyframes.add(view)
         self.keyframes.restore_generator(kf["generator"])
+
+
+def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folder: run_folder.RunFolder,
+             config_yaml: str, progress, observer: Callable | None) -> None:
+    """Process the frames from `start_position`, checkpointing every `run.checkpoint_every_keyframes`
+    keyframes. Ctrl-C stops at the end of the frame with a checkpoint (`DeferredInterrupt`), and so does an
+    error between frames (the viewer, the progress display); an error inside a frame leaves the last
+    periodic checkpoint as it is, since the state it left may be half-updated."""
+    def save(next_position: int) -> None:
+        checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": next_position,
+                                                       "config_yaml": config_yaml,
+                                                       "dataset": checkpoint.dataset_identity(dataset)})
+
+    saved_at = completed = start_position
+    keyframes_at_last_save = len(slam.keyframes)
+    inside_frame = False
+    try:
+        with DeferredInterrupt() as interrupt:
+            for position in range(start_position, len(dataset)):
+                tick = time.perf_counter()
+                frame = dataset[position]
+                inside_frame = True
+                frame_report = slam.process(position, frame)
+                inside_frame, completed = False, position + 1
+                if observer is not None:  # inside the timed loop: what the viewer costs shows in the FPS
+                    observer(slam, frame_report, frame)
+                slam.timers.loop_s += time.perf_counter() - tick
+                progress.update(frame_report, slam.timers)
+                every = config.run.checkpoint_every_keyframes
+                if every and len(slam.keyframes) - keyframes_at_last_save >= every and completed < len(dataset):
+                    save(completed)
+                    saved_at, keyframes_at_last_save = completed, len(slam.keyframes)
+                if interrupt.requested:
+                    raise KeyboardInterrupt
+    except BaseException:
+        progress.close()
+        if not inside_frame and saved_at < completed < len(dataset):
+            save(completed)
+            print(f"{folder.checkpoint}: saved after frame {completed - 1}; --resume continues at frame {completed}",
+                  file=sys.stderr)
+        raise
+    progress.close()
 
 
 def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem | None) -> GaussianMap:
@@ -372,6 +411,8 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         return metrics
     elif resume:
         print(f"{folder.root}: no checkpoint, starting from frame 0")
+    if found.replaces_run:  # only now, with every check passed: a refused run must not cost the old one
+        folder.remove_previous_run()
     folder.create()
     run_folder.write_text(folder.config, config_yaml)
     run_folder.write_intrinsics(folder.intrinsics, dataset.K, dataset.width, dataset.height)
@@ -379,38 +420,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         # Per process, not per run: a resumed run pays it again, and its time adds to the total.
         slam.timers.warmup_s += warm_up(config, device)
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
-    keyframes_at_last_save = len(slam.keyframes)
-    def save(next_position: int) -> None:
-        checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": next_position,
-                                                       "config_yaml": config_yaml,
-                                                       "dataset": checkpoint.dataset_identity(dataset)})
-
-    saved_at = start_position
-    position = start_position
-    try:
-        for position in range(start_position, len(dataset)):
-            tick = time.perf_counter()
-            frame = dataset[position]
-            frame_report = slam.process(position, frame)
-            if observer is not None:  # inside the timed loop: what the viewer costs shows in the FPS
-                observer(slam, frame_report, frame)
-            slam.timers.loop_s += time.perf_counter() - tick
-            progress.update(frame_report, slam.timers)
-            every = config.run.checkpoint_every_keyframes
-            if every and len(slam.keyframes) - keyframes_at_last_save >= every and position + 1 < len(dataset):
-                save(position + 1)
-                saved_at, keyframes_at_last_save = position + 1, len(slam.keyframes)
-    except BaseException:
-        # A crash or Ctrl-C keeps the frames done since the last checkpoint: the interrupted frame's records
-        # are dropped (its partial densification stays in the map) and it is redone on --resume.
-        progress.close()
-        if position > saved_at:
-            slam.forget_from(position)
-            save(position)
-            print(f"{folder.checkpoint}: saved after frame {position - 1}; --resume continues at frame {position}",
-                  file=sys.stderr)
-        raise
-    progress.close()
+    run_loop(slam, dataset, start_position, config, folder, config_yaml, progress, observer)
     slam.refine()
     metrics = report.finish_run(slam, dataset, folder, config.run)
     folder.checkpoint.unlink(missing_ok=True)

@@ -16,8 +16,9 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
+import yaml
 
-from neds_slam.errors import RunFolderError
+from neds_slam.errors import RunFolderError, yaml_error_text
 
 
 @dataclass(frozen=True)
@@ -94,19 +95,26 @@ class RunFolder:
                 self.log)
 
     def is_run_folder(self) -> bool:
-        """Whether a run was started here (its config.yaml is written before the first frame)."""
-        return self.config.is_file()
+        """Whether a run was started here: its config.yaml and intrinsics.json, both written before the first
+        frame (a config.yaml alone is a common file name)."""
+        return self.config.is_file() and self.intrinsics.is_file()
+
+    def remove_previous_run(self) -> None:
+        """Delete a previous run's files (`output_files`), keeping anything else in the folder."""
+        for path in self.output_files():
+            path.unlink(missing_ok=True)
 
     def prepare(self, config_yaml: str, *, resume: bool, overwrite: bool) -> "FolderState":
-        """Check that a run with `config_yaml` may write here, and say what it finds; nothing is written
-        except, with `overwrite`, the removal of a previous run's files.
+        """Check that a run with `config_yaml` may write here, and say what it finds; nothing is changed (a
+        previous run that `overwrite` replaces is removed by the caller, `remove_previous_run`, once every
+        other check has passed).
 
         - A missing or empty folder is always fine.
         - A non-empty folder that is not a run folder is refused unless `overwrite` (then same-name files
           are replaced, others kept).
         - A run folder is refused without `resume` or `overwrite`. With `resume` its config must match
           `config_yaml` (up to `NON_RESULT_KEYS`), whether or not a checkpoint exists. With `overwrite`
-          the previous run's files are removed first, so nothing of it can mix into the new one.
+          the state says to remove the previous run's files first, so nothing of it can mix into the new one.
 
         Raises:
             RunFolderError: naming the folder (or its config.yaml), what is there and the flag that allows it.
@@ -124,14 +132,16 @@ class RunFolder:
                                  "choose another --out, or pass --overwrite to write a run into it")
         complete = self.metrics.is_file()
         if overwrite:
-            for path in self.output_files():
-                path.unlink(missing_ok=True)
-            return FolderState(checkpoint=False, complete=False)
+            return FolderState(checkpoint=False, complete=False, replaces_run=True)
         if not resume:
             what = "a completed run" if complete else "an unfinished run" + (" with a checkpoint" if self.checkpoint.is_file() else "")
             raise RunFolderError(f"{self.root}: holds {what}; --resume {'reuses' if complete else 'continues'} it, "
                                  "--overwrite replaces it, or choose another --out")
-        differences = config_differences(self.config.read_text(), config_yaml)
+        try:
+            differences = config_differences(self.config.read_text(), config_yaml)
+        except yaml.YAMLError as error:
+            raise RunFolderError(f"{self.config}: not a readable run config ({yaml_error_text(error)}); "
+                                 "pass --overwrite to replace the run, or choose another --out") from None
         if differences:
             shown = "; ".join(differences[:4]) + ("; ..." if len(differences) > 4 else "")
             raise RunFolderError(f"{self.config}: the run here was made with a different config ({shown}); "
@@ -141,21 +151,21 @@ class RunFolder:
 
 @dataclass(frozen=True)
 class FolderState:
-    """What `RunFolder.prepare` found: a checkpoint to resume from, and whether the run there completed."""
+    """What `RunFolder.prepare` found: a checkpoint to resume from, whether the run there completed, and
+    whether a previous run is to be replaced (`remove_previous_run` before writing)."""
 
     checkpoint: bool
     complete: bool
+    replaces_run: bool = False
 
 
-#: Config keys that change no result (display only): a resume may differ in them.
-NON_RESULT_KEYS = ("run.progress",)
+#: Config keys that change no result (display, start-up and bookkeeping): a resume may differ in them.
+NON_RESULT_KEYS = ("run.progress", "run.warmup", "run.check_frames", "run.checkpoint_every_keyframes")
 
 
 def config_differences(saved_yaml: str, new_yaml: str) -> list[str]:
     """The dotted keys whose values differ between two resolved configs, as 'key: saved -> new', ignoring
     `NON_RESULT_KEYS`."""
-    import yaml
-
     def flat(tree: Any, prefix: str = "") -> dict[str, Any]:
         if not isinstance(tree, dict):
             return {prefix: tree}

@@ -40,10 +40,21 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the run in --out, or write into a non-empty folder that is not a run folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--viewer", type=int, nargs="?", const=8080, default=None, metavar="PORT",
+    parser.add_argument("--viewer", type=port_number, nargs="?", const=8080, default=None, metavar="PORT",
                         help="watch the run in a browser at http://localhost:PORT (default 8080; needs viser)")
     parser.add_argument("--viewer-host", default="127.0.0.1",
                         help="interface the viewer listens on (default localhost; others are warned about)")
+
+
+def port_number(text: str) -> int:
+    """A TCP port 0-65535 (0: any free one), for argparse."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0-65535, got {port}")
+    return port
 
 
 def parse_frames(text: str) -> tuple[int | None, int | None, int | None]:

@@ -22,6 +22,10 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_END = b"IEND\xaeB`\x82"
 _JPEG_START = b"\xff\xd8"
 _JPEG_END = b"\xff\xd9"
+#: The starts of libjpeg's warnings about damaged data (the decoded pixels are then not the file's
+#: content); any other text on stderr during a decode is passed on, not taken as the file's fault.
+LIBJPEG_CORRUPTION_WARNINGS = ("Corrupt JPEG data", "Premature end of JPEG file", "Invalid SOS parameters",
+                               "Application transferred too few scanlines")
 
 
 def _read_bytes(path: Path) -> bytes:
@@ -46,9 +50,13 @@ def _decode(path: Path) -> np.ndarray:
     if data.startswith(_JPEG_START):
         # libjpeg decodes corrupt data with only a warning printed to stderr ("Corrupt JPEG data: ...") and
         # garbage pixels; OpenCV reports nothing, so its stderr is read instead.
-        image, warning = _decode_reading_stderr(data)
-        if warning:
-            raise DatasetError(path, f"corrupt JPEG data (the decoder says: {warning.splitlines()[0]})")
+        image, printed = _decode_reading_stderr(data)
+        corrupt = [line for line in printed.splitlines() if line.startswith(LIBJPEG_CORRUPTION_WARNINGS)]
+        others = [line for line in printed.splitlines() if line and not line.startswith(LIBJPEG_CORRUPTION_WARNINGS)]
+        if others:  # another thread's output caught in the window: hand it on
+            print("\n".join(others), file=sys.stderr)
+        if corrupt:
+            raise DatasetError(path, f"corrupt JPEG data (the decoder says: {corrupt[0]})")
     else:
         image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:

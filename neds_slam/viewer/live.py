@@ -8,6 +8,7 @@ Cost control: with no page open it returns at once (one check of the client list
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -39,6 +40,7 @@ class LiveViewer:
     map_every_s: float = 2.0
     frame_every_s: float = 0.5
     updates: int = field(init=False, default=0)
+    failed: bool = field(init=False, default=False)
     seconds: float = field(init=False, default=0.0)
     _last_map: float = field(init=False, default=-1e9)
     _last_frame: float = field(init=False, default=-1e9)
@@ -46,8 +48,16 @@ class LiveViewer:
     _framed: bool = field(init=False, default=False)
 
     def __call__(self, slam, report, frame) -> None:
-        if report.skipped or not self.viewer.has_clients():
+        if self.failed or report.skipped or not self.viewer.has_clients():
             return
+        try:
+            self._update(slam, report, frame)
+        except Exception as error:  # the viewer must never end a run: say so once and stop updating
+            self.failed = True
+            print(f"viewer: updates stopped after an error ({type(error).__name__}: {error}); the run goes on",
+                  file=sys.stderr)
+
+    def _update(self, slam, report, frame) -> None:
         now = time.perf_counter()
         if now - self._last_frame < self.frame_every_s:
             return

@@ -78,7 +78,7 @@ def load_saved_scene(path: Path) -> SavedScene:
         if poses["est"] is not None and intrinsics_path.is_file():
             keyframes, K, width, height = _keyframe_cameras(run_dir, intrinsics_path, poses["est"])
             colorings["depth"] = depth_colors(splats.means.cpu().numpy(), np.linalg.inv(_pose_of(keyframes[0])))
-            colorings["VCVP outliers"] = _outlier_colors(splats, keyframes, K, width, height)
+            colorings["VCVP outliers"] = lambda: _outlier_colors(splats, keyframes, K, width, height)
     from neds_slam.commands.export import resolve_world_up
 
     world_up = resolve_world_up("auto", run_dir, None).value
@@ -119,23 +119,34 @@ def _pose_of(camera: CameraPose) -> np.ndarray:
     return pose
 
 
+#: Keyframes the outlier colouring checks (evenly spread over the run) and how many go into one
+#: visibility pass: its cost stays bounded on long runs with large maps.
+OUTLIER_KEYFRAMES, OUTLIER_BATCH = 64, 8
+
+
 def _outlier_colors(splats: GaussianSplats, keyframes: list[CameraPose], K: np.ndarray, width: int,
                     height: int) -> np.ndarray:
-    """[N, 3]: red where VCVP (configuration C, 10 degrees) marks a Gaussian from any keyframe, grey elsewhere."""
-    gmap = splats.to_map("cpu")
-    K_t = torch.as_tensor(K, dtype=torch.float32)
-    views = []
+    """[N, 3]: red where VCVP (configuration C, 10 degrees) marks a Gaussian from any of up to
+    OUTLIER_KEYFRAMES keyframes, grey elsewhere (computed on the GPU when there is one)."""
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    gmap = splats.to_map(device)
+    K_t = torch.as_tensor(K, dtype=torch.float32, device=device)
+    picks = np.unique(np.linspace(0, len(keyframes) - 1, min(len(keyframes), OUTLIER_KEYFRAMES)).round().astype(int))
+    check = ViewConsistency(ViewPruningConfig(method=ViewPruningMethod.VCVP, keyframes=OUTLIER_BATCH))
     g = gmap.render_tensors()
-    for i, camera in enumerate(keyframes):
-        camera_from_world = torch.as_tensor(np.linalg.inv(_pose_of(camera)), dtype=torch.float32)
-        with torch.no_grad():
-            out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K_t, width, height, radii=g.radii)
-        depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp_min(1e-6), torch.zeros_like(out.depth))
-        views.append(View(i, out.color, depth, camera_from_world))
-    check = ViewConsistency(ViewPruningConfig(method=ViewPruningMethod.VCVP, keyframes=max(len(views), 1)))
-    outliers = check.virtual_view_outliers(gmap, views, K_t, width, height).cpu().numpy()
+    outliers = torch.zeros(gmap.num_gaussians, dtype=torch.bool, device=device)
+    for start in range(0, len(picks), OUTLIER_BATCH):
+        views = []
+        for i in picks[start:start + OUTLIER_BATCH]:
+            camera_from_world = torch.as_tensor(np.linalg.inv(_pose_of(keyframes[i])), dtype=torch.float32, device=device)
+            with torch.no_grad():
+                out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K_t, width, height, radii=g.radii)
+            # The map's own depth stands in for the sensor's (a run folder keeps no images).
+            depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp_min(1e-6), torch.zeros_like(out.depth))
+            views.append(View(int(i), out.color, depth, camera_from_world))
+        outliers |= check.virtual_view_outliers(gmap, views, K_t, width, height)
     colors = np.full((splats.num_gaussians, 3), 0.6, dtype=np.float32)
-    colors[outliers] = (0.95, 0.1, 0.1)
+    colors[outliers.cpu().numpy()] = (0.95, 0.1, 0.1)
     return colors
 
 

@@ -58,7 +58,8 @@ class MapViewer:
     host: str = LOCALHOST
     title: str = "neds_slam"
     _server: object = field(init=False, repr=False)
-    _lock: threading.Lock = field(init=False, repr=False, default_factory=threading.Lock)
+    # Re-entrant: viser runs the dropdown's callback (a redraw) synchronously when its options change.
+    _lock: threading.RLock = field(init=False, repr=False, default_factory=threading.RLock)
     _colorings: dict[str, np.ndarray] = field(init=False, default_factory=dict)
     _splats: Callable[[np.ndarray | None], SplatArrays] | None = field(init=False, default=None)
     _keyframes: list[CameraPose] = field(init=False, default_factory=list)
@@ -91,25 +92,32 @@ class MapViewer:
         self._server.stop()
 
     # ------------------------------------------------------------------------------------ content
-    def set_splats(self, make: Callable[[np.ndarray | None], SplatArrays], colorings: dict[str, np.ndarray]) -> None:
+    def set_splats(self, make: Callable[[np.ndarray | None], SplatArrays],
+                   colorings: dict[str, np.ndarray | Callable[[], np.ndarray]]) -> None:
         """Show the map. `make(rgbs)` returns the splat arrays drawn with colours `rgbs` [N, 3] (None: the
-        map's own); `colorings` maps a name of COLORINGS to its [N, 3] colours (the options offered)."""
+        map's own); `colorings` maps a name of COLORINGS to its [N, 3] colours, or to a function giving
+        them when first chosen (the options offered)."""
         with self._lock:
             self._splats = make
             self._colorings = dict(colorings)
             options = ("color", *[name for name in COLORINGS[1:] if name in self._colorings])
             if tuple(self._coloring.options) != options:
                 self._coloring.options = options
-        self._redraw_splats()
+            self._redraw_splats()
 
     def _redraw_splats(self) -> None:
+        # Under the lock to the end: a redraw from the page's dropdown must not send an older map after a
+        # newer one. A colouring given as a function is computed on first use (VCVP's check is costly).
         with self._lock:
             if self._splats is None:
                 return
             name = self._coloring.value
-            arrays = self._splats(self._colorings.get(name) if name != "color" else None)
-        self._server.scene.add_gaussian_splats("/map", arrays.centers, arrays.covariances, arrays.rgbs,
-                                               arrays.opacities)
+            colors = self._colorings.get(name) if name != "color" else None
+            if callable(colors):
+                colors = self._colorings[name] = colors()
+            arrays = self._splats(colors)
+            self._server.scene.add_gaussian_splats("/map", arrays.centers, arrays.covariances, arrays.rgbs,
+                                                   arrays.opacities)
 
     def set_view(self, world_up: str, position: np.ndarray, look_at: np.ndarray) -> None:
         """Which world axis is up ('+z', '-y', ...) and where a newly opened page's camera starts."""

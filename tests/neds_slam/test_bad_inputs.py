@@ -107,7 +107,8 @@ def test_resume_of_a_completed_run_ignores_the_progress_display(workspace, capsy
 def test_resume_without_a_checkpoint_says_so_and_starts_at_frame_0(workspace, tmp_path, capsys):
     out = tmp_path / "started"
     out.mkdir()
-    shutil.copy(workspace["run"] / "config.yaml", out / "config.yaml")  # killed before its first checkpoint
+    for name in ("config.yaml", "intrinsics.json"):  # killed before its first checkpoint
+        shutil.copy(workspace["run"] / name, out / name)
     assert main(run_args(workspace, out, "--resume")) == 0
     assert "no checkpoint, starting from frame 0" in capsys.readouterr().out
     assert (out / "metrics.json").is_file()
@@ -120,6 +121,27 @@ def test_overwrite_replaces_a_run_and_removes_its_old_files(workspace, tmp_path,
     stale.write_bytes(b"an old run's checkpoint")
     assert main(run_args(workspace, out, "--overwrite")) == 0
     assert not stale.exists() and (out / "metrics.json").is_file()
+
+
+def test_overwrite_with_bad_input_keeps_the_old_run(workspace, tmp_path, capsys):
+    """--overwrite removes the old run only once every check has passed: refused here (images too small),
+    the old run is all still there."""
+    out = tmp_path / "old"
+    shutil.copytree(workspace["run"], out)
+    before = checksums(out)
+    code, err = run_cli(run_args(workspace, out, "--overwrite", "--downscale", "100"), capsys)
+    assert_one_line_error(code, err, "dataset.downscale")
+    assert checksums(out) == before
+
+
+def test_a_folder_with_an_unreadable_run_config_is_one_line(workspace, tmp_path, capsys):
+    out = tmp_path / "broken"
+    shutil.copytree(workspace["run"], out)
+    (out / "config.yaml").write_text("tracking: [1, 2\n")
+    before = checksums(out)
+    code, err = run_cli(run_args(workspace, out, "--resume"), capsys)
+    assert_one_line_error(code, err, "config.yaml", "not a readable run config")
+    assert checksums(out) == before
 
 
 def test_outputs_follow_the_umask(workspace, tmp_path, capsys):

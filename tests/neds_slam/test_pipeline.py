@@ -242,31 +242,70 @@ def test_a_sequence_without_any_valid_depth_is_refused_before_the_run(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_a_crash_mid_frame_keeps_the_frames_before_it(scene, tmp_path, monkeypatch):
-    """An error inside frame 5's mapping (after its pose was recorded) saves a checkpoint at frame 5 with
-    frames 0-4 only; the resumed run redoes frame 5 and ends with one pose per frame."""
+def _tiny_without_checkpoints():
+    return load_config("synthetic", overrides={**TINY, "run": {**TINY["run"], "checkpoint_every_keyframes": 0}})
+
+
+def test_an_error_inside_a_frame_writes_no_checkpoint_of_its_half_updated_state(scene, tmp_path, monkeypatch):
+    """An error in frame 5's mapping (its pose recorded, the map half-updated) leaves no checkpoint behind
+    (there was no periodic one): a state that would load and be silently wrong is never saved."""
     from neds_slam.mapping import Mapper
 
-    out = tmp_path / "run"
     original = Mapper.map
-    calls = []
 
     def failing_map(self, gmap, window, *args, **kwargs):
-        calls.append(window[0].frame_index)
         if window[0].frame_index == 5:
             raise _Killed
         return original(self, gmap, window, *args, **kwargs)
 
     monkeypatch.setattr(Mapper, "map", failing_map)
-    overrides = {**TINY, "run": {**TINY["run"], "checkpoint_every_keyframes": 0}}  # no regular checkpoints
-    config = load_config("synthetic", overrides=overrides)
+    config = _tiny_without_checkpoints()
     with pytest.raises(_Killed):
-        pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu")
+        pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_an_error_between_frames_checkpoints_the_frames_done(scene, tmp_path):
+    """An error after frame 5 was processed (here the observer's, as a viewer's would be) saves a checkpoint
+    at frame 6; --resume finishes the run with one pose per frame."""
+    def observer(slam, report, frame):
+        if report.position == 5:
+            raise _Killed
+
+    config = _tiny_without_checkpoints()
+    out = tmp_path / "run"
+    with pytest.raises(_Killed):
+        pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu", observer=observer)
     state = checkpoint.load_checkpoint(out / "checkpoint.pt")
-    assert state["next_position"] == 5
-    assert state["slam"]["positions"] == [0, 1, 2, 3, 4] and state["slam"]["poses"].shape[0] == 5
-    assert max(state["slam"]["keyframes"]["frame_indices"]) < 5
-    monkeypatch.setattr(Mapper, "map", original)
+    assert state["next_position"] == 6 and state["slam"]["positions"] == list(range(6))
     metrics = pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu", resume=True)
     assert metrics["frames"] == FRAMES and metrics["ate_frames"] == FRAMES
     _assert_complete(out)
+
+
+def test_ctrl_c_inside_a_frame_stops_after_it_with_a_checkpoint(scene, tmp_path, monkeypatch):
+    """SIGINT in the middle of frame 5's mapping does not interrupt it: the frame completes, a checkpoint at
+    frame 6 is written, and then the run stops with KeyboardInterrupt."""
+    import signal
+
+    from neds_slam.mapping import Mapper
+
+    original = Mapper.map
+    mapped = []
+
+    def interrupted_map(self, gmap, window, *args, **kwargs):
+        if window[0].frame_index == 5:
+            signal.raise_signal(signal.SIGINT)
+        stats = original(self, gmap, window, *args, **kwargs)
+        mapped.append(window[0].frame_index)
+        return stats
+
+    monkeypatch.setattr(Mapper, "map", interrupted_map)
+    config = _tiny_without_checkpoints()
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu")
+    assert mapped[-1] == 5  # frame 5 was mapped to the end
+    state = checkpoint.load_checkpoint(out / "checkpoint.pt")
+    assert state["next_position"] == 6
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is restored

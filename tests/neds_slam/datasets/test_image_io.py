@@ -107,3 +107,14 @@ def test_scale_intrinsics_keeps_rays():
     ray_full = np.linalg.inv(K) @ [u_full, v_full, 1]
     np.testing.assert_allclose(ray_half, ray_full, atol=1e-12)
     np.testing.assert_allclose(K_half[:2, 2], [19.5, 14.5])
+
+
+def test_dataset_errors_survive_pickling():
+    """Errors cross to the parent of an ablation's worker processes by pickling; they keep class, path and
+    message (the default pickling of these classes failed)."""
+    import pickle
+
+    for error in (DatasetError(Path("/a/b.png"), "PNG file is truncated"), DatasetFileNotFoundError(Path("/a/c"), "not found"),
+                  DatasetError(None, "dataset.stride: must be >= 1, got 0")):
+        again = pickle.loads(pickle.dumps(error))
+        assert type(again) is type(error) and str(again) == str(error) and again.path == error.path
