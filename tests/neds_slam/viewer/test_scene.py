@@ -81,3 +81,29 @@ def test_overview_camera_looks_at_the_median_from_above():
 def test_side_by_side_is_uint8_of_twice_the_width():
     pair = side_by_side(np.zeros((4, 5, 3)), np.ones((4, 5, 3)))
     assert pair.dtype == np.uint8 and pair.shape == (4, 10, 3) and pair[0, 0, 0] == 0 and pair[0, 9, 0] == 255
+
+
+def test_saved_scenes_of_a_run_folder_and_of_a_ply(tmp_path):
+    """A run folder offers depth, classes (semantics on) and VCVP-outlier colourings (the last computed on
+    first use) and its keyframes; a .ply map offers its colours only."""
+    from neds_slam import datasets, pipeline
+    from neds_slam.configs import load_config
+    from neds_slam.datasets.synthetic import write_synthetic_scene
+    from neds_slam.export.ply import write_ply
+    from neds_slam.viewer.saved import load_saved_scene
+
+    scene = write_synthetic_scene(tmp_path / "scene", frames=3, width=48, height=32, seed=0)
+    config = load_config("synthetic", overrides={"tracking": {"iterations": 2}, "mapping": {"iterations": 2},
+                                                 "keyframes": {"every": 1}, "semantics": {"scff_iterations": 2},
+                                                 "run": {"progress": False, "warmup": False}})
+    pipeline.run(datasets.open(scene, config.dataset), config, tmp_path / "run", device="cpu")
+    saved = load_saved_scene(tmp_path / "run")
+    n = saved.splats.num_gaussians
+    assert set(saved.colorings) == {"depth", "classes", "VCVP outliers"} and len(saved.keyframes) == 3
+    assert saved.colorings["depth"].shape == (n, 3) and saved.colorings["classes"].shape == (n, 3)
+    outliers = saved.colorings["VCVP outliers"]()
+    assert outliers.shape == (n, 3) and np.all(np.isclose(outliers[:, 0], 0.6) | np.isclose(outliers[:, 0], 0.95))
+    assert "wall" in saved.legend or "floor" in saved.legend
+    write_ply(saved.splats, tmp_path / "map.ply")
+    ply = load_saved_scene(tmp_path / "map.ply")
+    assert ply.colorings == {} and ply.keyframes == [] and ply.splats.num_gaussians == n
