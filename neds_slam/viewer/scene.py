@@ -120,9 +120,12 @@ def class_legend(class_names: dict[int, str], present: np.ndarray, num_classes: 
     return "<br>".join(rows) if rows else "(no classes)"
 
 
-def side_by_side(measured: np.ndarray, rendered: np.ndarray) -> np.ndarray:
-    """uint8 [H, 2W, 3]: the measured frame and its render (float [H, W, 3] in [0, 1]) next to each other."""
-    pair = np.concatenate([np.clip(measured, 0, 1), np.clip(rendered, 0, 1)], axis=1)
+def side_by_side(measured: np.ndarray, rendered: np.ndarray, max_width: int = 960) -> np.ndarray:
+    """uint8 [h, 2w, 3]: the measured frame and its render (float [H, W, 3] in [0, 1]) next to each other,
+    every k-th pixel so that 2w <= max_width (a panel needs no more, and a 1200 x 680 pair would cost the
+    loop a 2400-pixel-wide JPEG every update)."""
+    step = max(1, -(-2 * measured.shape[1] // max_width))
+    pair = np.concatenate([np.clip(measured[::step, ::step], 0, 1), np.clip(rendered[::step, ::step], 0, 1)], axis=1)
     return (pair * 255.0 + 0.5).astype(np.uint8)
 
 

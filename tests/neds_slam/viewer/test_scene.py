@@ -81,6 +81,7 @@ def test_overview_camera_looks_at_the_median_from_above():
 def test_side_by_side_is_uint8_of_twice_the_width():
     pair = side_by_side(np.zeros((4, 5, 3)), np.ones((4, 5, 3)))
     assert pair.dtype == np.uint8 and pair.shape == (4, 10, 3) and pair[0, 0, 0] == 0 and pair[0, 9, 0] == 255
+    assert side_by_side(np.zeros((680, 1200, 3)), np.zeros((680, 1200, 3))).shape == (227, 800, 3)  # every 3rd
 
 
 def test_saved_scenes_of_a_run_folder_and_of_a_ply(tmp_path):
