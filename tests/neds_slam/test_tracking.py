@@ -20,8 +20,10 @@ def _rendered_frame(gmap, pose, K, width, height):
     return out.color, out.depth
 
 
-def test_recovers_perturbed_pose(device):
-    """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose."""
+@pytest.mark.parametrize("depth_noise_weighting", [False, True], ids=["plain", "depth_noise_weighted"])
+def test_recovers_perturbed_pose(device, depth_noise_weighting):
+    """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose (also
+    with the depth residuals weighted by (median / z)^2: the weights carry the gradient through both depths)."""
     gmap = room_map(device=device)
     K = intrinsics(device=device)
     true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
@@ -30,7 +32,8 @@ def test_recovers_perturbed_pose(device):
     start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
                                        torch.tensor([0.08, -0.01, 0.12], device=device))
     assert float(camera_distance_m(start, true)) > 0.035 and float(rotation_angle_deg(start, true)) > 2.5
-    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003)
+    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003,
+                            depth_noise_weighting=depth_noise_weighting)
     result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
     assert not result.diverged
     assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
@@ -200,17 +203,3 @@ def test_divergence_limits_scale_with_the_frame_stride(device):
     assert not result.diverged
     assert float(camera_distance_m(result.camera_from_world, previous)) < 0.003
 
-
-def test_depth_noise_weighting_still_recovers_the_pose(device):
-    """With the depth residuals weighted by (median / z)^2 the perturbed start still lands on the true pose
-    (the weights carry the gradient through both depths)."""
-    gmap = room_map(device=device)
-    K = intrinsics(device=device)
-    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
-                                      torch.tensor([0.05, -0.03, 0.1], device=device))
-    color, depth = _rendered_frame(gmap, true, K, 64, 48)
-    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
-                                       torch.tensor([0.08, -0.01, 0.12], device=device))
-    config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003, depth_noise_weighting=True)
-    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
-    assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
