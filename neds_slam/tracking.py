@@ -86,6 +86,15 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
     """`iterations` Adam steps on the pose from `initial`: (the lowest-loss pose [4, 4], its loss, the logged
     losses)."""
     height, width = depth.shape
+    # In the camera's own frame, the pose is an increment on the start (camera_from_world = increment @ start,
+    # the increment starting at the identity): a rotation step then turns the camera about its own centre.
+    # In the world frame a rotation step turns it about the world origin, which moves the camera by the
+    # step times its distance from the origin, coupling rotation and translation (a real sequence's origin
+    # is often metres away).
+    local = config.camera_frame_steps
+    start = initial
+    if local:
+        initial = torch.eye(4, dtype=start.dtype, device=start.device)
     quat0, trans0 = (t.contiguous() for t in quat_translation_from_pose(initial))
     quat = quat0.clone().requires_grad_(True)
     trans = trans0.clone().requires_grad_(True)
@@ -110,6 +119,8 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
     target_depth = depth if weights is None else depth * weights
     for iteration in range(iterations):
         camera_from_world = pose_matrix(quat, trans)
+        if local:
+            camera_from_world = camera_from_world @ start
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
         rendered_color = out.color if exposure is None else out.color * exposure[0].exp() + exposure[1]
@@ -129,6 +140,8 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
             schedule.step()
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
+        if local:
+            best_pose = best_pose @ start
     return best_pose, float(best_loss), tuple(history)
 
 

@@ -75,6 +75,10 @@ class TrackingConfig:
     exposure_compensation: bool = False
     #: Adam learning rate of the log gain and of the offset.
     lr_exposure: float = 0.01
+    #: Optimise the pose as an increment in the camera's own frame (rotation steps about the camera's
+    #: centre) instead of camera_from_world's own quaternion and translation (rotation steps about the
+    #: world origin, coupled with a translation of the camera by its distance from the origin).
+    camera_frame_steps: bool = False
     #: Use the constant-velocity motion model for the initial pose (otherwise the previous pose).
     constant_velocity: bool = True
     #: A result further than this from its start (the motion-model pose; metres) counts as divergence.

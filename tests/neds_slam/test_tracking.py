@@ -20,8 +20,9 @@ def _rendered_frame(gmap, pose, K, width, height):
     return out.color, out.depth
 
 
-@pytest.mark.parametrize("depth_noise_weighting", [False, True], ids=["plain", "depth_noise_weighted"])
-def test_recovers_perturbed_pose(device, depth_noise_weighting):
+@pytest.mark.parametrize("depth_noise_weighting, camera_frame_steps", [(False, False), (True, False), (False, True)],
+                         ids=["plain", "depth_noise_weighted", "camera_frame_steps"])
+def test_recovers_perturbed_pose(device, depth_noise_weighting, camera_frame_steps):
     """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose (also
     with the depth residuals weighted by (median / z)^2: the weights carry the gradient through both depths)."""
     gmap = room_map(device=device)
@@ -33,7 +34,7 @@ def test_recovers_perturbed_pose(device, depth_noise_weighting):
                                        torch.tensor([0.08, -0.01, 0.12], device=device))
     assert float(camera_distance_m(start, true)) > 0.035 and float(rotation_angle_deg(start, true)) > 2.5
     config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003,
-                            depth_noise_weighting=depth_noise_weighting)
+                            depth_noise_weighting=depth_noise_weighting, camera_frame_steps=camera_frame_steps)
     result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
     assert not result.diverged
     assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
@@ -203,3 +204,29 @@ def test_divergence_limits_scale_with_the_frame_stride(device):
     assert not result.diverged
     assert float(camera_distance_m(result.camera_from_world, previous)) < 0.003
 
+
+
+def test_camera_frame_steps_do_not_depend_on_where_the_world_origin_is(device):
+    """The same scene and perturbation with the world origin 3 m from the camera: world-frame steps
+    (camera_from_world's own quaternion) turn the camera about that far origin, coupling rotation with
+    translation, and 40 iterations end ~7 cm off; steps in the camera's frame converge as with the origin
+    at the camera (< 1 cm)."""
+    from neds_slam.gaussian_map import GaussianMap
+
+    K = intrinsics(device=device)
+    room = room_map(device=device)
+    shift = torch.tensor([3.0, 0.0, 0.0], device=device)
+    gmap = GaussianMap.from_tensors(room.means + shift, room.radii, room.opacities, room.colors)
+    world_from_shifted = torch.eye(4, device=device)
+    world_from_shifted[:3, 3] = -shift
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
+                                      torch.tensor([0.05, -0.03, 0.1], device=device)) @ world_from_shifted
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.08, -0.01, 0.12], device=device)) @ world_from_shifted
+    errors = {}
+    for local in (False, True):
+        config = TrackingConfig(iterations=40, lr_rotation=0.003, lr_translation=0.003, camera_frame_steps=local)
+        result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+        errors[local] = float(camera_distance_m(result.camera_from_world, true))
+    assert errors[True] < 0.01 and errors[False] > 0.03
