@@ -1,0 +1,5 @@
+base: synthetic
+semantics:
+  enabled: false
+run:
+  progress: false
