@@ -13,15 +13,16 @@ import threading
 
 
 class DeferredInterrupt:
-    """Context manager: within it, the first SIGINT sets `requested` instead of raising (main thread only;
-    elsewhere it does nothing and Ctrl-C behaves as usual)."""
+    """Context manager: within it, the first SIGINT sets `requested` instead of raising (main thread only,
+    and not where SIGINT is ignored; elsewhere it does nothing and Ctrl-C behaves as usual)."""
 
     def __init__(self) -> None:
         self.requested = False
         self._previous = None
 
     def __enter__(self) -> "DeferredInterrupt":
-        if threading.current_thread() is threading.main_thread():
+        # Not where SIGINT is ignored (a background job, nohup): the process's choice stands.
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
             self._previous = signal.signal(signal.SIGINT, self._handle)
         return self
 

@@ -303,9 +303,14 @@ def test_ctrl_c_inside_a_frame_stops_after_it_with_a_checkpoint(scene, tmp_path,
     monkeypatch.setattr(Mapper, "map", interrupted_map)
     config = _tiny_without_checkpoints()
     out = tmp_path / "run"
-    with pytest.raises(KeyboardInterrupt):
-        pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu")
+    # As in a terminal: a background job (CI under nohup) starts with SIGINT ignored.
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pipeline.run(datasets.open(scene, config.dataset), config, out, device="cpu")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is restored
+    finally:
+        signal.signal(signal.SIGINT, outer)
     assert mapped[-1] == 5  # frame 5 was mapped to the end
     state = checkpoint.load_checkpoint(out / "checkpoint.pt")
     assert state["next_position"] == 6
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is restored
