@@ -5,6 +5,11 @@ tracking:
   iterations: 200
   lr_rotation: 0.002
   lr_translation: 0.002
+  # Pose steps about the camera's own centre: a real sequence's world origin is often a metre or more
+  # from the camera, and world-frame steps couple rotation with translation by that distance. Measured
+  # on 7-Scenes redkitchen (docs/benchmarks.md, "Real data"); off in the synthetic presets, whose rates
+  # were tuned without it.
+  camera_frame_steps: true
 mapping:
   iterations: 30
   lr:
