@@ -1,0 +1,3 @@
+base: base.yaml
+tracking:
+  camera_frame_steps: true
