@@ -134,23 +134,15 @@ class Slam:
             return invert_rigid(torch.as_tensor(frame.world_from_camera, dtype=torch.float32, device=self.device))
         return torch.eye(4, device=self.device)
 
-    def tracked_poses(self) -> list[torch.Tensor]:
-        """The poses of the frames that were processed (not skipped), oldest first."""
-        return [pose for pose, skipped in zip(self.poses, self.skipped_mask()) if not skipped]
-
-    def last_tracked_position(self) -> int:
-        """The dataset position of the latest processed (not skipped) frame."""
-        return next(p for p, skipped in zip(reversed(self.positions), reversed(self.skipped_mask())) if not skipped)
-
-    def skipped_mask(self) -> list[bool]:
+    def tracked(self) -> list[tuple[int, torch.Tensor]]:
+        """(dataset position, camera_from_world) of the frames that were processed (not skipped), oldest first."""
         skipped = {position for position, _ in self.skipped}
-        return [position in skipped for position in self.positions]
+        return [(position, pose) for position, pose in zip(self.positions, self.poses) if position not in skipped]
 
-    def predicted_pose(self) -> torch.Tensor:
-        """The motion model's guess for the next frame's camera_from_world (from the last tracked poses)."""
-        tracked = self.tracked_poses()
-        before = tracked[-2] if len(tracked) > 1 and self.config.tracking.constant_velocity else None
-        return predict_constant_velocity(tracked[-1], before)
+    def predicted_pose(self, tracked: list[tuple[int, torch.Tensor]]) -> torch.Tensor:
+        """The motion model's guess for the next frame's camera_from_world from the tracked poses (`tracked()`)."""
+        before = tracked[-2][1] if len(tracked) > 1 and self.config.tracking.constant_velocity else None
+        return predict_constant_velocity(tracked[-1][1], before)
 
     def skip(self, position: int, frame, reason: str) -> FrameReport:
         """Record a frame that is not processed: its pose is NaN (the trajectory, ATE and evaluation leave it
@@ -171,7 +163,8 @@ class Slam:
         be tracked against it."""
         if not bool((frame.depth > 0).any()):
             return self.skip(position, frame, "no valid depth")
-        number = len(self.tracked_poses())
+        tracked = self.tracked()
+        number = len(tracked)
         keyframe = self.keyframes.is_keyframe(number)
         loss, diverged = float("nan"), None
         mapped = True
@@ -190,13 +183,13 @@ class Slam:
         else:
             view = self.view_of(position, frame, torch.eye(4, device=self.device))
             start = synchronized_now(self.device)
-            tracked = self.tracked_poses()
+            last_position, last_pose = tracked[-1]
             # After skipped frames the camera moved for `gap` frames: one constant-velocity step would be
             # wrong, so the start is the last pose and the divergence limits widen by the gap.
-            gap = position - self.last_tracked_position()
-            initial = self.predicted_pose() if gap == 1 else tracked[-1]
+            gap = position - last_position
+            initial = self.predicted_pose(tracked) if gap == 1 else last_pose
             # A second attempt from the previous pose only where the first started elsewhere.
-            recovery = tracked[-1] if gap == 1 and len(tracked) > 1 and self.config.tracking.constant_velocity else None
+            recovery = last_pose if gap == 1 and number > 1 and self.config.tracking.constant_velocity else None
             result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, initial,
                                  self.config.tracking, recovery_camera_from_world=recovery,
                                  limit_scale=float(self.config.dataset.stride * gap))
