@@ -20,8 +20,7 @@ import wsplat  # noqa: F401  (initialises Warp quietly)
 from wsplat.kernels import binning, projection
 from wsplat.kernels.composite import composite_tiles_kernel
 from wsplat.kernels.composite_backward import composite_tiles_backward_kernel
-from wsplat.kernels.composite_batched import (composite_tiles_batched_kernel, composite_tiles_culled_kernel,
-                                              composite_tiles_warp_backward_kernel)
+from wsplat.kernels.composite_batched import composite_tiles_culled_kernel, composite_tiles_warp_backward_kernel
 from wsplat.kernels.splat_records import gather_splat_records_kernel
 
 from neds_slam.kernels import adam, mapping_loss, pose, tracking_loss
@@ -43,17 +42,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     ch = args.channels
     modules = [projection, binning] + [k.module for k in (
-        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch), composite_tiles_batched_kernel(ch, 256), composite_tiles_batched_kernel(ch, 256, min_blocks_per_sm=5),
-        composite_tiles_culled_kernel(ch, 1024, min_blocks_per_sm=5),
-        composite_tiles_culled_kernel(ch, 256, min_blocks_per_sm=6, block_threads=128),
-        composite_tiles_culled_kernel(ch, 1024, min_blocks_per_sm=5, compact_warps=True),
-        composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True, compact_warps=True),
-        composite_tiles_warp_backward_kernel(ch, 1024, "transposed", min_blocks_per_sm=3, culled=True),
-        composite_tiles_warp_backward_kernel(ch, 1024, "transposed", appearance=False, min_blocks_per_sm=3, culled=True),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3, culled=True, block_threads=128),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed", min_blocks_per_sm=3),
-        composite_tiles_warp_backward_kernel(ch, 256, "transposed"),
-        composite_tiles_warp_backward_kernel(ch, 256, "lane0"),
+        composite_tiles_kernel(ch), composite_tiles_backward_kernel(ch),
+        composite_tiles_culled_kernel(ch, 1024, min_blocks_per_sm=4, compact_warps=True),  # the default
+        composite_tiles_warp_backward_kernel(ch, 1024, min_blocks_per_sm=3, compact_warps=True),  # the default
+        composite_tiles_warp_backward_kernel(ch, 1024, appearance=False, min_blocks_per_sm=3, compact_warps=True),
         gather_splat_records_kernel(ch),
         *(projection.project_gaussians_backward_kernel(camera, gaussians)
           for camera, gaussians in ((True, True), (False, True), (True, False))))]

@@ -21,6 +21,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
 import wsplat.launcher as launcher  # noqa: E402
+import wsplat.buffers as buffers  # noqa: E402
 import wsplat.rasterize as rasterize  # noqa: E402
 from render import make_case  # noqa: E402
 
@@ -49,9 +50,9 @@ def main(argv=None) -> int:
     for name in STEPS:
         if hasattr(rasterize.Rasterization, name):
             timed(rasterize.Rasterization, name, f"Rasterization.{name}")
-    for name, label in (("_radix_sort_pairs", "radix sort"), ("_empty", "_empty"), ("_zeros", "_zeros"),
-                        ("_zeros_parts", "_zeros_parts"), ("_view", "array views (rasterize._view)")):
-        timed(rasterize, name, label)
+    timed(rasterize, "radix_sort_pairs", "radix sort")
+    for name in ("empty", "zeros", "zeros_parts", "view"):
+        timed(buffers.BufferArena, name, f"BufferArena.{name}")
     timed(launcher, "launch", "launcher.launch")
     timed(wsplat, "render", "wsplat.render")
 

@@ -285,11 +285,12 @@ def main(argv=None) -> int:
         for n in sizes:
             timeline(n, width, height, 0, device)
         return 0
-    import wsplat.rasterize as rasterize
+    import wsplat.settings
+    import wsplat.variants
     if args.batched_forward_channels is not None:
         from dataclasses import replace
-        for name, variant in rasterize.BATCHED_VARIANTS.items():
-            rasterize.BATCHED_VARIANTS[name] = replace(variant, max_forward_channels=args.batched_forward_channels)
+        for name, variant in wsplat.variants.BATCHED_VARIANTS.items():
+            wsplat.variants.BATCHED_VARIANTS[name] = replace(variant, max_forward_channels=args.batched_forward_channels)
     if args.profile:
         profile_case(sizes[-1], width, height, 0, device)
         return 0
@@ -307,7 +308,7 @@ def main(argv=None) -> int:
         for feature_dim, label in ((0, "color+depth+alpha"), (3, "+3 features")):
             for variant in variants:
                 for camera_grad in camera_grads:
-                    rasterize.COMPOSITE_VARIANT = variant
+                    wsplat.settings.configure(composite=variant)
                     r = run_case(n, width, height, feature_dim, device, args.warmup, args.repeats, camera_grad)
                     rows.append(dict(n=n, features=feature_dim, width=width, height=height, device=name,
                                      variant=variant, camera_grad=camera_grad, **r))

@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 
 from .launcher import warp_on_torch_stream
-from .rasterize import Images, Rasterization, Scene
+from .rasterize import Rasterization
+from .scene import Images, Scene
 
 
 _ZERO_CACHE_SIZE = 8

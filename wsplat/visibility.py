@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import torch
 
 from .launcher import warp_on_torch_stream
-from .rasterize import Rasterization, Scene
+from .rasterize import Rasterization
+from .scene import Scene
 from .render import _full_background, _packed_intrinsics, check_geometry
 
 _no_channels: dict[str, torch.Tensor] = {}

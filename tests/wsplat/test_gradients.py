@@ -4,7 +4,7 @@ import pytest
 import torch
 
 import wsplat
-import wsplat.rasterize as rasterize
+from wsplat.variants import COMPOSITE_VARIANTS
 from tests.wsplat.dense_reference import render_dense
 from tests.wsplat.scenes import make_scene
 
@@ -55,12 +55,12 @@ def test_gradients_match_dense_autograd(device, isotropic, cameras, feature_dim,
         assert rel < 1e-3, f"{name}: relative error {rel:.2e}"
 
 
-@pytest.mark.parametrize("variant", ["simple", *rasterize.BATCHED_VARIANTS])
+@pytest.mark.parametrize("variant", COMPOSITE_VARIANTS)
 @pytest.mark.parametrize(("isotropic", "cameras", "feature_dim"), [(True, 1, 0), (False, 3, 3), (True, 3, 16)])
-def test_every_variant_matches_dense_autograd(device, monkeypatch, variant, isotropic, cameras, feature_dim):
+def test_every_variant_matches_dense_autograd(device, wsplat_settings, variant, isotropic, cameras, feature_dim):
     """Each compositing variant (whatever the device's default) against the dense reference's autograd."""
 
-    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+    wsplat_settings(composite=variant)
     scene = make_scene(isotropic=isotropic, cameras=cameras, feature_dim=feature_dim, background=True)
     cot = _cotangents(scene, feature_dim, cameras)
     _, want = _loss_and_grads(render_dense, scene, cot)
@@ -146,13 +146,13 @@ def test_gradients_flow_only_where_asked(device):
     assert scene.means.grad is None
 
 
-@pytest.mark.parametrize("variant", ["simple", *rasterize.BATCHED_VARIANTS])
+@pytest.mark.parametrize("variant", COMPOSITE_VARIANTS)
 @pytest.mark.parametrize("only", ["camera_from_world", "means"])
-def test_geometry_only_backward_matches_full(device, monkeypatch, variant, only):
+def test_geometry_only_backward_matches_full(device, wsplat_settings, variant, only):
     """With no opacity or colour requiring grad, the backward skips their reductions (tracking's case):
     the camera or mean gradient must equal the one of a backward that computes everything."""
 
-    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+    wsplat_settings(composite=variant)
     scene = make_scene(n=60, feature_dim=3, cameras=2).to(device)
     cot = _cotangents(scene, 3, 2)
     cot = {k: v.to(device) for k, v in cot.items()}

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 import wsplat
+from wsplat.buffers import FORWARD_ONLY
 from tests.wsplat.dense_reference import render_dense
 from tests.wsplat.scenes import make_scene
 
@@ -71,16 +72,16 @@ def test_depth_is_unnormalised_weighted_sum(device):
     assert torch.allclose(out.depth, 3.0 * out.alpha, atol=1e-5)
 
 
-def test_composite_variants_agree(device, monkeypatch):
-    """The simple and the shared-memory, warp-reduced compositing (either warp reduction) give the same
-    images and the same gradients of every input."""
-    import wsplat.rasterize as rasterize
+def test_composite_variants_agree(device, wsplat_settings):
+    """The simple and the shared-memory, warp-reduced compositing give the same images and the same
+    gradients of every input."""
+    from wsplat.variants import COMPOSITE_VARIANTS
 
     scene = make_scene(n=150, width=50, height=40, feature_dim=3, cameras=2).to(device)
-    variants = ("simple", *rasterize.BATCHED_VARIANTS)
+    variants = COMPOSITE_VARIANTS
     results = {}
     for variant in variants:
-        monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", variant)
+        wsplat_settings(composite=variant)
         leaves = dict(means=scene.means.clone(), opacities=scene.opacities.clone(), colors=scene.colors.clone(),
                       features=scene.kwargs["features"].clone())
         for t in leaves.values():
@@ -133,13 +134,14 @@ def test_transposed_warp_sum_plan_adds_every_value_once(num_values):
     assert shuffles <= num_values + 5
 
 
-def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
+def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch, wsplat_settings):
     """CPU compositing dealt out to several threads (each with its own visibility and gradient buffers)
     gives the single-threaded images, visibility and gradients."""
     import wsplat.rasterize as rasterize
+    import wsplat.variants as variants
 
-    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", "simple")
-    monkeypatch.setattr(rasterize, "MIN_INTERSECTIONS_PER_THREAD", 1)  # split even this small render
+    wsplat_settings(composite="simple")
+    monkeypatch.setattr(variants, "MIN_INTERSECTIONS_PER_THREAD", 1)  # split even this small render
     parts_used = []
     run_in_parts = rasterize.run_in_parts
     monkeypatch.setattr(rasterize, "run_in_parts",
@@ -147,7 +149,7 @@ def test_cpu_threads_split_tiles_without_changing_the_render(monkeypatch):
     scene = make_scene(n=120, width=50, height=40, feature_dim=2, cameras=2)
     results = {}
     for threads in (1, 3, 3):  # the second 3-thread render runs on the pool (a kernel's first launch does not)
-        monkeypatch.setattr(rasterize, "CPU_THREADS", threads)
+        wsplat_settings(cpu_threads=threads)
         means = scene.means.clone().requires_grad_(True)
         colors = scene.colors.clone().requires_grad_(True)
         out = wsplat.render(means, scene.opacities, colors, *scene.args()[3:], **scene.kwargs)
@@ -218,37 +220,17 @@ def test_transposed_warp_sum_snippet_text_adds_every_column_once(num_values):
 
 
 
-def test_forward_only_buffers_are_freed_before_the_backward(device, monkeypatch):
-    """While a backward is pending, the render holds what the backward reads and not the sort buffers,
-    the sorted keys or the per-Gaussian records (cached kernel views used to keep them alive)."""
+@pytest.mark.parametrize("variant", ["simple", "warp"])
+def test_forward_only_buffers_are_freed_before_the_backward(device, wsplat_settings, variant):
+    """While a backward is pending, the render holds what the backward reads and none of its forward-only
+    buffers (depth sort, scan scratch, tile keys, per-Gaussian records): neither through an attribute nor
+    through a cached kernel view (buffers are carved out of shared allocations, and a slice of one would
+    keep all of it). White-box: it reads the arena's bookkeeping."""
     import gc
-    import weakref
 
-    import wsplat.rasterize as rasterize
     from wsplat.rasterize import Rasterization, Scene
 
-    sorted_buffers, records = [], []
-    sort = rasterize._radix_sort_pairs
-    empty = rasterize._empty
-
-    forward_only_storages = []
-
-    def recording_sort(keys, values, count, dev, end_bit=None):
-        sorted_buffers.append((weakref.ref(keys), weakref.ref(values)))
-        forward_only_storages.append(keys.untyped_storage().data_ptr())  # the depth sort's ids share it
-        return sort(keys, values, count, dev, end_bit)
-
-    def recording_empty(dev, *shape, dtype=torch.float32):
-        t = empty(dev, *shape, dtype=dtype)
-        if shape == (60, 8):
-            records.append(weakref.ref(t))
-            forward_only_storages.append(t.untyped_storage().data_ptr())
-        if shape == (2 * 60,) and dtype == torch.int32:  # the scan's counts and offsets
-            forward_only_storages.append(t.untyped_storage().data_ptr())
-        return t
-
-    monkeypatch.setattr(rasterize, "_radix_sort_pairs", recording_sort)
-    monkeypatch.setattr(rasterize, "_empty", recording_empty)
+    wsplat_settings(composite=variant)
     scene = make_scene(n=60, width=48, height=32, isotropic=True).to(torch.device(device))
     K = scene.K
     raster = Rasterization(Scene(
@@ -257,14 +239,12 @@ def test_forward_only_buffers_are_freed_before_the_backward(device, monkeypatch)
         scene.width, scene.height, 0.01, 1e4))
     raster.forward()
     gc.collect()
-    assert raster.num_intersections > 60 and len(sorted_buffers) == 2 and records
-    (depth_keys, depth_ids), (tile_keys, tile_values) = sorted_buffers
-    assert depth_keys() is None and depth_ids() is None and tile_keys() is None
-    assert all(r() is None for r in records)
-    assert tile_values() is not None  # the sorted ids: the unculled backward reads them
-    # The views are gone, and no cached view holds their memory either (buffers are carved out of shared
-    # allocations, and a slice of one would keep all of it).
-    held = {storage for _, _, storage in raster._views.values()}
-    assert tile_values().untyped_storage().data_ptr() in held
-    assert not {"sort_depths", "sort_ids", "scan_buffers", "gaussian_records", "sorted_keys"} & set(vars(raster))
-    assert not held & set(forward_only_storages)
+    arena = raster.arena
+    assert raster.num_intersections > 60
+    assert len(arena._forward_only) == 4  # per-Gaussian records, depth sort, scan, tile keys
+    assert arena.forward_only_alive() == 0
+    held = {storage for _, _, storage in arena._views.values()}
+    assert raster.sorted_ids.untyped_storage().data_ptr() in held  # the backward reads the sorted ids
+    assert not held & arena._forward_only_storages
+    with pytest.raises(RuntimeError, match="after the forward ended"):
+        arena.empty(FORWARD_ONLY, 4)

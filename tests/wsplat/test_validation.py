@@ -234,30 +234,57 @@ def test_in_place_change_before_backward_is_reported(device):
 
 
 def test_fast_array_views_equal_warp_from_torch():
-    """rasterize._view builds Warp array descriptors itself (host time per render); for every layout the
-    renderer passes they must equal wp.from_torch's, strided column views included."""
+    """launcher.array_view builds Warp array descriptors itself (host time per render); for every layout
+    the renderer passes they must equal wp.from_torch's, strided column views included."""
     import warp as wp
 
-    import wsplat.rasterize as rasterize
+    from wsplat.kernels.channels import channel_vector
+    from wsplat.kernels.record import SplatRecord
+    from wsplat.launcher import array_view
 
     rows = torch.zeros(4, 10)
     cases = [(torch.zeros(10, 2), wp.vec2), (torch.zeros(7), None), (torch.zeros(5, dtype=torch.int32), None),
              (torch.zeros(3, 4, 4), wp.mat44), (rows[:, 0:2], wp.vec2), (rows[:, 6], None), (rows[:, 2:5], wp.vec3),
              (torch.zeros(6, 2, dtype=torch.int32), None), (torch.zeros(0, 3), wp.vec3), (torch.zeros(3), wp.vec3),
-             (torch.zeros(5, 19), rasterize.channel_vector(19)), (torch.zeros(8, 8), rasterize.SplatRecord)]
+             (torch.zeros(5, 19), channel_vector(19)), (torch.zeros(8, 8), SplatRecord)]
     for tensor, dtype in cases:
-        ours = rasterize._view(tensor, dtype)
+        ours = array_view(tensor, dtype)
         want = wp.from_torch(tensor, dtype=dtype, requires_grad=False, return_ctype=True)
         n = want.ndim
         assert (ours.data, ours.grad, ours.ndim) == (want.data, want.grad, n), (tuple(tensor.shape), dtype)
         assert list(ours.shape)[:n] == list(want.shape)[:n] and list(ours.strides)[:n] == list(want.strides)[:n]
 
 
-@pytest.mark.parametrize("name", ["warp_v1", "nonsense"])
-def test_unknown_compositing_variant_is_refused(monkeypatch, name):
-    """A misspelt WSPLAT_COMPOSITE must not silently time or run another variant."""
-    import wsplat.rasterize as rasterize
+@pytest.mark.parametrize("name", ["warp_v1", "nonsense", "warp_unculled"])
+def test_unknown_compositing_variant_is_refused(name):
+    """A misspelt variant must not silently time or run another one: refused when configured, and from
+    the environment at the first render, naming the variable."""
+    from wsplat import settings
 
-    monkeypatch.setattr(rasterize, "COMPOSITE_VARIANT", name)
-    with pytest.raises(ValueError, match="unknown compositing variant"):
-        _render(make_scene(isotropic=True, cameras=1, feature_dim=0, background=False))
+    with pytest.raises(ValueError, match="composite: unknown compositing variant"):
+        settings.configure(composite=name)
+    with pytest.raises(ValueError, match="WSPLAT_COMPOSITE: .*unknown compositing variant"):
+        settings.from_environment({"WSPLAT_COMPOSITE": name})
+
+
+@pytest.mark.parametrize("text", ["0", "-2", "four"])
+def test_bad_cpu_thread_count_is_refused(text):
+    from wsplat import settings
+
+    with pytest.raises(ValueError, match="WSPLAT_CPU_THREADS"):
+        settings.from_environment({"WSPLAT_CPU_THREADS": text})
+    if text != "four":
+        with pytest.raises(ValueError, match="cpu_threads"):
+            settings.configure(cpu_threads=int(text))
+
+
+def test_settings_fall_back_to_the_environment_and_restore():
+    from wsplat import settings
+
+    assert settings.from_environment({}) == settings.Settings()
+    assert settings.from_environment({"WSPLAT_COMPOSITE": "simple", "WSPLAT_CPU_THREADS": "3"}) == \
+        settings.Settings("simple", 3)
+    before = settings.current()
+    with settings.overridden(composite="simple") as inside:
+        assert inside.composite == "simple" and settings.current().cpu_threads == before.cpu_threads
+    assert settings.current() == before

@@ -1,16 +1,17 @@
 """Front-to-back compositing of every output (channels, depth, silhouette) in one pass per pixel.
 
 One thread per pixel, one 256-thread block per 16x16 tile; all threads of a block walk the same
-depth-sorted list of the tile's Gaussians, so their loads are broadcasts within the block.
+depth-sorted list of the tile's Gaussians, so their loads are broadcasts within the block. The step at
+each Gaussian is blend.py's.
 """
 
 import functools
 
 import warp as wp
 
+from .blend import blend_step, is_saturated
 from .channels import channel_vector
-from .constants import ALPHA_MIN, S_CUTOFF, T_MIN
-from .geometry import gaussian_alpha, quadratic_form, tile_pixel
+from .geometry import part_tile_pixel, quadratic_form
 from .warp_reduce import atomic_max_nonnegative
 
 
@@ -43,44 +44,35 @@ def composite_tiles_kernel(num_channels: int) -> wp.Kernel:
         out_visibility: wp.array(dtype=float),
     ):
         part_tile, lane = wp.tid()
-        # This launch's share of the tiles: every tile_stride-th from tile_offset (CPU threads split a render).
-        camera_tile = tile_offset + part_tile * tile_stride
-        where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
-        c = where[0]
-        px = where[1]
-        py = where[2]
-        if px >= width or py >= height:
+        at = part_tile_pixel(part_tile, lane, tile_offset, tile_stride, tiles_x, tiles_per_camera)
+        c = at[1]
+        if at[2] >= width or at[3] >= height:
             return
-        pixel = (c * height + py) * width + px
-        fx = float(px)
-        fy = float(py)
-        start = ranges[camera_tile, 0]
-        end = ranges[camera_tile, 1]
+        fx = float(at[2])
+        fy = float(at[3])
+        start = ranges[at[0], 0]
         transmittance = float(1.0)
         acc = Channels()
         depth = float(0.0)
         last = start - 1
-        for k in range(start, end):
+        for k in range(start, ranges[at[0], 1]):
             ci = sorted_ids[k]
             g = ci - c * num_gaussians
             mean = means2d[ci]
-            s = quadratic_form(conics[ci], fx - mean[0], fy - mean[1])
-            if s > S_CUTOFF:
-                continue
-            alpha = gaussian_alpha(opacities[g], s)
-            if alpha < ALPHA_MIN:
-                continue
-            next_t = transmittance * (1.0 - alpha)
-            if next_t < T_MIN:
+            step = blend_step(opacities[g], quadratic_form(conics[ci], fx - mean[0], fy - mean[1]), transmittance)
+            weight = step[0]
+            if weight == 0.0:
+                continue  # does not reach this pixel
+            if is_saturated(step):
                 break
-            weight = alpha * transmittance
             acc += weight * channels[g]
             depth += weight * depths[ci]
             # Reading first skips almost all atomics: a Gaussian's weight rarely beats its running max.
             if weight > out_visibility[ci]:
                 atomic_max_nonnegative(out_visibility, ci, weight)
-            transmittance = next_t
+            transmittance = step[1]
             last = k
+        pixel = (c * height + at[3]) * width + at[2]
         out_channels[pixel] = acc + transmittance * background[0]
         out_depth[pixel] = depth
         out_alpha[pixel] = 1.0 - transmittance

@@ -1,9 +1,10 @@
 """Compositing with block-wide batches in shared memory (the CUDA-fast form of composite.py).
 
-The 256 threads of a tile's block load the next BATCH records of the tile's depth-sorted list together
+The threads of a tile's block load the next batch of records of the tile's depth-sorted list together
 (contiguous, coalesced: records were gathered into tile order), then every thread walks the batch from
-shared memory. One global-memory round trip per batch instead of two dependent ones per Gaussian.
-The culled forms (the default) let each warp walk only the batch's records that can reach its own pixels.
+shared memory: one global-memory round trip per batch instead of two dependent ones per Gaussian. Each
+warp walks only the batch's records that can reach its own pixels (culling), and sums its gradients over
+its lanes before adding them. The step at each record is blend.py's, as in composite.py.
 On the CPU a block is one thread (and a warp one lane), so the same code runs with each pixel loading its
 own batches.
 """
@@ -13,13 +14,14 @@ import functools
 import warp as wp
 
 from .channels import channel_vector
-from .constants import ALPHA_MAX, ALPHA_MIN, PIXELS_PER_TILE, S_CUTOFF, T_MIN
-from .geometry import binning_cutoff, gaussian_alpha, quadratic_form, rect_minimum, tile_pixel, tile_pixel_compact
+from .blend import alpha_adjoint, blend_step, is_saturated, reached_alpha, seen_through, splat_adjoint, unblend
+from .constants import PIXELS_PER_TILE
+from .geometry import binning_cutoff, quadratic_form, rect_minimum, tile_pixel, tile_pixel_compact
 from .record import RECORD_ID, SplatRecord
-from .splat_records import GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_MEAN, GRAD_OPACITY
-from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, fast_exp, float_bits_as_int, highest_set_bit,
-                          lowest_set_bit, transposed_sum_snippet, warp_any, warp_ballot, warp_lane,
-                          warp_max_int, warp_max_nonnegative, warp_min_int, warp_sum, warp_width)
+from .splat_records import GRAD_CHANNELS, GRAD_DEPTH, GRAD_GEOMETRY, GRAD_OPACITY
+from .warp_reduce import (atomic_max_nonnegative, block_any, clear_bit, float_bits_as_int, highest_set_bit,
+                          lowest_set_bit, transposed_sum_snippet, warp_any, warp_ballot, warp_lane, warp_max_int,
+                          warp_max_nonnegative, warp_min_int, warp_width)
 
 
 @wp.func
@@ -59,7 +61,7 @@ def chunk_mask(mine: SplatRecord, valid: bool, rect: wp.vec4) -> int:
     return warp_ballot(touches)
 
 
-def _check_culled_batch(batch: int) -> None:
+def _check_batch(batch: int) -> None:
     """Culling reads a whole chunk of 32 records of the batch (chunk_mask), so the batch must hold whole chunks."""
     if batch <= 0 or batch % 32:
         raise ValueError(f"batch must be a positive multiple of 32 for the culled kernels, got {batch}")
@@ -76,89 +78,20 @@ def _launch_bounds(min_blocks_per_sm: int, block_threads: int = PIXELS_PER_TILE)
     return dict(launch_bounds=(block_threads, blocks)) if min_blocks_per_sm else {}
 
 
-@functools.cache
-def composite_tiles_batched_kernel(num_channels: int, batch: int, min_blocks_per_sm: int = 0) -> wp.Kernel:
-    """Forward compositing over shared-memory batches of `batch` records (= the block size on CUDA).
-    `min_blocks_per_sm` > 0 asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks
-    per SM in the register file; 0 leaves the register count to the compiler."""
-    Channels = channel_vector(num_channels)
-
-    def composite_tiles_batched(
-        ranges: wp.array2d(dtype=wp.int32),
-        sorted_ids: wp.array(dtype=wp.int32),
-        records: wp.array(dtype=SplatRecord),
-        record_channels: wp.array(dtype=Channels),
-        background: wp.array(dtype=Channels),
-        width: int,
-        height: int,
-        tiles_x: int,
-        tiles_per_camera: int,
-        out_channels: wp.array(dtype=Channels),
-        out_depth: wp.array(dtype=float),
-        out_alpha: wp.array(dtype=float),
-        out_final_transmittance: wp.array(dtype=float),
-        out_last_index: wp.array(dtype=wp.int32),
-        out_visibility: wp.array(dtype=float),
-    ):
-        block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
-        camera_tile = flat / PIXELS_PER_TILE
-        where = tile_pixel(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
-        c = where[0]
-        px = where[1]
-        py = where[2]
-        inside = px < width and py < height
-        fx = float(px)
-        fy = float(py)
-        start = ranges[camera_tile, 0]
-        end = ranges[camera_tile, 1]
-        transmittance = float(1.0)
-        acc = Channels()
-        depth = float(0.0)
-        last = start - 1
-        alive = int(0)
-        if inside:
-            alive = 1
-        num_batches = (end - start + batch - 1) / batch
-        for b in range(num_batches):
-            base = start + b * batch
-            recs = wp.tile_load(records, shape=batch, offset=base, storage="shared")
-            chans = wp.tile_load(record_channels, shape=batch, offset=base, storage="shared")
-            count = wp.min(batch, end - base)
-            if alive != 0:
-                for j in range(count):
-                    r = wp.tile_extract(recs, j)
-                    s = record_s(r, fx, fy)
-                    if s > S_CUTOFF:
-                        continue
-                    alpha = gaussian_alpha(r[5], s)
-                    if alpha < ALPHA_MIN:
-                        continue
-                    next_t = transmittance * (1.0 - alpha)
-                    if next_t < T_MIN:
-                        alive = 0
-                        break
-                    weight = alpha * transmittance
-                    acc += weight * wp.tile_extract(chans, j)
-                    depth += weight * r[6]
-                    k = base + j
-                    ci = sorted_ids[k]
-                    if weight > out_visibility[ci]:
-                        atomic_max_nonnegative(out_visibility, ci, weight)
-                    transmittance = next_t
-                    last = k
-            # The whole block leaves together once every pixel is saturated (all must reach the sum).
-            if wp.tile_extract(wp.tile_sum(wp.tile(alive)), 0) == 0:
-                break
-        if inside:
-            pixel = (c * height + py) * width + px
-            out_channels[pixel] = acc + transmittance * background[0]
-            out_depth[pixel] = depth
-            out_alpha[pixel] = 1.0 - transmittance
-            out_final_transmittance[pixel] = transmittance
-            out_last_index[pixel] = last
-
-    return wp.kernel(composite_tiles_batched, enable_backward=False, module="unique", **_launch_bounds(min_blocks_per_sm))
+@wp.func
+def tile_walk_pixel(flat: int, compact_warps: int, tiles_x: int, tiles_per_camera: int) -> wp.vec4i:
+    """(camera tile, camera, x, y) of thread `flat` (block * block width + lane) of a batched launch, a tile
+    being PIXELS_PER_TILE consecutive threads: warps of 8 x 4 pixels with `compact_warps` (a small
+    Gaussian reaches fewer of them; geometry.tile_pixel_compact), else 16 x 2 strips. Kernels pass it as
+    a compile-time constant, so the compiler keeps only the branch taken."""
+    camera_tile = flat / PIXELS_PER_TILE
+    in_tile = flat - camera_tile * PIXELS_PER_TILE
+    where = wp.vec3i()
+    if compact_warps != 0:
+        where = tile_pixel_compact(camera_tile, in_tile, tiles_x, tiles_per_camera)
+    else:
+        where = tile_pixel(camera_tile, in_tile, tiles_x, tiles_per_camera)
+    return wp.vec4i(camera_tile, where[0], where[1], where[2])
 
 
 @functools.cache
@@ -167,25 +100,28 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
     """Forward compositing over shared-memory batches in which each warp walks only the records that can
     reach its own pixels: per 32 records of a batch, each lane tests one against the rectangle of the
     warp's pixels (chunk_mask) and a ballot gives the warp the ones to walk. A tile's records are binned
-    against the whole 16 x 16 tile, so most of them miss any one strip (at 3M room Gaussians, 64 % of the
-    warp-record steps are culled).
+    against the whole 16 x 16 tile, so most of them miss any one warp's pixels.
 
     The warp walks converged (a saturated pixel through flags, not an early exit), so a record's visibility
     is reduced over the warp (one integer max instruction) and added by one lane with one atomic, and the
     record's id comes from the record itself: no per-pixel loads of either. A warp stops when all its
-    pixels are saturated, the block when all its warps are. `min_blocks_per_sm` as in
-    composite_tiles_batched_kernel; `block_threads` is the launch's block width (a 16 x 16 tile is
-    PIXELS_PER_TILE / block_threads blocks, each loading the tile's records for its own rows).
-    `compact_warps` gives each warp an 8 x 4 block of the tile instead of a 16 x 2 strip
-    (geometry.tile_pixel_compact): fewer warps per small Gaussian. `sorted_ids` is not read (the ids
-    travel in the records); it stays in the signature shared by the batched kernels."""
-    _check_culled_batch(batch)
+    pixels are saturated, the block when all its warps are.
+
+    Args:
+        num_channels: composited channels (colours, then features).
+        batch: records per shared-memory batch, a positive multiple of 32.
+        min_blocks_per_sm: > 0 asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks'
+            worth of threads per SM in the register file; 0 leaves the register count to the compiler.
+        block_threads: the launch's block width: a 16 x 16 tile is PIXELS_PER_TILE / block_threads blocks,
+            each loading the tile's records for its own rows.
+        compact_warps: each warp an 8 x 4 block of the tile instead of a 16 x 2 strip (tile_walk_pixel).
+    """
+    _check_batch(batch)
     Channels = channel_vector(num_channels)
-    pixel_of = tile_pixel_compact if compact_warps else tile_pixel
+    compact = int(compact_warps)
 
     def composite_tiles_culled(
         ranges: wp.array2d(dtype=wp.int32),
-        sorted_ids: wp.array(dtype=wp.int32),
         records: wp.array(dtype=SplatRecord),
         record_channels: wp.array(dtype=Channels),
         background: wp.array(dtype=Channels),
@@ -201,17 +137,14 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
         out_visibility: wp.array(dtype=float),
     ):
         block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
-        camera_tile = flat / PIXELS_PER_TILE
-        where = wp.static(pixel_of)(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
-        c = where[0]
-        px = where[1]
-        py = where[2]
+        at = tile_walk_pixel(block * wp.block_dim() + lane, wp.static(compact), tiles_x, tiles_per_camera)
+        px = at[2]
+        py = at[3]
         inside = px < width and py < height
         fx = float(px)
         fy = float(py)
-        start = ranges[camera_tile, 0]
-        end = ranges[camera_tile, 1]
+        start = ranges[at[0], 0]
+        end = ranges[at[0], 1]
         transmittance = float(1.0)
         acc = Channels()
         depth = float(0.0)
@@ -237,19 +170,18 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
                         j = chunk + bit
                         r = wp.tile_extract(recs, j)
                         s = record_s(r, fx, fy)
-                        alpha = float(0.0)
-                        if alive != 0 and s <= S_CUTOFF:
-                            alpha = gaussian_alpha(r[5], s)
+                        step = wp.vec2(0.0, transmittance)
+                        if alive != 0:
+                            step = blend_step(r[5], s, transmittance)
                         weight = float(0.0)
-                        if alpha >= ALPHA_MIN:
-                            next_t = transmittance * (1.0 - alpha)
-                            if next_t < T_MIN:
+                        if step[0] > 0.0:  # reaches this pixel
+                            if is_saturated(step):
                                 alive = 0  # this record and every later one are left out
                             else:
-                                weight = alpha * transmittance
+                                weight = step[0]
                                 acc += weight * wp.tile_extract(chans, j)
                                 depth += weight * r[6]
-                                transmittance = next_t
+                                transmittance = step[1]
                                 last = base + j
                         if warp_any(int(weight > 0.0)) != 0:
                             most = warp_max_nonnegative(weight)
@@ -263,7 +195,7 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
             if block_any(alive) == 0:
                 break
         if inside:
-            pixel = (c * height + py) * width + px
+            pixel = (at[1] * height + py) * width + px
             out_channels[pixel] = acc + transmittance * background[0]
             out_depth[pixel] = depth
             out_alpha[pixel] = 1.0 - transmittance
@@ -277,8 +209,9 @@ def composite_tiles_culled_kernel(num_channels: int, batch: int, min_blocks_per_
 @functools.cache
 def record_gradient_adder(num_channels: int, appearance: bool) -> wp.Function:
     """A native function adding one record's gradients, summed over the warp, to its gradient row
-    (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py. Without
-    `appearance` only the geometric columns (mean, conic, depth) are summed and added."""
+    (columns as splat_records.GRAD_*), through the transposed butterfly of warp_reduce.py: one atomic
+    instruction per row. Without `appearance` only the geometric columns (mean, conic, depth) are summed
+    and added."""
     Channels = channel_vector(num_channels)
     values = ["adj_mean[0]", "adj_mean[1]", "adj_conic[0]", "adj_conic[1]", "adj_conic[2]", "adj_depth"]
     assert len(values) == GRAD_GEOMETRY == GRAD_DEPTH + 1
@@ -302,38 +235,30 @@ def record_gradient_adder(num_channels: int, appearance: bool) -> wp.Function:
     return wp.func_native(transposed_sum_snippet(values, "out", "row"))(add_record_gradients)
 
 
-REDUCTIONS = ("transposed", "lane0")
-"""How the warp backward sums a record's gradients over the warp: 'transposed' (one butterfly for all
-values, one atomic instruction per row) or 'lane0' (five shuffles per value, lane 0 adds each)."""
-
-
 @functools.cache
-def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reduction: str = "transposed",
-                                        appearance: bool = True, min_blocks_per_sm: int = 0, culled: bool = False,
-                                        block_threads: int = PIXELS_PER_TILE, compact_warps: bool = False) -> wp.Kernel:
-    """Back-to-front backward over shared-memory batches, walking the tile's list from its end, with
-    warp-reduced gradient atomics: every lane walks every record of the batch (skipping by flags, not
-    branches), so the warp is converged where it sums and adds. A warp starts at its own last
-    contributor, not the block's. Gradients go to rows [C*N, GRAD_CHANNELS + num_channels]; without
-    `appearance` (nothing needs opacity or channel gradients) only their geometric columns are computed.
-    `min_blocks_per_sm` > 0 asks CUDA's compiler (__launch_bounds__) to fit that many 256-thread blocks'
-    worth of threads per SM in the register file, trading registers for occupancy; 0 leaves the register
-    count to the compiler. `culled` walks only the records that can reach the warp's pixel strip, as in
-    composite_tiles_culled_kernel (exact: a record no lane reaches changes no lane's state), with the ids
-    taken from the records; `block_threads` and `compact_warps` as there (any forward may go with any
-    backward: they meet only through per-pixel buffers indexed by the pixel itself)."""
-    if reduction not in REDUCTIONS:
-        raise ValueError(f"reduction must be one of {REDUCTIONS}, got {reduction!r}")
-    if culled:
-        _check_culled_batch(batch)
+def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, appearance: bool = True,
+                                        min_blocks_per_sm: int = 0, block_threads: int = PIXELS_PER_TILE,
+                                        compact_warps: bool = False) -> wp.Kernel:
+    """Back-to-front backward over shared-memory batches, walking the tile's list from its end, each warp
+    only the records that can reach its pixels (as composite_tiles_culled_kernel: exact, since a record
+    no lane reaches changes no lane's state), with warp-summed gradient atomics: every lane walks every
+    record the warp walks (skipping by flags, not branches), so the warp is converged where it sums and
+    adds. A warp starts at its own last contributor, not the block's. Gradients go to rows
+    [C*N, GRAD_CHANNELS + num_channels] (splat_records.py), found by the id each record carries.
+
+    Args:
+        num_channels, batch, min_blocks_per_sm, block_threads, compact_warps: as composite_tiles_culled_kernel
+            (any forward may go with any backward: they meet only through per-pixel buffers).
+        appearance: False where nothing needs opacity or channel gradients (tracking): only the rows'
+            geometric columns are computed and added.
+    """
+    _check_batch(batch)
     Channels = channel_vector(num_channels)
     add_row = record_gradient_adder(num_channels, appearance)
-    pixel_of = tile_pixel_compact if compact_warps else tile_pixel
-    transposed = reduction == "transposed"
+    compact = int(compact_warps)
 
     def composite_tiles_warp_backward(
         ranges: wp.array2d(dtype=wp.int32),
-        sorted_ids: wp.array(dtype=wp.int32),
         records: wp.array(dtype=SplatRecord),
         record_channels: wp.array(dtype=Channels),
         background: wp.array(dtype=Channels),
@@ -342,7 +267,6 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
         adj_out_channels: wp.array(dtype=Channels),
         adj_out_depth: wp.array(dtype=float),
         adj_out_alpha: wp.array(dtype=float),
-        num_gaussians: int,
         width: int,
         height: int,
         tiles_x: int,
@@ -350,46 +274,35 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
         adj_rows: wp.array2d(dtype=float),
     ):
         block, lane = wp.tid()
-        flat = block * wp.block_dim() + lane  # one pixel per thread, whatever the block width
-        camera_tile = flat / PIXELS_PER_TILE
-        where = wp.static(pixel_of)(camera_tile, flat - camera_tile * PIXELS_PER_TILE, tiles_x, tiles_per_camera)
-        c = where[0]
-        px = where[1]
-        py = where[2]
-        inside = px < width and py < height
+        at = tile_walk_pixel(block * wp.block_dim() + lane, wp.static(compact), tiles_x, tiles_per_camera)
+        px = at[2]
+        py = at[3]
         fx = float(px)
         fy = float(py)
-        start = ranges[camera_tile, 0]
-        end = ranges[camera_tile, 1]
-        pixel = int(0)
+        start = ranges[at[0], 0]
+        end = ranges[at[0], 1]
         last = start - 1
         t_final = float(1.0)
         adj_c = Channels()
         adj_d = float(0.0)
         adj_a = float(0.0)
-        if inside:
-            pixel = (c * height + py) * width + px
+        if px < width and py < height:
+            pixel = (at[1] * height + py) * width + px
             last = last_index[pixel]
             t_final = final_transmittance[pixel]
             adj_c = adj_out_channels[pixel]
             adj_d = adj_out_depth[pixel]
             adj_a = adj_out_alpha[pixel]
-        adj_background = wp.dot(background[0], adj_c)
+        adj_alpha_net = adj_a - wp.dot(background[0], adj_c)
         transmittance = t_final
         behind_c = Channels()
         behind_d = float(0.0)
-        prev_alpha = float(0.0)
-        prev_c = Channels()
-        prev_d = float(0.0)
         # Batches past every pixel's last contributor hold nothing to differentiate, nor do the records
         # of a batch past this warp's last contributor.
         block_last = wp.tile_extract(wp.tile_max(wp.tile(last)), 0)
         warp_last = warp_max_int(last)
-        rect = wp.vec4()
-        chunk_width = int(1)
-        if wp.static(culled):
-            rect = warp_pixel_rect(px, py)
-            chunk_width = warp_width()
+        rect = warp_pixel_rect(px, py)
+        chunk_width = warp_width()
         num_batches = (end - start + batch - 1) / batch
         for bb in range(num_batches):
             base = start + (num_batches - 1 - bb) * batch
@@ -400,85 +313,43 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, reductio
                 num_chunks = (count + chunk_width - 1) / chunk_width
                 for chunk_index in range(num_chunks):
                     chunk = (num_chunks - 1 - chunk_index) * chunk_width
-                    mask = int(1)
-                    if wp.static(culled):
-                        mask = chunk_mask(wp.tile_extract(recs, chunk + warp_lane()), chunk + warp_lane() < count, rect)
-                    bit = int(0)
-                    while mask != 0:  # back to front over the chunk's records the warp walks (one when not culled)
-                        if wp.static(culled):
-                            bit = highest_set_bit(mask)
-                            mask = clear_bit(mask, bit)
-                        else:
-                            mask = 0
+                    mask = chunk_mask(wp.tile_extract(recs, chunk + warp_lane()), chunk + warp_lane() < count, rect)
+                    while mask != 0:  # back to front over the chunk's records that can reach the warp
+                        bit = highest_set_bit(mask)
+                        mask = clear_bit(mask, bit)
                         j = chunk + bit
-                        k = base + j
                         r = wp.tile_extract(recs, j)
                         dx = fx - r[0]
                         dy = fy - r[1]
-                        s = quadratic_form(wp.vec3(r[2], r[3], r[4]), dx, dy)
+                        conic = wp.vec3(r[2], r[3], r[4])
                         opacity = r[5]
-                        candidate = k <= last and s <= S_CUTOFF
                         # exp only where the record can reach this pixel: most of a tile's records don't.
-                        e = float(0.0)
-                        alpha = float(0.0)
-                        if candidate:
-                            e = fast_exp(-s)
-                            alpha = wp.min(ALPHA_MAX, opacity * e)
-                        reaches = alpha >= ALPHA_MIN
+                        reach = wp.vec2()
+                        if base + j <= last:
+                            reach = reached_alpha(opacity, quadratic_form(conic, dx, dy))
+                        alpha = reach[0]
                         adj_ch = Channels()
                         adj_z = float(0.0)
                         adj_op = float(0.0)
                         adj_mean = wp.vec2()
                         adj_conic = wp.vec3()
-                        if reaches:
-                            one_minus = 1.0 - alpha
-                            transmittance = transmittance / one_minus
+                        if alpha > 0.0:
+                            transmittance = unblend(alpha, transmittance)
                             weight = alpha * transmittance
                             color = wp.tile_extract(chans, j)
                             z = r[6]
                             if wp.static(appearance):
                                 adj_ch = weight * adj_c
                             adj_z = weight * adj_d
-                            behind_c = prev_alpha * prev_c + (1.0 - prev_alpha) * behind_c
-                            behind_d = prev_alpha * prev_d + (1.0 - prev_alpha) * behind_d
-                            prev_alpha = alpha
-                            prev_c = color
-                            prev_d = z
-                            adj_alpha = transmittance * (wp.dot(color - behind_c, adj_c) + (z - behind_d) * adj_d)
-                            adj_alpha += (t_final / one_minus) * (adj_a - adj_background)
-                            if opacity * e < ALPHA_MAX:
-                                if wp.static(appearance):
-                                    adj_op = adj_alpha * e
-                                adj_s = -adj_alpha * alpha
-                                adj_mean = wp.vec2(-adj_s * (r[2] * dx + r[3] * dy), -adj_s * (r[3] * dx + r[4] * dy))
-                                adj_conic = wp.vec3(0.5 * adj_s * dx * dx, adj_s * dx * dy, 0.5 * adj_s * dy * dy)
-                        if warp_any(int(reaches)) != 0:
-                            ci = int(0)
-                            if wp.static(culled):
-                                ci = float_bits_as_int(r[RECORD_ID])
-                            else:
-                                ci = sorted_ids[k]
-                            if wp.static(transposed):
-                                add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows, ci)
-                            else:
-                                if wp.static(appearance):
-                                    for q in range(num_channels):
-                                        adj_ch[q] = warp_sum(adj_ch[q])
-                                    adj_op = warp_sum(adj_op)
-                                adj_z = warp_sum(adj_z)
-                                adj_mean = wp.vec2(warp_sum(adj_mean[0]), warp_sum(adj_mean[1]))
-                                adj_conic = wp.vec3(warp_sum(adj_conic[0]), warp_sum(adj_conic[1]), warp_sum(adj_conic[2]))
-                                if warp_lane() == 0:
-                                    wp.atomic_add(adj_rows, ci, GRAD_MEAN, adj_mean[0])
-                                    wp.atomic_add(adj_rows, ci, GRAD_MEAN + 1, adj_mean[1])
-                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC, adj_conic[0])
-                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC + 1, adj_conic[1])
-                                    wp.atomic_add(adj_rows, ci, GRAD_CONIC + 2, adj_conic[2])
-                                    wp.atomic_add(adj_rows, ci, GRAD_DEPTH, adj_z)
-                                    if wp.static(appearance):
-                                        wp.atomic_add(adj_rows, ci, GRAD_OPACITY, adj_op)
-                                        for q in range(num_channels):
-                                            wp.atomic_add(adj_rows, ci, GRAD_CHANNELS + q, adj_ch[q])
+                            adj_alpha = alpha_adjoint(alpha, transmittance, t_final, color, behind_c, adj_c, z,
+                                                      behind_d, adj_d, adj_alpha_net)
+                            behind_c = seen_through(alpha, color, behind_c)
+                            behind_d = seen_through(alpha, z, behind_d)
+                            adj_mean, adj_conic, adj_op = splat_adjoint(adj_alpha, alpha, reach[1], opacity, conic,
+                                                                        dx, dy)
+                        if warp_any(int(alpha > 0.0)) != 0:
+                            add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows,
+                                    float_bits_as_int(r[RECORD_ID]))
 
     return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique",
                      **_launch_bounds(min_blocks_per_sm, block_threads))

@@ -2,8 +2,7 @@
 
 import warp as wp
 
-from .constants import ALPHA_MAX, ALPHA_MIN, BINNING_SLACK, FOV_MARGIN, S_CUTOFF, TILE_SIZE
-from .warp_reduce import fast_exp
+from .constants import ALPHA_MIN, BINNING_SLACK, FOV_MARGIN, S_CUTOFF, TILE_SIZE
 
 
 @wp.func
@@ -41,6 +40,22 @@ def world_covariance(isotropic: int, radius: float, scale: wp.vec3, quat: wp.vec
         return wp.mat33(r2, 0.0, 0.0, 0.0, r2, 0.0, 0.0, 0.0, r2)
     m = rotation_from_wxyz(quat) * wp.diag(scale)
     return m * wp.transpose(m)
+
+
+@wp.func
+def gaussian_shape(isotropic: int, radii: wp.array(dtype=float), scales: wp.array(dtype=wp.vec3),
+                   quats: wp.array(dtype=wp.vec4), g: int):
+    """(radius, scale, quat) of Gaussian g: its radius (metres) when isotropic, else its scales (metres)
+    and wxyz quaternion; the arrays of the other kind are empty and not read."""
+    radius = float(0.0)
+    scale = wp.vec3()
+    quat = wp.vec4()
+    if isotropic != 0:
+        radius = radii[g]
+    else:
+        scale = scales[g]
+        quat = quats[g]
+    return radius, scale, quat
 
 
 @wp.func
@@ -83,12 +98,6 @@ def binning_cutoff(opacity: float) -> float:
 def quadratic_form(conic: wp.vec3, dx: float, dy: float) -> float:
     """s = d^T Q d / 2 for d = (dx, dy) and the conic Q = [[a, b], [b, c]] stored as (a, b, c)."""
     return 0.5 * (conic[0] * dx * dx + conic[2] * dy * dy) + conic[1] * dx * dy
-
-
-@wp.func
-def gaussian_alpha(opacity: float, s: float) -> float:
-    """Alpha of a Gaussian at Mahalanobis half-square s (before the ALPHA_MIN test)."""
-    return wp.min(ALPHA_MAX, opacity * fast_exp(-s))
 
 
 @wp.func
@@ -157,3 +166,13 @@ def tile_pixel(camera_tile: int, in_tile: int, tiles_x: int, tiles_per_camera: i
     ty = tile / tiles_x
     tx = tile - ty * tiles_x
     return wp.vec3i(c, tx * TILE_SIZE + in_tile % TILE_SIZE, ty * TILE_SIZE + in_tile / TILE_SIZE)
+
+
+@wp.func
+def part_tile_pixel(part_tile: int, lane: int, tile_offset: int, tile_stride: int, tiles_x: int,
+                    tiles_per_camera: int) -> wp.vec4i:
+    """(camera tile, camera, x, y) of thread `lane` of block `part_tile` of a launch over every
+    tile_stride-th tile from tile_offset, one thread per pixel (how CPU threads share a render's tiles)."""
+    camera_tile = tile_offset + part_tile * tile_stride
+    where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
+    return wp.vec4i(camera_tile, where[0], where[1], where[2])

@@ -15,6 +15,7 @@ from .warp_reduce import int_bits_as_float
 from .geometry import (
     binning_cutoff,
     fov_limits,
+    gaussian_shape,
     is_finite3,
     projection_jacobian,
     rect_minimum,
@@ -132,14 +133,7 @@ def project_gaussians(
     p = rot * means[g] + translation_part(view)
     if not (p[2] > near and p[2] < far):
         return
-    radius = float(0.0)
-    scale = wp.vec3()
-    quat = wp.vec4()
-    if isotropic != 0:
-        radius = radii[g]
-    else:
-        scale = scales[g]
-        quat = quats[g]
+    radius, scale, quat = gaussian_shape(isotropic, radii, scales, quats, g)
     cov_camera = rot * world_covariance(isotropic, radius, scale, quat) * wp.transpose(rot)
     intr = intrinsics[c]
     jac = projection_jacobian(p, intr, fov_limits(width, height, intr))
@@ -181,31 +175,28 @@ def symmetric_gradient_conic(adj: wp.vec3) -> wp.mat33:
 
 
 @wp.func
+def clamped_column_gradient(coord: float, focal: float, iz: float, lo: float, hi: float, adj_j: float) -> wp.vec2:
+    """(d/d coord, d/d z) through one Jacobian entry j = -focal clamp(coord / z, lo, hi) / z (j02 with x
+    and fx, j12 with y and fy), given its adjoint adj_j. Inside the limits j = -focal coord / z^2; a
+    clamped axis carries no gradient to coord."""
+    iz2 = iz * iz
+    u = coord * iz
+    if u >= lo and u <= hi:
+        return wp.vec2(-focal * iz2 * adj_j, 2.0 * focal * coord * iz2 * iz * adj_j)
+    return wp.vec2(0.0, focal * wp.clamp(u, lo, hi) * iz2 * adj_j)
+
+
+@wp.func
 def jacobian_point_gradient(p: wp.vec3, intr: wp.vec4, lim: wp.vec4, adj_jac: wp.mat33) -> wp.vec3:
     """Gradient w.r.t. the camera-frame point through the EWA Jacobian (clamped axes carry none in x/y)."""
-    x = p[0]
-    y = p[1]
-    z = p[2]
     fx = intr[0]
     fy = intr[1]
-    iz = 1.0 / z
+    iz = 1.0 / p[2]
     iz2 = iz * iz
-    g = wp.vec3(0.0, 0.0, -fx * iz2 * adj_jac[0, 0] - fy * iz2 * adj_jac[1, 1])
-    u = x * iz
-    if u >= lim[0] and u <= lim[1]:
-        # j02 = -fx x / z^2
-        g[0] += -fx * iz2 * adj_jac[0, 2]
-        g[2] += 2.0 * fx * x * iz2 * iz * adj_jac[0, 2]
-    else:
-        # j02 = -fx u_clamped / z
-        g[2] += fx * wp.clamp(u, lim[0], lim[1]) * iz2 * adj_jac[0, 2]
-    v = y * iz
-    if v >= lim[2] and v <= lim[3]:
-        g[1] += -fy * iz2 * adj_jac[1, 2]
-        g[2] += 2.0 * fy * y * iz2 * iz * adj_jac[1, 2]
-    else:
-        g[2] += fy * wp.clamp(v, lim[2], lim[3]) * iz2 * adj_jac[1, 2]
-    return g
+    gx = clamped_column_gradient(p[0], fx, iz, lim[0], lim[1], adj_jac[0, 2])
+    gy = clamped_column_gradient(p[1], fy, iz, lim[2], lim[3], adj_jac[1, 2])
+    # j00 = fx / z and j11 = fy / z depend on z alone.
+    return wp.vec3(gx[0], gy[0], -fx * iz2 * adj_jac[0, 0] - fy * iz2 * adj_jac[1, 1] + gx[1] + gy[1])
 
 
 @wp.func
@@ -274,14 +265,7 @@ def project_gaussians_backward_kernel(camera_gradient: bool = True, gaussian_gra
                 rot = rotation_part(view)
                 mean = means[g]
                 p = rot * mean + translation_part(view)
-                radius = float(0.0)
-                scale = wp.vec3()
-                quat = wp.vec4()
-                if isotropic != 0:
-                    radius = radii[g]
-                else:
-                    scale = scales[g]
-                    quat = quats[g]
+                radius, scale, quat = gaussian_shape(isotropic, radii, scales, quats, g)
                 cov_world = world_covariance(isotropic, radius, scale, quat)
                 cov_camera = rot * cov_world * wp.transpose(rot)
                 intr = intrinsics[c]

@@ -1,6 +1,7 @@
 """Per-intersection copies of what compositing reads, laid out in tile order for block-wide loads."""
 
 import functools
+from typing import Any
 
 import warp as wp
 
@@ -47,3 +48,19 @@ GRAD_DEPTH = wp.constant(5)
 GRAD_GEOMETRY = 6
 GRAD_OPACITY = wp.constant(6)
 GRAD_CHANNELS = wp.constant(7)
+
+
+@wp.func
+def add_gradient_row(rows: wp.array2d(dtype=float), row: int, adj_mean: wp.vec2, adj_conic: wp.vec3,
+                     adj_opacity: float, adj_depth: float, adj_channels: Any):
+    """Adds one (camera, Gaussian)'s record adjoint to its gradient row, one atomic per column (the
+    per-thread form; composite_batched.record_gradient_adder sums over a warp first)."""
+    wp.atomic_add(rows, row, GRAD_MEAN, adj_mean[0])
+    wp.atomic_add(rows, row, GRAD_MEAN + 1, adj_mean[1])
+    wp.atomic_add(rows, row, GRAD_CONIC, adj_conic[0])
+    wp.atomic_add(rows, row, GRAD_CONIC + 1, adj_conic[1])
+    wp.atomic_add(rows, row, GRAD_CONIC + 2, adj_conic[2])
+    wp.atomic_add(rows, row, GRAD_DEPTH, adj_depth)
+    wp.atomic_add(rows, row, GRAD_OPACITY, adj_opacity)
+    for q in range(len(adj_channels)):
+        wp.atomic_add(rows, row, GRAD_CHANNELS + q, adj_channels[q])

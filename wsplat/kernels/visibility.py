@@ -1,14 +1,14 @@
 """Visibility-only compositing: each Gaussian's largest blend weight over the image, nothing else.
 
-The same front-to-back walk as composite.py (the same cut-offs, the same early stop), without colours,
-depth or per-pixel state, and without a backward: what view-consistency pruning needs from a virtual
-view, at a fraction of a render's cost (no channel loads, no image writes, no tape).
+The same front-to-back walk as composite.py (blend.py's step: the same cut-offs, the same early stop),
+without colours, depth or per-pixel state, and without a backward: what view-consistency pruning needs
+from a virtual view, at a fraction of a render's cost (no channel loads, no image writes, no tape).
 """
 
 import warp as wp
 
-from .constants import ALPHA_MIN, S_CUTOFF, T_MIN
-from .geometry import gaussian_alpha, quadratic_form, tile_pixel
+from .blend import blend_step, is_saturated
+from .geometry import part_tile_pixel, quadratic_form
 from .warp_reduce import atomic_max_nonnegative
 
 
@@ -31,29 +31,21 @@ def visibility_tiles_kernel(
     """One thread per pixel of every tile_stride-th tile from tile_offset; out_visibility [C*N] must be
     zero-filled (the running max of w_i = alpha_i T_i per camera and Gaussian)."""
     part_tile, lane = wp.tid()
-    camera_tile = tile_offset + part_tile * tile_stride
-    where = tile_pixel(camera_tile, lane, tiles_x, tiles_per_camera)
-    c = where[0]
-    px = where[1]
-    py = where[2]
-    if px >= width or py >= height:
+    at = part_tile_pixel(part_tile, lane, tile_offset, tile_stride, tiles_x, tiles_per_camera)
+    if at[2] >= width or at[3] >= height:
         return
-    fx = float(px)
-    fy = float(py)
+    fx = float(at[2])
+    fy = float(at[3])
     transmittance = float(1.0)
-    for k in range(ranges[camera_tile, 0], ranges[camera_tile, 1]):
+    for k in range(ranges[at[0], 0], ranges[at[0], 1]):
         ci = sorted_ids[k]
         mean = means2d[ci]
-        s = quadratic_form(conics[ci], fx - mean[0], fy - mean[1])
-        if s > S_CUTOFF:
-            continue
-        alpha = gaussian_alpha(opacities[ci - c * num_gaussians], s)
-        if alpha < ALPHA_MIN:
-            continue
-        next_t = transmittance * (1.0 - alpha)
-        if next_t < T_MIN:
+        opacity = opacities[ci - at[1] * num_gaussians]
+        step = blend_step(opacity, quadratic_form(conics[ci], fx - mean[0], fy - mean[1]), transmittance)
+        if step[0] == 0.0:
+            continue  # does not reach this pixel
+        if is_saturated(step):
             break
-        weight = alpha * transmittance
-        if weight > out_visibility[ci]:
-            atomic_max_nonnegative(out_visibility, ci, weight)
-        transmittance = next_t
+        if step[0] > out_visibility[ci]:
+            atomic_max_nonnegative(out_visibility, ci, step[0])
+        transmittance = step[1]

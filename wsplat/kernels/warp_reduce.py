@@ -188,34 +188,28 @@ def clear_bit(mask: int, bit: int) -> int:
     ...
 
 
-@wp.func_native(
-    """
+def _bit_cast_snippet(source: str, target_type: str, cuda_intrinsic: str) -> str:
+    """Native body reinterpreting the 32 bits of argument `source` as a `target_type`: CUDA's intrinsic,
+    memcpy on the CPU (the one cast C++ defines)."""
+    return f"""
 #if defined(__CUDA_ARCH__)
-    return __int_as_float(i);
+    return {cuda_intrinsic}({source});
 #else
-    float f;
-    memcpy(&f, &i, sizeof(f));
-    return f;
+    {target_type} out;
+    memcpy(&out, &{source}, sizeof(out));
+    return out;
 #endif
 """
-)
+
+
+@wp.func_native(_bit_cast_snippet("i", "float", "__int_as_float"))
 def int_bits_as_float(i: int) -> float:
     """The float whose bit pattern is the int i: an int carried in a float slot of a record. Only ever
     copied, never computed with (arithmetic could flush or quiet the pattern)."""
     ...
 
 
-@wp.func_native(
-    """
-#if defined(__CUDA_ARCH__)
-    return __float_as_int(f);
-#else
-    int i;
-    memcpy(&i, &f, sizeof(i));
-    return i;
-#endif
-"""
-)
+@wp.func_native(_bit_cast_snippet("f", "int", "__float_as_int"))
 def float_bits_as_int(f: float) -> int:
     """The inverse of int_bits_as_float."""
     ...
