@@ -18,7 +18,6 @@ import numpy as np
 import torch
 
 from neds_slam import checkpoint, report, run_folder
-from neds_slam.timing import synchronized_now
 from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.densify import initialise_map
@@ -28,49 +27,12 @@ from neds_slam.keyframes import KeyframeStore, View
 from neds_slam.mapping import Mapper
 from neds_slam.poses import invert_rigid, predict_constant_velocity
 from neds_slam.pruning import default_rules
+from neds_slam.run_result import FrameReport, RunResult
 from neds_slam.semantics.fusion import SemanticSystem
+from neds_slam.timing import Timers, synchronized_now
 from neds_slam.tracking import track_frame
 from neds_slam.view_pruning import ViewConsistency
 from neds_slam.warmup import warm_up
-
-
-@dataclass
-class Timers:
-    """Accumulated wall-clock seconds and iteration counts (device-synchronised per frame)."""
-
-    tracking_s: float = 0.0
-    tracking_iterations: int = 0
-    mapping_s: float = 0.0
-    mapping_iterations: int = 0
-    loop_s: float = 0.0
-    frames: int = 0
-    refine_s: float = 0.0
-    warmup_s: float = 0.0
-    #: The semantic 2D path (head, features, codes, SCFF training), outside the mapping time.
-    semantic_s: float = 0.0
-    #: View-consistency pruning (VCVP / RCVP): its visibility passes' seconds (inside the mapping time),
-    #: how many keyframes it checked the window for, and the outliers it found.
-    view_check_s: float = 0.0
-    view_checks: int = 0
-    view_outliers: int = 0
-    #: Parts of the mapping time that are not optimisation: the window's selection with its keyframes'
-    #: copies from host memory, and densification.
-    window_s: float = 0.0
-    densify_s: float = 0.0
-    per_frame: list[dict] = field(default_factory=list)
-    """One row per processed frame: position, tracking and mapping seconds and iterations, map size
-    (the run folder's timings.csv)."""
-
-
-@dataclass(frozen=True)
-class FrameReport:
-    """What happened on one frame (for the progress bar and the log)."""
-
-    position: int
-    tracking_loss: float
-    num_gaussians: int
-    diverged: str | None = None
-    skipped: str | None = None
 
 
 @dataclass
@@ -245,6 +207,14 @@ class Slam:
         self.timers.frames += 1
         return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
 
+    def result(self) -> RunResult:
+        """The run so far as the report reads it (`report.finish_run`)."""
+        return RunResult(gmap=self.gmap, K=self.K, semantics=self.semantics, camera_from_world=self.poses,
+                         positions=self.positions, timestamps=self.timestamps,
+                         world_is_ground_truth=self.world_is_ground_truth, timers=self.timers,
+                         view_consistency_enabled=self.mapper.view_consistency.enabled,
+                         divergences=self.divergences, recoveries=self.recoveries, skipped=self.skipped)
+
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
         start = synchronized_now(self.device)
@@ -415,7 +385,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
     run_loop(slam, dataset, start_position, config, folder, config_yaml, progress, observer)
     slam.refine()
-    metrics = report.finish_run(slam, dataset, folder, config.run)
+    metrics = report.finish_run(slam.result(), dataset, folder, config.run)
     folder.checkpoint.unlink(missing_ok=True)
     report.print_metrics(metrics)
     return metrics

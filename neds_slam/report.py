@@ -1,9 +1,11 @@
-"""Progress display during a run, and the end-of-run report: trajectories, metrics, figures, map, table."""
+"""Progress display during a run, and the end-of-run report: trajectories, metrics, figures, map, table.
+
+It reads the loop's records (`FrameReport`, `Timers`, `RunResult`), never the `Slam` object.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -15,12 +17,12 @@ from neds_slam.configs import RunConfig
 from neds_slam.evaluation import image as image_metrics
 from neds_slam.evaluation import trajectory as trajectory_metrics
 from neds_slam.evaluation import trajectory_io
+from neds_slam.gaussian_map import GaussianMap
 from neds_slam.poses import invert_rigid
+from neds_slam.run_result import FrameReport, RunResult
 from neds_slam.semantics.evaluation import SemanticEvaluation
 from neds_slam.semantics.palette import label_colors
-
-if TYPE_CHECKING:  # pragma: no cover - typing only
-    from neds_slam.pipeline import FrameReport, Slam, Timers
+from neds_slam.timing import Timers
 
 METRIC_KEYS = ("ate_rmse_cm", "ate_mean_cm", "ate_splatam_mean_cm", "psnr", "ssim", "depth_l1_cm", "lpips", "miou", "miou_head",
                "tracking_ms_per_iter",
@@ -33,7 +35,7 @@ class Progress:
     def __init__(self, total: int, initial: int = 0, *, enabled: bool = True):
         self._bar = tqdm(total=total, initial=initial, unit="frame", disable=not enabled, dynamic_ncols=True)
 
-    def update(self, frame: "FrameReport", timers: "Timers") -> None:
+    def update(self, frame: FrameReport, timers: Timers) -> None:
         if frame.skipped:
             tqdm.write(f"frame {frame.position}: skipped ({frame.skipped})")
         if frame.diverged:
@@ -47,9 +49,9 @@ class Progress:
         self._bar.close()
 
 
-def estimated_world_from_camera(slam: "Slam") -> np.ndarray:
+def estimated_world_from_camera(run: RunResult) -> np.ndarray:
     """[N, 4, 4] float64 estimated world_from_camera of every processed frame."""
-    return invert_rigid(torch.stack(slam.poses).double()).cpu().numpy()
+    return invert_rigid(torch.stack(run.camera_from_world).double()).cpu().numpy()
 
 
 def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_world: bool = True) -> dict:
@@ -74,43 +76,51 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_wor
 
 
 @torch.no_grad()
-def render_final_map(slam: "Slam", camera_from_world: torch.Tensor, width: int, height: int):
-    """The final map rendered at one pose (color [H, W, 3], depth [H, W] un-normalised, features
-    [H, W, D] when the map has them)."""
-    g = slam.gmap.render_tensors()
-    return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, slam.K, width, height, radii=g.radii,
+def render_final_map(gmap: GaussianMap, camera_from_world: torch.Tensor, K: torch.Tensor, width: int, height: int):
+    """The map rendered at one pose, without gradients (color [H, W, 3], depth [H, W] un-normalised,
+    features [H, W, D] when the map has them).
+
+    Args:
+        gmap: the map.
+        camera_from_world: [4, 4] the camera's pose.
+        K: [3, 3] intrinsics in pixels.
+        width, height: the image size in pixels.
+    """
+    g = gmap.render_tensors()
+    return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K, width, height, radii=g.radii,
                          features=g.features)
 
 
-def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict]:
+def render_summary(run: RunResult, dataset, config: RunConfig) -> tuple[dict, dict]:
     """PSNR, SSIM, depth L1 (cm) and LPIPS of the final map at the estimated poses, every `eval_stride` frames.
 
     Returns:
         (metrics, grid) where grid holds the images of `config.grid_frames` evenly spaced frames.
     """
     # Skipped frames (no valid depth, no pose) are left out; positions index the dataset.
-    finite = torch.isfinite(torch.stack(slam.poses)).all(dim=(1, 2)).tolist() if slam.poses else []  # one host read
-    evaluable = [position for position, ok in zip(slam.positions, finite) if ok]
+    poses = run.camera_from_world
+    finite = torch.isfinite(torch.stack(poses)).all(dim=(1, 2)).tolist() if poses else []  # one host read
+    evaluable = [position for position, ok in zip(run.positions, finite) if ok]
     positions = evaluable[::max(1, config.eval_stride)]
     picks = np.linspace(0, len(evaluable) - 1, min(config.grid_frames, len(evaluable))).round().astype(int)
     grid_positions = {evaluable[i] for i in picks.tolist()}
-    pose_at = dict(zip(slam.positions, slam.poses))
+    pose_at = dict(zip(run.positions, poses))
     scores: dict[str, list[float]] = {"psnr": [], "ssim": [], "depth_l1_cm": [], "lpips": [], "psnr_splatam": [],
                                       "ssim_splatam": []}
     grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
                              "rendered_depths": [], "semantic_rows": {}}
     semantics = None
-    if slam.semantics is not None:
-        semantics = SemanticEvaluation(slam.semantics, has_ground_truth=dataset.has_semantics)
+    if run.semantics is not None:
+        semantics = SemanticEvaluation(run.semantics, has_ground_truth=dataset.has_semantics)
     for position in sorted(set(positions) | grid_positions):
         frame = dataset[position]
-        color = torch.from_numpy(frame.color).to(slam.device)
-        depth = torch.from_numpy(frame.depth).to(slam.device)
-        out = render_final_map(slam, pose_at[position], dataset.width, dataset.height)
+        color = torch.from_numpy(frame.color).to(run.device)
+        depth = torch.from_numpy(frame.depth).to(run.device)
+        out = render_final_map(run.gmap, pose_at[position], run.K, dataset.width, dataset.height)
         rendered = out.color.clamp(0.0, 1.0)
         decoded = head = None
         if semantics is not None:  # the head once per frame: the noisy one is a simulation per call
-            decoded, head = semantics.decode(out.features), slam.semantics.head.labels(frame)
+            decoded, head = semantics.decode(out.features), run.semantics.head.labels(frame)
         if semantics is not None and position in positions:
             semantics.add(frame, decoded, head)
         if position in positions:
@@ -132,7 +142,7 @@ def render_summary(slam: "Slam", dataset, config: RunConfig) -> tuple[dict, dict
             grid["measured_depths"].append(frame.depth)
             grid["rendered_depths"].append(out.depth.cpu().numpy())
             if semantics is not None:
-                count = slam.semantics.num_classes
+                count = run.semantics.num_classes
                 rows = grid["semantic_rows"]
                 rows.setdefault("head labels", []).append(label_colors(head, count))
                 rows.setdefault("decoded map", []).append(label_colors(decoded, count))
@@ -168,30 +178,30 @@ def device_memory(device: torch.device) -> dict | None:
     return summarise_cuda_memory(torch.cuda.memory_stats(device))
 
 
-def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
+def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
     """Write trajectories, map, metrics.json and figures into the run folder; returns the metrics."""
-    estimated = estimated_world_from_camera(slam)
-    timestamps = np.asarray(slam.timestamps, dtype=np.float64)
+    estimated = estimated_world_from_camera(run)
+    timestamps = np.asarray(run.timestamps, dtype=np.float64)
     gt = dataset.gt_world_from_camera() if dataset.has_poses else None
     tracked = np.isfinite(estimated).all(axis=(1, 2))  # skipped frames have no pose
     _write_tum(folder.trajectory_est, timestamps[tracked], estimated[tracked])
     if gt is not None:
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
-    slam.gmap.save(folder.map)
-    if slam.semantics is not None:
-        run_folder.torch_save(folder.semantics, slam.semantics.file_state())
-    trajectory = trajectory_summary(estimated, gt, same_world=slam.world_is_ground_truth)
-    renders, grid = render_summary(slam, dataset, config)
-    timers = slam.timers
-    memory = device_memory(slam.device)
+    run.gmap.save(folder.map)
+    if run.semantics is not None:
+        run_folder.torch_save(folder.semantics, run.semantics.file_state())
+    trajectory = trajectory_summary(estimated, gt, same_world=run.world_is_ground_truth)
+    renders, grid = render_summary(run, dataset, config)
+    timers = run.timers
+    memory = device_memory(run.device)
     metrics = {
         "ate_rmse_cm": trajectory["ate_rmse_cm"], "ate_mean_cm": trajectory["ate_mean_cm"],
         "ate_splatam_mean_cm": trajectory.get("ate_splatam_mean_cm"),
         **{k: renders[k] for k in ("psnr", "ssim", "depth_l1_cm", "lpips", "psnr_splatam", "ssim_splatam")},
         **{k: v for k, v in renders.items() if k.startswith(("miou", "semantic_"))},
-        **semantic_timings(slam),
-        **view_pruning_summary(slam),
+        **semantic_timings(run),
+        **view_pruning_summary(run),
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
         # The optimisation alone: without the window's selection and copies, densification and the view check.
@@ -199,16 +209,16 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
         / max(timers.mapping_iterations, 1),
         "mapping_window_seconds": timers.window_s, "mapping_densify_seconds": timers.densify_s,
         "fps": timers.frames / timers.loop_s if timers.loop_s > 0 else None,
-        "num_gaussians": slam.gmap.num_gaussians, "map_mb": slam.gmap.size_mb(),
+        "num_gaussians": run.gmap.num_gaussians, "map_mb": run.gmap.size_mb(),
         "gpu_peak_mb": memory["peak_reserved_mb"] if memory else None, "gpu_memory": memory,
-        "frames": len(slam.poses),
+        "frames": len(run.camera_from_world),
         "eval_frames": renders["eval_frames"], "ate_frames": trajectory["ate_frames"],
         **frame_time_medians(timers.per_frame),
         "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "warmup_seconds": timers.warmup_s,
-        "device": str(slam.device),
-        "divergences": [{"frame": position, "reason": reason} for position, reason in slam.divergences],
-        "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in slam.recoveries],
-        "skipped_frames": [{"frame": position, "reason": reason} for position, reason in slam.skipped],
+        "device": str(run.device),
+        "divergences": [{"frame": position, "reason": reason} for position, reason in run.divergences],
+        "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in run.recoveries],
+        "skipped_frames": [{"frame": position, "reason": reason} for position, reason in run.skipped],
     }
     run_folder.write_json(folder.metrics, metrics)
     run_folder.write_text(folder.timings, timings_csv(timers.per_frame))
@@ -224,22 +234,22 @@ def finish_run(slam: "Slam", dataset, folder: run_folder.RunFolder, config: RunC
     return metrics
 
 
-def view_pruning_summary(slam: "Slam") -> dict:
+def view_pruning_summary(run: RunResult) -> dict:
     """VCVP / RCVP: ms of its visibility passes per checked keyframe (inside mapping_ms_per_iter) and the
     outliers it found; nothing when it is off."""
-    t = slam.timers
-    if not slam.mapper.view_consistency.enabled:
+    t = run.timers
+    if not run.view_consistency_enabled:
         return {}
     return {"view_check_ms_per_keyframe": 1e3 * t.view_check_s / t.view_checks if t.view_checks else None,
             "view_outliers": t.view_outliers, "view_checks": t.view_checks}
 
 
-def semantic_timings(slam: "Slam") -> dict:
+def semantic_timings(run: RunResult) -> dict:
     """The 2D semantic path's cost, kept out of the per-iteration mapping time: ms per mapped frame (head,
     features, codes) and ms of SCFF training per keyframe; nothing without semantics."""
-    if slam.semantics is None:
+    if run.semantics is None:
         return {}
-    t = slam.semantics.timers
+    t = run.semantics.timers
     scff_ms = 1e3 * t.scff_s / t.keyframes if t.keyframes else None
     per_frame_ms = 1e3 * (t.frame_s - t.scff_s) / t.frames if t.frames else None
     return {"semantic_2d_ms_per_frame": per_frame_ms, "scff_ms_per_keyframe": scff_ms, "semantic_seconds": t.frame_s}

@@ -76,7 +76,7 @@ class LiveViewer:
         world_from_camera = invert_rigid(pose.double()).cpu().numpy()
         height, width = frame.depth.shape
         camera = camera_pose(world_from_camera, slam.K.cpu().numpy(), width, height)
-        rendered = render_final_map(slam, pose, width, height).color.clamp(0, 1).cpu().numpy()
+        rendered = render_final_map(slam.gmap, pose, slam.K, width, height).color.clamp(0, 1).cpu().numpy()
         thumbnail = (np.clip(frame.color[::4, ::4], 0, 1) * 255).astype(np.uint8)
         self.viewer.set_camera(camera, thumbnail)
         self.viewer.set_frame_images(frame.color, rendered)
