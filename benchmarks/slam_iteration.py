@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     def track():
         return track_frame(rendered, target.color, depth, K, start_pose, config.tracking)
 
-    view = View(0, target.color, depth, identity)
+    view = View(frame_index=0, color=target.color, depth=depth, camera_from_world=identity)
     generator = torch.Generator().manual_seed(0)
 
     def map_once():

@@ -54,7 +54,8 @@ def measure(n: int, width: int, height: int, device: torch.device, repeats: int)
     gmap = GaussianMap.from_tensors(g["means"], g["radii"], g["opacities"], g["colors"])
     depth = torch.full((height, width), 3.0, device=device)
     for w in (1, 5, 10):
-        window = [View(i, torch.zeros(height, width, 3, device=device), depth, _orbit(i, device)) for i in range(w)]
+        window = [View(frame_index=i, color=torch.zeros(height, width, 3, device=device), depth=depth,
+                       camera_from_world=_orbit(i, device)) for i in range(w)]
         check = ViewConsistency(ViewPruningConfig(method=ViewPruningMethod.VCVP, keyframes=w))
         row[f"vcvp_w{w}_ms"] = _median(timed, lambda: check.outliers(gmap, window, K, width, height), repeats)
     return row

@@ -6,7 +6,7 @@ current pose, and count for each keyframe how many land inside its image and in 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import torch
 
@@ -15,9 +15,13 @@ from neds_slam.densify import backproject
 from neds_slam.poses import invert_rigid
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class View:
     """One RGB-D frame with its (estimated) pose, as mapping and pruning see it.
+
+    Built by keyword only and changed with `dataclasses.replace`, so that a new per-frame field is added
+    here alone: every field but `frame_index` and `camera_from_world` is a per-pixel image (or None), which
+    `images_to` and `images_to_host` move without naming it.
 
     Attributes:
         frame_index: index of the frame in the sequence.
@@ -36,6 +40,10 @@ class View:
     semantics: torch.Tensor | None = None
     codes: torch.Tensor | None = None
 
+    def images(self) -> dict[str, torch.Tensor | None]:
+        """The per-pixel fields by name (all but the frame index and the pose), in field order."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("frame_index", "camera_from_world")}
+
     def images_to(self, device: torch.device) -> "View":
         """This view with its images on `device` (itself when they are there already). Copies from pinned
         host memory are asynchronous on the current stream."""
@@ -44,8 +52,7 @@ class View:
 
         def move(t: torch.Tensor | None) -> torch.Tensor | None:
             return None if t is None else t.to(device, non_blocking=True)
-        return replace(self, color=move(self.color), depth=move(self.depth), semantics=move(self.semantics),
-                       codes=move(self.codes))
+        return replace(self, **{name: move(image) for name, image in self.images().items()})
 
     def images_to_host(self) -> "View":
         """This view with its images copied into pinned host memory (from a GPU; a CPU view keeps its
@@ -59,11 +66,16 @@ class View:
         block = torch.empty(self.color.numel() + self.depth.numel(), dtype=torch.float32, pin_memory=True)
         color = block[: self.color.numel()].view(self.color.shape).copy_(self.color, non_blocking=True)
         depth = block[self.color.numel():].view(self.depth.shape).copy_(self.depth, non_blocking=True)
-        semantics = None
-        if self.semantics is not None:
-            semantics = torch.empty(self.semantics.shape, dtype=self.semantics.dtype, pin_memory=True)
-            semantics.copy_(self.semantics, non_blocking=True)
-        return replace(self, color=color, depth=depth, semantics=semantics, codes=None)
+        # The other images (the head's labels) get a pinned block each: their dtypes differ.
+        others = {name: _pinned_copy(image) for name, image in self.images().items() if name not in ("color", "depth", "codes")}
+        return replace(self, color=color, depth=depth, codes=None, **others)
+
+
+def _pinned_copy(t: torch.Tensor | None) -> torch.Tensor | None:
+    """An asynchronous copy of `t` into pinned host memory (None stays None)."""
+    if t is None:
+        return None
+    return torch.empty(t.shape, dtype=t.dtype, pin_memory=True).copy_(t, non_blocking=True)
 
 
 def sample_world_points(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.Tensor, samples: int,

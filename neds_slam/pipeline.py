@@ -81,7 +81,8 @@ class Slam:
         def to(a: np.ndarray | None, dtype=torch.float32):
             return None if a is None else torch.from_numpy(np.ascontiguousarray(a)).to(self.device, dtype)
         labels = to(frame.semantics, torch.int64) if self.config.map.with_labels and self.semantics is None else None
-        return View(position, to(frame.color), to(frame.depth), camera_from_world, labels)
+        return View(frame_index=position, color=to(frame.color), depth=to(frame.depth), camera_from_world=camera_from_world,
+                    semantics=labels)
 
     def with_semantics(self, view: View, frame, *, keyframe: bool) -> View:
         """The view with the head's labels and the per-pixel codes (SCFF learns first on a keyframe)."""

@@ -50,7 +50,7 @@ def warm_up(config: SlamConfig, device: torch.device | str) -> float:
     labels = torch.ones(depth.shape, dtype=torch.int64, device=device) if config.map.with_labels or with_codes else None
     codes = torch.full((*depth.shape, feature_dim), 0.5, device=device) if feature_dim else None
     initialise_map(gmap, color, depth, K, identity, config.map, labels, codes)
-    view = View(0, color, depth, identity, labels, codes)
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=identity, semantics=labels, codes=codes)
     mapping = replace(config.mapping, iterations=WARMUP_ITERATIONS)
     mapper = Mapper(mapping, config.densify, config.map, default_rules(config.pruning), seed=config.run.seed,
                     semantics=_ZeroSemanticTerm() if with_codes else None,

@@ -143,7 +143,7 @@ def _outlier_colors(splats: GaussianSplats, keyframes: list[CameraPose], K: np.n
                 out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K_t, width, height, radii=g.radii)
             # The map's own depth stands in for the sensor's (a run folder keeps no images).
             depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp_min(1e-6), torch.zeros_like(out.depth))
-            views.append(View(int(i), out.color, depth, camera_from_world))
+            views.append(View(frame_index=int(i), color=out.color, depth=depth, camera_from_world=camera_from_world))
         outliers |= check.virtual_view_outliers(gmap, views, K_t, width, height)
     colors = np.full((splats.num_gaussians, 3), 0.6, dtype=np.float32)
     colors[outliers.cpu().numpy()] = (0.95, 0.1, 0.1)

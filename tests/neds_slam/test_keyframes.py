@@ -30,8 +30,8 @@ def test_window_prefers_overlap_and_keeps_latest(device):
     store = KeyframeStore(KeyframeConfig(every=1, window_size=4, overlap_samples=500))
     poses = {0: _camera(0.6), 1: _camera(0.0, z_target=-2.0), 2: _camera(1.5), 3: _camera(0.1), 4: _camera(5.0)}
     for index, pose in poses.items():
-        store.add(View(index, color, depth, pose.to(device)))
-    current = View(9, color, depth, torch.eye(4, device=device))
+        store.add(View(frame_index=index, color=color, depth=depth, camera_from_world=pose.to(device)))
+    current = View(frame_index=9, color=color, depth=depth, camera_from_world=torch.eye(4, device=device))
     window = store.select_window(current, K)
     indices = [view.frame_index for view in window]
     assert indices[0] == 9 and indices[-1] == 4  # the latest keyframe is always in
@@ -43,7 +43,8 @@ def test_first_frame_window_is_itself(device):
     """With no keyframes yet the window holds only the current view."""
     color, depth, K = plane_frame(device=device)
     store = KeyframeStore(KeyframeConfig())
-    assert [v.frame_index for v in store.select_window(View(0, color, depth, torch.eye(4, device=device)), K)] == [0]
+    current = View(frame_index=0, color=color, depth=depth, camera_from_world=torch.eye(4, device=device))
+    assert [v.frame_index for v in store.select_window(current, K)] == [0]
     assert store.is_keyframe(0) and not store.is_keyframe(1)
 
 
@@ -54,14 +55,33 @@ def test_keyframe_images_wait_on_the_host_and_windows_bring_them_back(device, ke
     color, depth, K = plane_frame(device=device)
     store = KeyframeStore(KeyframeConfig(every=1, window_size=4, keep_on_device=keep_on_device))
     for index, x in enumerate((0.0, 0.05, 0.1)):
-        store.add(View(index, color + index, depth, _camera(x, device=device)))
+        store.add(View(frame_index=index, color=color + index, depth=depth,
+                       camera_from_world=_camera(x, device=device)))
     stored = {kf.depth.device.type for kf in store.keyframes}
     assert stored == ({device.type} if keep_on_device else {"cpu"})
     if device.type == "cuda" and not keep_on_device:
         assert all(kf.color.is_pinned() for kf in store.keyframes)
-    window = store.select_window(View(3, color, depth, _camera(0.02, device=device)), K)
+    current = View(frame_index=3, color=color, depth=depth, camera_from_world=_camera(0.02, device=device))
+    window = store.select_window(current, K)
     assert len(window) > 1
     for view in window:
         assert view.color.device == device and view.depth.device == device
         expected = color + (view.frame_index if view.frame_index < 3 else 0)
         assert torch.equal(view.color, expected) and torch.equal(view.depth, depth)
+
+
+def test_a_view_moves_every_image_field_and_keeps_its_pose():
+    """images_to moves colour, depth, labels and codes (every field but the index and the pose), and a
+    View is built by keyword only, so that a new per-frame field cannot shift the others."""
+    color, depth, _ = plane_frame()
+    labels = torch.ones(depth.shape, dtype=torch.int64)
+    codes = torch.zeros(*depth.shape, 4)
+    view = View(frame_index=2, color=color, depth=depth, camera_from_world=torch.eye(4), semantics=labels, codes=codes)
+    assert list(view.images()) == ["color", "depth", "semantics", "codes"]
+    moved = view.images_to(torch.device("meta"))  # a device without memory: only where each tensor lives changes
+    assert {image.device.type for image in moved.images().values()} == {"meta"}
+    assert moved.camera_from_world.device.type == "cpu" and moved.frame_index == 2
+    kept = view.images_to_host()  # a CPU view keeps its images and drops its codes
+    assert kept.semantics is labels and kept.codes is None
+    with pytest.raises(TypeError):
+        View(2, color, depth, torch.eye(4))

@@ -28,7 +28,8 @@ def test_empty_map_reproduces_frame(device, depth_noise_weighting):
     config = MappingConfig(iterations=60, lr=LearningRates(means=0.001, log_radii=0.005, colors=0.005),
                            depth_noise_weighting=depth_noise_weighting)
     mapper = Mapper(config, DensifyConfig(), MapConfig(radius_scale=0.5, initial_opacity=0.9))
-    stats = mapper.map(gmap, [View(0, color, depth, pose)], K, scene_radius_m=1.3)
+    stats = mapper.map(gmap, [View(frame_index=0, color=color, depth=depth, camera_from_world=pose)], K,
+                       scene_radius_m=1.3)
     assert stats.added == 64 * 48 and stats.iterations == 60
     out = _render(gmap, pose, K)
     assert psnr(out.color.clamp(0, 1), color) > 32.0
@@ -39,10 +40,11 @@ def test_mapping_improves_over_initialisation(device):
     """The optimisation lowers the frame's photometric error below that of the fresh Gaussians."""
     color, depth, K = plane_frame(device=device)
     pose = torch.eye(4, device=device)
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=pose)
     errors = []
     for iterations in (0, 20):
         gmap = GaussianMap(device=device)
-        Mapper(MappingConfig(iterations=iterations), DensifyConfig(), MapConfig()).map(gmap, [View(0, color, depth, pose)], K, 1.3)
+        Mapper(MappingConfig(iterations=iterations), DensifyConfig(), MapConfig()).map(gmap, [view], K, 1.3)
         errors.append(float((_render(gmap, pose, K).color - color).abs().mean()))
     assert errors[1] < 0.7 * errors[0]
 
@@ -57,7 +59,8 @@ def test_pruning_hook_acts_on_the_window(device):
         u = gmap.means[:, 0] / gmap.means[:, 2] * 50.0 + K[0, 2]
         return u < 0.5
 
-    window = [View(3, color, depth, torch.eye(4, device=device)), View(0, color, depth, torch.eye(4, device=device))]
+    window = [View(frame_index=index, color=color, depth=depth, camera_from_world=torch.eye(4, device=device))
+              for index in (3, 0)]
     gmap = GaussianMap(device=device)
     stats = Mapper(MappingConfig(iterations=2, prune_every=1), DensifyConfig(), MapConfig(), rules=[drop_left_column]).map(
         gmap, window, K, 1.3)
@@ -72,10 +75,11 @@ def test_final_refinement_runs_over_the_keyframes(device):
     pose = torch.eye(4, device=device)
     gmap = GaussianMap(device=device)
     mapper = Mapper(MappingConfig(iterations=0, final_iterations=30), DensifyConfig(), MapConfig())
-    mapper.map(gmap, [View(0, color, depth, pose)], K, 1.3)
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=pose)
+    mapper.map(gmap, [view], K, 1.3)
     before = float((_render(gmap, pose, K).color - color).abs().mean())
     count = gmap.num_gaussians
-    stats = mapper.refine(gmap, [View(0, color, depth, pose)], K, 1.3)
+    stats = mapper.refine(gmap, [view], K, 1.3)
     assert stats.iterations == 30 and stats.added == 0 and gmap.num_gaussians <= count
     assert float((_render(gmap, pose, K).color - color).abs().mean()) < 0.8 * before
 
@@ -86,7 +90,7 @@ def test_reset_adam_per_call_starts_each_call_from_fresh_moments(device):
     from dataclasses import replace
 
     color, depth, K = plane_frame(device=device)
-    view = View(0, color, depth, torch.eye(4, device=device))
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=torch.eye(4, device=device))
     config = MappingConfig(iterations=5)
     gmap = GaussianMap(device=device)
     Mapper(config, DensifyConfig(), MapConfig()).map(gmap, [view], K, 1.3)

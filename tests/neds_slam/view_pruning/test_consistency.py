@@ -72,8 +72,7 @@ def test_rcvp_flags_what_no_other_real_keyframe_sees(device):
     aside = rcvp.outliers(scene.gmap, [current, _keyframe_looking_through_the_gap_from(0.4, device)], K.to(device),
                           WIDTH, HEIGHT)
     assert aside[scene.behind].all() and not aside[scene.wall].any()
-    behind_it = view(torch.eye(4), index=1, device=device)
-    behind_it = type(behind_it)(1, behind_it.color, behind_it.depth, torch.eye(4, device=device) @ _shift_z(-0.3, device))
+    behind_it = view(torch.eye(4, device=device) @ _shift_z(-0.3, device), index=1, device=device)
     same_line = rcvp.outliers(scene.gmap, [current, behind_it], K.to(device), WIDTH, HEIGHT)
     assert not same_line.any()
     assert not rcvp.outliers(scene.gmap, [current], K.to(device), WIDTH, HEIGHT).any()  # nothing to check against

@@ -73,7 +73,8 @@ def test_planted_floaters_are_removed_and_the_surface_kept(device, fade_to):
     wall_before, planted_before = int(scene.wall.sum()), int(scene.behind.sum())
     # Tag the rows through the compaction with a feature-free trick: their colours.
     scene.gmap.colors[scene.behind] = torch.tensor([1.0, 0.0, 1.0], device=device)
-    stats = _mapper(ViewPruningMethod.VCVP, fade_to=fade_to).map(scene.gmap, [View(0, color, depth, pose)], K.to(device),
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=pose)
+    stats = _mapper(ViewPruningMethod.VCVP, fade_to=fade_to).map(scene.gmap, [view], K.to(device),
                                                                  scene_radius_m=1.5, keyframe=True)
     tagged = (scene.gmap.colors - torch.tensor([1.0, 0.0, 1.0], device=device)).abs().sum(-1) < 0.2
     planted_left = int(tagged.sum())
@@ -87,11 +88,10 @@ def test_no_check_on_frames_that_are_not_keyframes(device):
     scene = wall_scene([(0.0, 0.0)], device=device)
     pose = torch.eye(4, device=device)
     color, depth = _images_of(scene.gmap, pose)
-    stats = _mapper(ViewPruningMethod.VCVP).map(scene.gmap, [View(0, color, depth, pose)], K.to(device), 1.5,
-                                                keyframe=False)
+    view = View(frame_index=0, color=color, depth=depth, camera_from_world=pose)
+    stats = _mapper(ViewPruningMethod.VCVP).map(scene.gmap, [view], K.to(device), 1.5, keyframe=False)
     assert stats.outliers == 0 and stats.view_check_s == 0.0
-    stats = _mapper(ViewPruningMethod.VCVP).map(scene.gmap, [View(0, color, depth, pose)], K.to(device), 1.5,
-                                                keyframe=True)
+    stats = _mapper(ViewPruningMethod.VCVP).map(scene.gmap, [view], K.to(device), 1.5, keyframe=True)
     assert stats.outliers == 1 and stats.view_check_s > 0.0
 
 
@@ -103,7 +103,8 @@ def test_rcvp_removes_through_the_same_path(device):
     color, depth = _images_of(scene.gmap, pose)
     color2, depth2 = _images_of(scene.gmap, aside)
     before = scene.gmap.num_gaussians
-    stats = _mapper(ViewPruningMethod.RCVP).map(scene.gmap, [View(1, color, depth, pose), View(0, color2, depth2, aside)],
-                                                K.to(device), 1.5, keyframe=True)
+    window = [View(frame_index=1, color=color, depth=depth, camera_from_world=pose),
+              View(frame_index=0, color=color2, depth=depth2, camera_from_world=aside)]
+    stats = _mapper(ViewPruningMethod.RCVP).map(scene.gmap, window, K.to(device), 1.5, keyframe=True)
     assert stats.outliers == 1
     assert scene.gmap.num_gaussians <= before - 1 + stats.added

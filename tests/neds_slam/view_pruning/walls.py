@@ -50,5 +50,6 @@ def wall_scene(gaps: list[tuple[float, float]], *, gap_half_m: float = 0.06, beh
 
 def view(camera_from_world: torch.Tensor, index: int = 0, device="cpu") -> View:
     """A View at this pose whose depth reads the wall (the focal depth VCVP orbits about)."""
-    return View(index, torch.zeros(HEIGHT, WIDTH, 3, device=device), torch.full((HEIGHT, WIDTH), WALL_Z, device=device),
-                camera_from_world.to(device))
+    return View(frame_index=index, color=torch.zeros(HEIGHT, WIDTH, 3, device=device),
+                depth=torch.full((HEIGHT, WIDTH), WALL_Z, device=device),
+                camera_from_world=camera_from_world.to(device))
