@@ -1,10 +1,10 @@
-"""Fused steps of the SLAM loops: the tracking loss with its gradient, and the map's per-row Adam.
+"""Fused steps of the SLAM loops: the tracking and mapping losses with their gradients, and the pose matrix.
 
 A tracking iteration at 1200 x 680 is a few milliseconds of GPU work, and each small torch operation
-costs the host several microseconds: the loss written as torch ops is ~35 of them forward and backward,
-the map's Adam step ~50. Here each is a Warp kernel per call (per trainable quantity for Adam), launched
-through wsplat.launcher. `neds_slam.losses.tracking_loss` and `GaussianMap.adam_step`'s torch form stay the
-reference that the tests hold these to.
+costs the host several microseconds: the tracking loss written as torch ops is ~35 of them forward and
+backward, the mapping loss ~100. Here each is a few Warp kernels per call, launched through wsplat.launcher.
+`neds_slam.losses` stays the reference that the tests hold these to. The map's per-row Adam step, fused
+the same way, is `neds_slam.adam`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import warp as wp
 from neds_slam.evaluation.image import ssim_window
 from neds_slam.kernels import mapping_loss as mk
 from neds_slam.kernels import pose as pk
-from neds_slam.kernels.adam import adam_rows
 from neds_slam.kernels.tracking_loss import tracking_loss_tiles
 from wsplat import launcher
 
@@ -215,30 +214,3 @@ def fused_mapping_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tenso
         raise ValueError(f"depth: images of {width}x{height} are smaller than the {SSIM_WINDOW}-pixel SSIM window")
     return _MappingLoss.apply(rendered_color.contiguous(), rendered_depth.contiguous(), color.contiguous(),
                               depth.contiguous(), color_weight, depth_weight, ssim_lambda)
-
-
-def _rows(t: torch.Tensor) -> torch.Tensor:
-    """[N] or [N, W] as [N, W]."""
-    return t.view(t.shape[0], -1)
-
-
-def adam_rows_step(param: torch.Tensor, exp_avg: torch.Tensor, exp_avg_sq: torch.Tensor, step: torch.Tensor,
-                   grad: torch.Tensor, *, lr: float, betas: tuple[float, float], eps: float,
-                   clamp: tuple[float, float] | None = None) -> None:
-    """One Adam step in place on `param` [N, ...] and its moments (same shape), with per-row counts
-    step [N] (float, the count before this step; not changed here: add 1 once every quantity is done).
-    Optionally clamps the result to clamp = (lo, hi). All contiguous float32 on one device."""
-    for name, t in (("param", param), ("exp_avg", exp_avg), ("exp_avg_sq", exp_avg_sq), ("grad", grad)):
-        if t.shape != param.shape or t.dtype != torch.float32 or not t.is_contiguous():
-            raise ValueError(f"{name}: expected contiguous float32 {list(param.shape)}, got {t.dtype} {list(t.shape)}")
-    if step.shape != param.shape[:1]:
-        raise ValueError(f"step: expected shape [{param.shape[0]}], got {list(step.shape)}")
-    lo, hi = clamp if clamp is not None else (0.0, 0.0)
-    view = launcher.array_view
-    with launcher.warp_on_torch_stream(param.device):
-        launcher.launch(
-            adam_rows, (param.shape[0], _rows(param).shape[1]),
-            [view(_rows(grad)), view(step), float(lr), float(betas[0]), float(betas[1]), float(eps),
-             int(clamp is not None), float(lo), float(hi)],
-            [view(_rows(param)), view(_rows(exp_avg)), view(_rows(exp_avg_sq))],
-            launcher.warp_device(param.device))

@@ -24,7 +24,7 @@ from typing import Mapping
 import torch
 
 from neds_slam import run_folder
-from neds_slam.fused import adam_rows_step
+from neds_slam.adam import adam_rows_step
 
 TRAINABLE = ("means", "log_radii", "opacity_logits", "colors", "features")
 _FORMAT_VERSION = 1
@@ -223,7 +223,7 @@ class GaussianMap:
                 continue
             if grad.shape != self._store[name][:n].shape:
                 raise ValueError(f"grads[{name!r}]: expected shape {list(self._store[name][:n].shape)}, got {list(grad.shape)}")
-            # One kernel per quantity (neds_slam.fused): the torch form was ~12 small operations each.
+            # One kernel per quantity (neds_slam.adam): the torch form was ~12 small operations each.
             adam_rows_step(self._store[name][:n], self._store[f"exp_avg/{name}"][:n], self._store[f"exp_avg_sq/{name}"][:n],
                            step, grad.contiguous(), lr=lr, betas=betas, eps=eps,
                            clamp=clamps.get(name))
