@@ -5,8 +5,7 @@
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 import torch
 
 
@@ -136,20 +135,55 @@ def _orthonormalise(transform: torch.Tensor) -> torch.Tensor:
     return out
 
 
+#: The world direction that appears upwards in an image when a world has OpenCV's axes (y down).
+OPENCV_UP = (0.0, -1.0, 0.0)
+
+
+def world_from_camera_looking_at(eyes_world: np.ndarray, target_world: np.ndarray, up_world: np.ndarray, *,
+                                 roll_rad: np.ndarray | float | None = None) -> np.ndarray:
+    """world_from_camera [..., 4, 4] float64 of OpenCV cameras (x right, y down, z forward) at `eyes_world`
+    looking at `target_world`: the one look-at construction (`look_at` is its torch, camera_from_world form).
+
+    The camera's x axis is forward x up, normalised, and its y axis forward x x, so `up_world` appears
+    upwards in the image (its part along the optical axis does not matter).
+
+    Args:
+        eyes_world: [..., 3] camera centres, world metres.
+        target_world: [..., 3] (or [3]) points on the optical axes, world metres.
+        up_world: [3] the world direction that appears upwards in the image.
+        roll_rad: [...] (or a scalar) a further rotation of each camera about its optical axis, from x towards
+            y, in radians; none by default.
+
+    Raises:
+        ValueError: `up_world` is parallel to a viewing direction.
+    """
+    eyes_world = np.asarray(eyes_world, dtype=np.float64)
+    forward = np.asarray(target_world, dtype=np.float64) - eyes_world
+    forward = forward / np.linalg.norm(forward, axis=-1, keepdims=True)
+    right = np.cross(forward, np.asarray(up_world, dtype=np.float64))
+    right_norm = np.linalg.norm(right, axis=-1, keepdims=True)
+    if np.any(right_norm < 1e-8):
+        raise ValueError("up_world: parallel to the viewing direction")
+    right = right / right_norm
+    down = np.cross(forward, right)
+    if roll_rad is not None:
+        c, s = np.cos(roll_rad)[..., None], np.sin(roll_rad)[..., None]
+        right, down = c * right + s * down, -s * right + c * down
+    world_from_camera = np.zeros((*forward.shape[:-1], 4, 4))
+    world_from_camera[..., 3, 3] = 1.0
+    world_from_camera[..., :3, 0], world_from_camera[..., :3, 1] = right, down
+    world_from_camera[..., :3, 2], world_from_camera[..., :3, 3] = forward, eyes_world
+    return world_from_camera
+
+
 def look_at(eye_world: torch.Tensor, target_world: torch.Tensor, up_world: torch.Tensor | None = None) -> torch.Tensor:
-    """camera_from_world [4, 4] of an OpenCV camera at `eye_world` [3] looking at `target_world` [3] (metres).
+    """camera_from_world [4, 4] of an OpenCV camera at `eye_world` [3] looking at `target_world` [3] (metres),
+    in `eye_world`'s dtype and on its device (built in float64 by `world_from_camera_looking_at`).
 
     `up_world` [3] is the world direction that appears upwards in the image (default -y, OpenCV-style).
     """
-    up = up_world if up_world is not None else torch.tensor([0.0, -1.0, 0.0], dtype=eye_world.dtype, device=eye_world.device)
-    forward = target_world - eye_world
-    forward = forward / forward.norm()
-    right = torch.linalg.cross(forward, up)
-    if float(right.norm()) < 1e-8 * max(1.0, math.fabs(float(forward.norm()))):
-        raise ValueError("up_world: parallel to the viewing direction")
-    right = right / right.norm()
-    down = torch.linalg.cross(forward, right)
-    world_from_camera = torch.eye(4, dtype=eye_world.dtype, device=eye_world.device)
-    world_from_camera[:3, 0], world_from_camera[:3, 1], world_from_camera[:3, 2] = right, down, forward
-    world_from_camera[:3, 3] = eye_world
-    return invert_rigid(world_from_camera)
+    def host(t: torch.Tensor) -> np.ndarray:
+        return t.detach().cpu().double().numpy()
+    up = OPENCV_UP if up_world is None else host(up_world)
+    world_from_camera = world_from_camera_looking_at(host(eye_world), host(target_world), up)
+    return invert_rigid(torch.from_numpy(world_from_camera)).to(device=eye_world.device, dtype=eye_world.dtype)

@@ -27,6 +27,7 @@ import torch
 from neds_slam.commands.export import INTRINSICS_FILE, load_semantics, load_splats, load_trajectory, resolve_world_up
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
+from neds_slam.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
 
 _ALPHA_EPS = 1e-6
@@ -145,19 +146,7 @@ def orbit_poses(centre: np.ndarray, radius: float, *, frames: int = 120, elevati
     offsets = radius * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b) \
         + radius * np.tan(elevation) * up
     eyes = np.asarray(centre, np.float64) + offsets
-    return look_at(eyes, np.asarray(centre, np.float64), up)
-
-
-def look_at(eyes: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """[F, 4, 4] world_from_camera (OpenCV axes) of cameras at `eyes` [F, 3] looking at `target` [3]."""
-    forward = target - eyes
-    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
-    right = np.cross(-up, forward)  # OpenCV: y is down, and x = y cross z
-    right /= np.linalg.norm(right, axis=1, keepdims=True)
-    down = np.cross(forward, right)
-    poses = np.tile(np.eye(4), (len(eyes), 1, 1))
-    poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2], poses[:, :3, 3] = right, down, forward, eyes
-    return poses
+    return world_from_camera_looking_at(eyes, np.asarray(centre, np.float64), up)
 
 
 # ------------------------------------------------------------------------------------------- rendering

@@ -25,6 +25,7 @@ import numpy as np
 from neds_slam.datasets.camera import CameraIntrinsics, write_camera_yaml
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
 from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
+from neds_slam.poses import world_from_camera_looking_at
 
 DEPTH_SCALE = 6553.5
 CLASSES = {
@@ -178,26 +179,8 @@ def default_intrinsics(width: int = 320, height: int = 240) -> CameraIntrinsics:
 
 # --- trajectory ---------------------------------------------------------------------------------------
 
-
-def look_at(eye_world: np.ndarray, target_world: np.ndarray, roll_rad: float = 0.0) -> np.ndarray:
-    """world_from_camera [4, 4] of a camera at eye looking at target, OpenCV axes, world z up.
-
-    Args:
-        eye_world: float [3] camera centre (world metres).
-        target_world: float [3] point on the optical axis (world metres).
-        roll_rad: Rotation about the optical axis in radians.
-    """
-    forward = target_world - eye_world
-    forward = forward / np.linalg.norm(forward)
-    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    c, s = np.cos(roll_rad), np.sin(roll_rad)
-    right, down = c * right + s * down, -s * right + c * down
-    out = np.eye(4)
-    out[:3, 0], out[:3, 1], out[:3, 2], out[:3, 3] = right, down, forward, eye_world
-    return out
-
+#: The room's up direction (world z): it appears upwards in every synthetic image, before the roll.
+Z_UP = np.array([0.0, 0.0, 1.0])
 
 def camera_trajectory(frames: int, *, seed: int = 0) -> np.ndarray:
     """A smooth hand-held orbit around the table: ~3 cm and ~1 degree per frame.
@@ -223,7 +206,9 @@ def camera_trajectory(frames: int, *, seed: int = 0) -> np.ndarray:
     eye = np.stack([radius_x * np.cos(angle), radius_y * np.sin(angle), 1.45 + wobble(0.12)], axis=-1)
     target = np.stack([wobble(0.25), wobble(0.25), 0.75 + wobble(0.15)], axis=-1)
     roll = wobble(np.deg2rad(4.0))
-    return np.stack([look_at(eye[k], target[k], roll[k]) for k in range(frames)])
+    # Frame by frame with a scalar roll each, as the trajectories were first made: the same bits.
+    return np.stack([world_from_camera_looking_at(eye[k], target[k], Z_UP, roll_rad=roll[k])
+                     for k in range(frames)])
 
 
 # --- ray casting --------------------------------------------------------------------------------------
