@@ -17,20 +17,13 @@ partials use plane k * 3 + c for k = 0 (mu_x), 1 (E[x^2]), 2 (E[xy]).
 
 import warp as wp
 
+from neds_slam.kernels.l1 import sign_or_zero
+
 SUM_SSIM = wp.constant(0)
 SUM_COLOR_L1 = wp.constant(1)
 SUM_DEPTH_L1 = wp.constant(2)
 SUM_DEPTH_COUNT = wp.constant(3)
 NUM_SUMS = 4
-
-
-@wp.func
-def sign_or_zero(x: float) -> float:
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return 0.0
 
 
 @wp.kernel(enable_backward=False)

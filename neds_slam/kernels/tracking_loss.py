@@ -10,17 +10,10 @@ sum of l_p to one scalar: the backward is then a scale by the incoming gradient,
 
 import warp as wp
 
+from neds_slam.kernels.l1 import sign_or_zero
+
 ALPHA_FLOOR = wp.constant(1.0e-6)
 """The silhouette is clamped to this before dividing the depth by it (normalise_depth)."""
-
-
-@wp.func
-def sign_or_zero(x: float) -> float:
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return 0.0
 
 
 @wp.kernel(enable_backward=False)
