@@ -162,7 +162,7 @@ class MapView:
     features: torch.Tensor | None
 
 
-def render_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrinsics: CameraIntrinsics) -> MapView:
+def render_splats_view(splats: GaussianSplats, camera_from_world: torch.Tensor, intrinsics: CameraIntrinsics) -> MapView:
     """Render one view of the splats with wsplat.
 
     Isotropic splats go through `radii=`, others through `scales=` and `quats=`. Semantics: when the map has
@@ -234,7 +234,7 @@ def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intri
     semantic_writer = VideoWriter(semantic_video, fps, intrinsics.width, intrinsics.height) if semantic_video and decoding else None
     try:
         for index, pose in enumerate(camera_from_world):
-            view = render_view(splats, pose.to(device=splats.device, dtype=torch.float32), intrinsics)
+            view = render_splats_view(splats, pose.to(device=splats.device, dtype=torch.float32), intrinsics)
             rgb = (view.color.cpu().numpy() * 255.0 + 0.5).astype(np.uint8)
             _write_png(out_dir / "color" / f"{index:06d}.png", rgb[..., ::-1])
             depth_mm = np.clip(view.depth.cpu().numpy() * 1000.0 + 0.5, 0, 65535).astype(np.uint16)

@@ -463,7 +463,7 @@ def _surface(scene: Scene, rays: _Rays) -> tuple[np.ndarray, np.ndarray, np.ndar
             instances.reshape(rays.t.shape))
 
 
-def render_view(scene: Scene, K: np.ndarray, world_from_camera: np.ndarray, width: int, height: int) -> RenderedView:
+def ray_cast_view(scene: Scene, K: np.ndarray, world_from_camera: np.ndarray, width: int, height: int) -> RenderedView:
     """Ray cast one view of the scene.
 
     Args:
@@ -539,7 +539,7 @@ def write_synthetic_scene(
     if kinect is not None:
         poses = jitter_poses(poses, kinect, sensor_rng)
     for i, world_from_camera in enumerate(poses):
-        view = render_view(scene, camera.K, world_from_camera, width, height)
+        view = ray_cast_view(scene, camera.K, world_from_camera, width, height)
         depth = view.depth if kinect is None else corrupt_depth(view.depth, kinect, sensor_rng)
         write_color(out / "results" / f"frame{i:06d}.jpg", view.color, jpeg_quality=98)
         write_depth(out / "results" / f"depth{i:06d}.png", _corrupt_depth(depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)

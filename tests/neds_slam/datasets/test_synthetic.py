@@ -11,7 +11,8 @@ import yaml
 
 import neds_slam.datasets as datasets
 from neds_slam.cli import main as cli_main
-from neds_slam.datasets.synthetic import CLASSES, build_room, camera_trajectory, default_intrinsics, render_view, write_synthetic_scene
+from neds_slam.datasets.synthetic import (CLASSES, build_room, camera_trajectory, default_intrinsics, ray_cast_view,
+                                          write_synthetic_scene)
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +123,7 @@ def test_render_depth_of_known_ray():
     world_from_camera = np.eye(4)
     world_from_camera[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]  # camera z = world -z
     world_from_camera[:3, 3] = [-2.7, -2.2, 1.0]  # corner: no furniture, rug or bin below
-    view = render_view(build_room(0), camera.K, world_from_camera, 32, 24)
+    view = ray_cast_view(build_room(0), camera.K, world_from_camera, 32, 24)
     centre = view.depth[11:13, 15:17]
     np.testing.assert_allclose(centre, 1.0, atol=1e-5)
     assert np.all(view.labels[11:13, 15:17] == 1)

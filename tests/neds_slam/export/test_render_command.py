@@ -32,9 +32,9 @@ def _wall(labels: bool = True) -> GaussianMap:
     return GaussianMap.from_tensors(means, torch.full((n,), 0.05), torch.full((n,), 0.99), colors, labels=label_ids)
 
 
-def test_render_view_depth_color_and_labels():
+def test_render_splats_view_depth_color_and_labels():
     """On a wall 2 m away: depth 2 m, red/blue halves, and label 3 left / 1 right of the image centre."""
-    view = render_command.render_view(GaussianSplats.from_map(_wall()), torch.eye(4), CAMERA)
+    view = render_command.render_splats_view(GaussianSplats.from_map(_wall()), torch.eye(4), CAMERA)
     assert view.alpha.min() > 0.99
     torch.testing.assert_close(view.depth, torch.full((30, 40), 2.0), rtol=0, atol=1e-4)
     assert view.labels.shape == (30, 40)
@@ -42,9 +42,9 @@ def test_render_view_depth_color_and_labels():
     assert (view.color[:, :15, 0] > 0.9).all() and (view.color[:, 25:, 2] > 0.9).all()
 
 
-def test_render_view_matches_wsplat_directly(small_map):
-    """render_view's color is wsplat.render's for the map's radii (no hidden transform in between)."""
-    view = render_command.render_view(GaussianSplats.from_map(small_map), torch.eye(4), CAMERA)
+def test_render_splats_view_matches_wsplat_directly(small_map):
+    """render_splats_view's color is wsplat.render's for the map's radii (no hidden transform in between)."""
+    view = render_command.render_splats_view(GaussianSplats.from_map(small_map), torch.eye(4), CAMERA)
     direct = wsplat.render(small_map.means, small_map.opacities, small_map.colors, torch.eye(4),
                            torch.as_tensor(CAMERA.K, dtype=torch.float32), 40, 30, radii=small_map.radii)
     torch.testing.assert_close(view.color, direct.color.clamp(0, 1))
@@ -142,14 +142,14 @@ def test_semantic_render_uses_the_labels_present():
     """Sparse large class ids (ScanNet-like) render as themselves, with a one-hot only as wide as the ids present."""
     import torch
 
-    from neds_slam.commands.render import render_view
+    from neds_slam.commands.render import render_splats_view
     from neds_slam.export import CameraIntrinsics, GaussianSplats
     from tests.neds_slam.export.export_fixtures import make_map
 
     gmap = make_map(60, labels=True)
     splats = GaussianSplats.from_map(gmap)
     splats.labels[:] = torch.where(torch.arange(60) % 2 == 0, torch.tensor(1357), torch.tensor(7))
-    view = render_view(splats, torch.eye(4), CameraIntrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5))
+    view = render_splats_view(splats, torch.eye(4), CameraIntrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5))
     seen = view.labels[view.labels >= 0]
     assert seen.numel() > 0
     assert set(seen.unique().tolist()) <= {7, 1357}
