@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 import warp as wp
 
-from neds_slam.evaluation.image import ssim_window
+from neds_slam.evaluation.image import SSIM_K1, SSIM_K2, SSIM_SIGMA_PX, SSIM_WINDOW_PX, ssim_window
 from neds_slam.kernels import mapping_loss as mk
 from neds_slam.kernels import pose as pk
 from neds_slam.kernels.tracking_loss import tracking_loss_tiles
@@ -131,10 +131,6 @@ def keep_best_pose(loss: torch.Tensor, quat_wxyz: torch.Tensor, translation: tor
                         launcher.warp_device(loss.device))
 
 
-SSIM_WINDOW = 11
-SSIM_SIGMA = 1.5
-
-
 def _blur_valid(planes: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
     """[P, H, W] -> [P, H - k + 1, W - k + 1]: the separable valid-mode window, plane by plane."""
     p, k = planes.shape[0], window.numel()
@@ -156,16 +152,16 @@ class _MappingLoss(torch.autograd.Function):
     def forward(ctx, rendered_color, rendered_depth, color, depth, color_weight, depth_weight, ssim_lambda):
         device = rendered_depth.device
         height, width = rendered_depth.shape
-        window = ssim_window(SSIM_WINDOW, SSIM_SIGMA, torch.float32, device)
+        window = ssim_window(SSIM_WINDOW_PX, SSIM_SIGMA_PX, torch.float32, device)
         wp_device = launcher.warp_device(device)
         view = launcher.array_view
-        planes = torch.empty(15, height, width, dtype=torch.float32, device=device)
+        planes = torch.empty(mk.NUM_STAT_PLANES, height, width, dtype=torch.float32, device=device)
         sums = torch.zeros(mk.NUM_SUMS, dtype=torch.float32, device=device)
         loss = torch.empty(1, dtype=torch.float32, device=device)
         block = _loss_block(device)
         num_pixels = height * width
-        out_h, out_w = height - SSIM_WINDOW + 1, width - SSIM_WINDOW + 1
-        partials = torch.zeros(9, out_h, out_w, dtype=torch.float32, device=device)
+        out_h, out_w = height - SSIM_WINDOW_PX + 1, width - SSIM_WINDOW_PX + 1
+        partials = torch.zeros(mk.NUM_PARTIAL_PLANES, out_h, out_w, dtype=torch.float32, device=device)
         constants = (float(3 * num_pixels), float(3 * out_h * out_w), float(color_weight), float(depth_weight),
                      float(ssim_lambda))
         with launcher.warp_on_torch_stream(device):
@@ -175,7 +171,7 @@ class _MappingLoss(torch.autograd.Function):
             launcher.launch(mk.mapping_loss_terms, ((num_pixels + block - 1) // block,),
                             [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)),
                              view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), view(stats), width, height,
-                             0.01 ** 2, 0.03 ** 2],
+                             SSIM_K1 ** 2, SSIM_K2 ** 2],  # C1, C2 for images in [0, 1]
                             [view(sums), view(partials)], wp_device, block_dim=block, tiled=True)
             launcher.launch(mk.mapping_loss_total, (1,), [view(sums), *constants], [view(loss)], wp_device)
         ctx.constants = constants
@@ -187,7 +183,7 @@ class _MappingLoss(torch.autograd.Function):
         rendered_color, rendered_depth, color, depth, partials, sums = ctx.saved_tensors
         device = rendered_depth.device
         height, width = rendered_depth.shape
-        window = ssim_window(SSIM_WINDOW, SSIM_SIGMA, torch.float32, device)
+        window = ssim_window(SSIM_WINDOW_PX, SSIM_SIGMA_PX, torch.float32, device)
         blurred = _blur_valid_adjoint(partials, window).contiguous()
         adj_color = torch.empty_like(rendered_color)
         adj_depth = torch.empty_like(rendered_depth)
@@ -204,13 +200,13 @@ def fused_mapping_loss(rendered_color: torch.Tensor, rendered_depth: torch.Tenso
                        depth: torch.Tensor, *, color_weight: float, depth_weight: float, ssim_lambda: float) -> torch.Tensor:
     """`neds_slam.losses.mapping_loss` in five kernels and four convolutions (forward and backward together)
     instead of ~100 small operations: the same value and gradients. Shapes: colours [H, W, 3], depths
-    [H, W] (metres, 0 = no measurement), float32 on one device, H and W at least the 11-pixel SSIM window."""
+    [H, W] (metres, 0 = no measurement), float32 on one device, H and W at least the SSIM window (`SSIM_WINDOW_PX`)."""
     height, width = depth.shape
     for name, t, shape in (("rendered_color", rendered_color, (height, width, 3)), ("rendered_depth", rendered_depth, (height, width)),
                            ("color", color, (height, width, 3))):
         if tuple(t.shape) != shape or t.dtype != torch.float32 or t.device != depth.device:
             raise ValueError(f"{name}: expected float32 {list(shape)} on {depth.device}, got {t.dtype} {list(t.shape)} on {t.device}")
-    if min(height, width) < SSIM_WINDOW:
-        raise ValueError(f"depth: images of {width}x{height} are smaller than the {SSIM_WINDOW}-pixel SSIM window")
+    if min(height, width) < SSIM_WINDOW_PX:
+        raise ValueError(f"depth: images of {width}x{height} are smaller than the {SSIM_WINDOW_PX}-pixel SSIM window")
     return _MappingLoss.apply(rendered_color.contiguous(), rendered_depth.contiguous(), color.contiguous(),
                               depth.contiguous(), color_weight, depth_weight, ssim_lambda)

@@ -34,6 +34,14 @@ from neds_slam.tracking import track_frame
 from neds_slam.view_pruning import ViewConsistency
 from neds_slam.warmup import warm_up
 
+#: The scene's radius as a fraction of the largest measured depth of the mapped frames so far: the scale that
+#: size-based pruning holds radii against (`pruning.max_radius_scene_fraction` of it). Not a config key: that
+#: fraction sets the pruning scale already, and a second factor would only rescale it.
+SCENE_RADIUS_PER_MAX_DEPTH = 0.5
+
+#: The scene radius's floor, in metres, for a first frame whose depths are all tiny.
+MIN_SCENE_RADIUS_M = 1e-3
+
 
 @dataclass
 class Slam:
@@ -140,7 +148,7 @@ class Slam:
             start = synchronized_now(self.device)
             view = self.with_semantics(view, frame, keyframe=True)
             timing["semantic_s"] = synchronized_now(self.device) - start
-            self.scene_radius_m = max(float(view.depth.max()) / 2.0, 1e-3)
+            self.scene_radius_m = max(SCENE_RADIUS_PER_MAX_DEPTH * float(view.depth.max()), MIN_SCENE_RADIUS_M)
             initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics,
                            view.codes)
         else:
@@ -183,7 +191,7 @@ class Slam:
                 # The scale grows with what the camera sees: frozen at a first frame close to a wall, it
                 # would prune the new Gaussians of a far room (they are born one pixel wide, so larger).
                 # From the host copy of the frame: no device read in the loop.
-                self.scene_radius_m = max(self.scene_radius_m, float(np.max(frame.depth)) / 2.0)
+                self.scene_radius_m = max(self.scene_radius_m, SCENE_RADIUS_PER_MAX_DEPTH * float(np.max(frame.depth)))
             window = self.keyframes.select_window(view, self.K)
             window_s = synchronized_now(self.device) - start
             first = self.config.mapping.first_frame_iterations

@@ -28,7 +28,8 @@ class PruningContext:
             that reads them takes `view.images_to(device)` (VCVP needs only the poses).
         K: [3, 3] intrinsics in pixels.
         width, height: image size in pixels.
-        scene_radius_m: the scene's scale (half the largest depth of the mapped frames so far), metres.
+        scene_radius_m: the scene's scale (`pipeline.SCENE_RADIUS_PER_MAX_DEPTH`, half, of the largest
+            depth of the mapped frames so far), metres.
     """
 
     window: Sequence[View]

@@ -22,6 +22,17 @@ import torch.nn.functional as F
 
 ArrayLike = np.ndarray | torch.Tensor
 
+#: SSIM's Gaussian window: side and standard deviation in pixels. With SSIM_K1 and SSIM_K2 these are
+#: Wang, Bovik, Sheikh and Simoncelli's values ("Image quality assessment: from error visibility to
+#: structural similarity", IEEE TIP 2004), which 3DGS and SplaTAM train with and report SSIM by.
+SSIM_WINDOW_PX = 11
+SSIM_SIGMA_PX = 1.5
+
+#: SSIM's stabilising constants are C1 = (SSIM_K1 L)^2 and C2 = (SSIM_K2 L)^2 for images of range L (Wang
+#: et al. 2004): they keep the ratios finite where the local means or variances are near zero.
+SSIM_K1 = 0.01
+SSIM_K2 = 0.03
+
 
 def _as_float64(name: str, image: ArrayLike) -> np.ndarray:
     if isinstance(image, torch.Tensor):
@@ -87,7 +98,8 @@ def _to_bchw(name: str, image: ArrayLike) -> torch.Tensor:
     return tensor.permute(0, 3, 1, 2)
 
 
-def ssim(pred: ArrayLike, target: ArrayLike, *, data_range: float = 1.0, window_size: int = 11, sigma: float = 1.5) -> torch.Tensor:
+def ssim(pred: ArrayLike, target: ArrayLike, *, data_range: float = 1.0, window_size: int = SSIM_WINDOW_PX,
+         sigma: float = SSIM_SIGMA_PX) -> torch.Tensor:
     """Structural similarity, differentiable in torch (the mapping loss uses 1 - ssim).
 
     Args:
@@ -106,7 +118,7 @@ def ssim(pred: ArrayLike, target: ArrayLike, *, data_range: float = 1.0, window_
     if min(x.shape[-2:]) < window_size:
         raise ValueError(f"images of {x.shape[-1]}x{x.shape[-2]} are smaller than the {window_size}-pixel window")
     window = _gaussian_window(window_size, sigma, x)
-    c1, c2 = (0.01 * data_range) ** 2, (0.03 * data_range) ** 2
+    c1, c2 = (SSIM_K1 * data_range) ** 2, (SSIM_K2 * data_range) ** 2
     # The five local statistics in one pair of convolutions (channels stacked) instead of five pairs.
     stats = _blur(torch.cat([x, y, x * x, y * y, x * y], dim=1), window)
     mu_x, mu_y, blur_xx, blur_yy, blur_xy = stats.split(x.shape[1], dim=1)

@@ -25,6 +25,11 @@ SUM_DEPTH_L1 = wp.constant(2)
 SUM_DEPTH_COUNT = wp.constant(3)
 NUM_SUMS = 4
 
+NUM_STAT_PLANES = 5 * 3
+"""Planes of `stack_ssim_inputs`' output: five statistics (x, y, x^2, y^2, xy) per colour channel."""
+NUM_PARTIAL_PLANES = 3 * 3
+"""Planes of `mapping_loss_terms`' partials: dS/dmu_x, dS/dE[x^2], dS/dE[xy] per colour channel."""
+
 
 @wp.kernel(enable_backward=False)
 def stack_ssim_inputs(
