@@ -1,4 +1,5 @@
-"""The frame type every loader returns and the lazy dataset base class they share.
+"""The frame type every loader returns, the lazy dataset base class they share, and the base of the layouts
+that keep one file per image per frame.
 
 A loader subclass only says where its files are: how many frames the full sequence has, each frame's
 timestamp and pose (parsed when the dataset is opened, which is the cheap check of the pose files), and how
@@ -17,7 +18,7 @@ import numpy as np
 
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
-from neds_slam.datasets.image_io import resize_area, resize_nearest, scale_intrinsics
+from neds_slam.datasets.image_io import read_color, read_depth_raw, read_labels, resize_area, resize_nearest, scale_intrinsics
 
 #: The largest 16-bit depth value. Kinect-based datasets (7-Scenes, whose redkitchen frames 836-880 hold
 #: thousands of them) store "no measurement" as 65535 as well as 0, and in any depth scale it is the
@@ -276,3 +277,40 @@ class RGBDDataset(abc.ABC):
         if self.config.max_depth_m is not None:
             depth[depth > self.config.max_depth_m] = 0.0
         return depth
+
+
+class FrameFilesDataset(RGBDDataset):
+    """A layout that keeps, per frame, a colour file, a 16-bit depth file, optionally a label file, a
+    timestamp and optionally a ground-truth pose (Replica, ScanNet, TUM, a user's own recordings).
+
+    A subclass fills the lists, one entry per source frame, before calling `RGBDDataset.__init__`:
+    `_color_files`, `_depth_files`, `_label_files` (or None without labels), `_timestamps` (seconds) and
+    `_poses` (world_from_camera float64 [4, 4], or None where a frame has none). It overrides
+    `_read_images` only where its files need more than reading (ScanNet resizes its colour and labels).
+    """
+
+    _color_files: list[Path]
+    _depth_files: list[Path]
+    _label_files: list[Path] | None = None
+    _timestamps: list[float]
+    _poses: list[np.ndarray | None]
+
+    def _num_source_frames(self) -> int:
+        return len(self._color_files)
+
+    def _timestamp(self, index: int) -> float:
+        return self._timestamps[index]
+
+    def _world_from_camera(self, index: int) -> np.ndarray | None:
+        return self._poses[index]
+
+    def _read_images(self, index: int) -> FrameImages:
+        label_path = None if self._label_files is None else self._label_files[index]
+        return FrameImages(
+            color=read_color(self._color_files[index]),
+            depth_raw=read_depth_raw(self._depth_files[index]),
+            semantics=None if label_path is None else read_labels(label_path),
+            color_path=self._color_files[index],
+            depth_path=self._depth_files[index],
+            semantics_path=label_path,
+        )

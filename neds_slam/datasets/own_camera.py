@@ -17,12 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from neds_slam.datasets.base import FrameImages, RGBDDataset
+from neds_slam.datasets.base import FrameFilesDataset
 from neds_slam.datasets.camera import read_camera_yaml
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.files import image_files, read_num_classes, require_dir
-from neds_slam.datasets.image_io import read_color, read_depth_raw, read_labels
 from neds_slam.datasets.tum import read_tum_groundtruth
 
 FRAMES_PER_SECOND = 30.0
@@ -45,7 +44,7 @@ def _timestamps_from_names(files: list[Path]) -> list[float] | None:
         return None
 
 
-class OwnCameraDataset(RGBDDataset):
+class OwnCameraDataset(FrameFilesDataset):
     """Recordings from a user's camera; see the module docstring for the files."""
 
     layout = "own"
@@ -73,24 +72,4 @@ class OwnCameraDataset(RGBDDataset):
             root, config, native_K=camera.K, native_size=(camera.width, camera.height), depth_scale=camera.depth_scale,
             has_poses=groundtruth.is_file(), has_semantics=self._label_files is not None,
             num_classes=read_num_classes(root / "classes.json"),
-        )
-
-    def _num_source_frames(self) -> int:
-        return len(self._color_files)
-
-    def _timestamp(self, index: int) -> float:
-        return self._timestamps[index]
-
-    def _world_from_camera(self, index: int) -> np.ndarray | None:
-        return self._poses[index]
-
-    def _read_images(self, index: int) -> FrameImages:
-        label_path = None if self._label_files is None else self._label_files[index]
-        return FrameImages(
-            color=read_color(self._color_files[index]),
-            depth_raw=read_depth_raw(self._depth_files[index]),
-            semantics=None if label_path is None else read_labels(label_path),
-            color_path=self._color_files[index],
-            depth_path=self._depth_files[index],
-            semantics_path=label_path,
         )

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from neds_slam.datasets.base import FrameImages, RGBDDataset
+from neds_slam.datasets.base import FrameFilesDataset
 from neds_slam.datasets.camera import CameraIntrinsics, read_camera_yaml
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.files import numbered_files, read_num_classes, require_dir, require_file
-from neds_slam.datasets.image_io import image_size, read_color, read_depth_raw, read_labels
+from neds_slam.datasets.image_io import image_size
 from neds_slam.datasets.poses import check_rigid
 
 REPLICA_CAMERA = CameraIntrinsics(fx=600.0, fy=600.0, cx=599.5, cy=339.5, width=1200, height=680, depth_scale=6553.5)
@@ -33,7 +33,7 @@ SEMANTIC_LOCATIONS = (("semantic_class", "semantic_class"), ("semantic_ids", "se
                       ("semantic", "semantic"))
 
 
-class ReplicaDataset(RGBDDataset):
+class ReplicaDataset(FrameFilesDataset):
     """A Replica sequence (NICE-SLAM layout); see the module docstring for the files."""
 
     layout = "replica"
@@ -48,14 +48,15 @@ class ReplicaDataset(RGBDDataset):
             raise DatasetError(results, "empty sequence: no frame*.jpg or frame*.png files")
         if len(self._color_files) != len(self._depth_files):
             raise DatasetError(results, f"{len(self._color_files)} color frames but {len(self._depth_files)} depth frames")
-        self._semantic_files = self._find_semantics(root, len(self._color_files))
+        self._label_files = self._find_semantics(root, len(self._color_files))
+        self._timestamps = [index / FRAMES_PER_SECOND for index in range(len(self._color_files))]
         self._poses = read_replica_trajectory(require_file(root / "traj.txt", "one 4x4 pose per line"))
         if len(self._poses) != len(self._color_files):
             raise DatasetError(root / "traj.txt", f"{len(self._poses)} poses for {len(self._color_files)} frames")
         camera = self._camera(root, config)
         super().__init__(
             root, config, native_K=camera.K, native_size=(camera.width, camera.height),
-            depth_scale=camera.depth_scale, has_poses=True, has_semantics=self._semantic_files is not None,
+            depth_scale=camera.depth_scale, has_poses=True, has_semantics=self._label_files is not None,
             num_classes=read_num_classes(root / "classes.json"),
         )
 
@@ -83,26 +84,6 @@ class ReplicaDataset(RGBDDataset):
                         raise DatasetError(root / folder, f"{len(files)} semantic images for {count} frames")
                     return files
         return None
-
-    def _num_source_frames(self) -> int:
-        return len(self._color_files)
-
-    def _timestamp(self, index: int) -> float:
-        return index / FRAMES_PER_SECOND
-
-    def _world_from_camera(self, index: int) -> np.ndarray | None:
-        return self._poses[index]
-
-    def _read_images(self, index: int) -> FrameImages:
-        semantics_path = None if self._semantic_files is None else self._semantic_files[index]
-        return FrameImages(
-            color=read_color(self._color_files[index]),
-            depth_raw=read_depth_raw(self._depth_files[index]),
-            semantics=None if semantics_path is None else read_labels(semantics_path),
-            color_path=self._color_files[index],
-            depth_path=self._depth_files[index],
-            semantics_path=semantics_path,
-        )
 
 
 class SyntheticDataset(ReplicaDataset):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neds_slam.datasets.base import FrameImages, RGBDDataset
+from neds_slam.datasets.base import FrameFilesDataset, FrameImages
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.files import numbered_files, require_dir, require_file
@@ -83,7 +83,7 @@ def read_scannet_pose(path: Path) -> np.ndarray | None:
     return check_rigid(matrix, path, "pose")
 
 
-class ScanNetDataset(RGBDDataset):
+class ScanNetDataset(FrameFilesDataset):
     """A ScanNet scene; see the module docstring for the files."""
 
     layout = "scannet"
@@ -105,6 +105,7 @@ class ScanNetDataset(RGBDDataset):
         if self._label_files is not None and table is not None:
             self._nyu40, self.class_names = read_nyu40_map(table)
         self._poses = [read_scannet_pose(p) for p in pose_files]
+        self._timestamps = [index / FRAMES_PER_SECOND for index in range(len(self._color_files))]
         K = read_intrinsics_file(require_file(root / "intrinsic" / "intrinsic_depth.txt", "the depth intrinsics"))
         read_intrinsics_file(require_file(root / "intrinsic" / "intrinsic_color.txt", "the color intrinsics"))
         super().__init__(
@@ -122,15 +123,6 @@ class ScanNetDataset(RGBDDataset):
         if len(files) != count:
             raise DatasetError(folder, f"{len(files)} label images for {count} frames")
         return files
-
-    def _num_source_frames(self) -> int:
-        return len(self._color_files)
-
-    def _timestamp(self, index: int) -> float:
-        return index / FRAMES_PER_SECOND
-
-    def _world_from_camera(self, index: int) -> np.ndarray | None:
-        return self._poses[index]
 
     def _read_images(self, index: int) -> FrameImages:
         depth_raw = read_depth_raw(self._depth_files[index])

@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from neds_slam.datasets.base import FrameImages, RGBDDataset
+from neds_slam.datasets.base import FrameFilesDataset
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
 from neds_slam.datasets.files import require_file
-from neds_slam.datasets.image_io import read_color, read_depth_raw
 from neds_slam.datasets.poses import check_rigid, quat_xyzw_from_rotation, slerp_xyzw, transform_from_translation_quat
 
 TUM_DEPTH_SCALE = 5000.0
@@ -149,7 +148,7 @@ def interpolate_pose(times: np.ndarray, poses: np.ndarray, t: float, max_gap_s: 
     return transform_from_translation_quat(translation, q)
 
 
-class TumDataset(RGBDDataset):
+class TumDataset(FrameFilesDataset):
     """A TUM RGB-D sequence; see the module docstring for the files and the association."""
 
     layout = "tum"
@@ -195,21 +194,3 @@ class TumDataset(RGBDDataset):
         else:
             fx, fy, cx, cy = TUM_INTRINSICS[camera]
         return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-
-    def _num_source_frames(self) -> int:
-        return len(self._timestamps)
-
-    def _timestamp(self, index: int) -> float:
-        return self._timestamps[index]
-
-    def _world_from_camera(self, index: int) -> np.ndarray | None:
-        return self._poses[index]
-
-    def _read_images(self, index: int) -> FrameImages:
-        return FrameImages(
-            color=read_color(self._color_files[index]),
-            depth_raw=read_depth_raw(self._depth_files[index]),
-            semantics=None,
-            color_path=self._color_files[index],
-            depth_path=self._depth_files[index],
-        )
