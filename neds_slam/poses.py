@@ -1,4 +1,5 @@
-"""Camera poses: unit quaternion (wxyz) + translation <-> camera_from_world, rigid inverses, motion model.
+"""Camera poses: unit quaternion (wxyz) + translation <-> camera_from_world, rigid inverses, motion model,
+and the one look-at construction (`world_from_camera_looking_at`, `look_at`).
 
 `camera_from_world` is [..., 4, 4] with column vectors: p_camera = camera_from_world @ p_world, OpenCV axes.
 """
