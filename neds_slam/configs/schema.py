@@ -91,7 +91,8 @@ class TrackingConfig:
     #: hand-held camera that stops or turns back leaves the constant-velocity guess behind) before falling
     #: back to the motion model; 0 falls back at once. Costs nothing on frames that track.
     recovery_iterations: int = 100
-    #: Read the loss back to the host every this many iterations (progress only; 0 = only at the end).
+    #: Read the loss back to the host every this many iterations into TrackingResult.loss_history, a
+    #: diagnostic for code that calls tracking.track_frame (a run does not show it; 0 = none).
     log_every: int = 0
 
 

@@ -1,4 +1,5 @@
-"""neds_slam's import graph: no module imports a module that imports it back (directly or through others).
+"""The import graphs of neds_slam and wsplat: no module imports a module that imports it back (directly or
+through others), and wsplat imports nothing of neds_slam (the layers go one way).
 
 Every import counts: top-level, inside a function, and under `if TYPE_CHECKING:`; a cycle that only typing
 sees still ties the two modules together for a reader and breaks as soon as one import moves.
@@ -9,23 +10,29 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[2] / "neds_slam"
+import pytest
+
+REPOSITORY = Path(__file__).resolve().parents[2]
+PACKAGE_ROOT = REPOSITORY / "neds_slam"
 
 
 def module_name(path: Path) -> str:
-    """The dotted name of a file under the package root (`neds_slam/a/__init__.py` is `neds_slam.a`)."""
-    parts = list(path.relative_to(PACKAGE_ROOT.parent).with_suffix("").parts)
+    """The dotted name of a file of a package (`neds_slam/a/__init__.py` is `neds_slam.a`)."""
+    parts = list(path.relative_to(REPOSITORY).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Each neds_slam module -> the neds_slam modules it imports.
+def import_graph(package_root: Path = PACKAGE_ROOT, *, within: bool = True) -> dict[str, set[str]]:
+    """Each module of the package -> the modules it imports: of the package itself (`within`), or of
+    either package of this repository.
 
     `from a.b import c` names the module `a.b.c` when there is one, else (c is a name in it) `a.b`.
     """
-    files = {module_name(path): path for path in PACKAGE_ROOT.rglob("*.py")}
+    files = {module_name(path): path for path in package_root.rglob("*.py")}
+    known = files if within else {module_name(path): path for root in ("neds_slam", "wsplat")
+                                  for path in (REPOSITORY / root).rglob("*.py")}
     graph: dict[str, set[str]] = {}
     for name, path in files.items():
         is_package = path.name == "__init__.py"
@@ -41,8 +48,8 @@ def import_graph() -> dict[str, set[str]]:
                     base = ".".join(package + ([base] if base else []))
                 for alias in node.names:
                     submodule = f"{base}.{alias.name}"
-                    targets.add(submodule if submodule in files else base)
-        graph[name] = {target for target in targets if target in files and target != name}
+                    targets.add(submodule if submodule in known else base)
+        graph[name] = {target for target in targets if target in known and target != name}
     return graph
 
 
@@ -95,7 +102,16 @@ def test_cycles_finds_a_cycle_through_three_modules():
     assert cycles(graph) == [["a", "b", "c"]]
 
 
-def test_no_module_imports_a_module_that_imports_it_back():
-    """No import cycle among neds_slam's modules."""
-    found = cycles(import_graph())
-    assert not found, "import cycles in neds_slam: " + "; ".join(" <-> ".join(c) for c in found)
+@pytest.mark.parametrize("package", ["neds_slam", "wsplat"])
+def test_no_module_imports_a_module_that_imports_it_back(package):
+    """No import cycle among a package's modules."""
+    found = cycles(import_graph(REPOSITORY / package))
+    assert not found, f"import cycles in {package}: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_wsplat_imports_nothing_of_neds_slam():
+    """The renderer stands alone: `import wsplat` works for graphics users without the SLAM."""
+    graph = import_graph(REPOSITORY / "wsplat", within=False)
+    assert "wsplat.rasterize" in graph["wsplat.torch_bridge"]  # the graph does see wsplat's imports
+    leaks = {module: sorted(t for t in targets if t.startswith("neds_slam")) for module, targets in graph.items()}
+    assert not {m: t for m, t in leaks.items() if t}
