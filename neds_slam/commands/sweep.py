@@ -1,0 +1,62 @@
+"""`neds-slam sweep SPEC.yaml --out DIR`: every dataset x configuration of a spec as runs, on local workers
+or a Ray cluster, resumable, with DIR/summary.md, summary.csv and summary.png."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "configs" / "sweeps"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `sweep` sub-command."""
+    parser = subparsers.add_parser("sweep", help="run every dataset x configuration of a sweep spec",
+                                   description=__doc__)
+    shipped = ", ".join(sorted(p.stem for p in SHIPPED_DIR.glob("*.yaml")))
+    parser.add_argument("spec", help=f"the sweep spec (YAML), or a shipped one by name ({shipped})")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the run folders and the summary")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes (default 1); with several GPUs visible, runs go round-robin to them")
+    parser.add_argument("--ray", metavar="ADDRESS", default=None,
+                        help="submit each run as a task to an existing Ray cluster: 'auto' or its address (needs ray)")
+    parser.add_argument("--device", default=None, help="cpu or cuda[:N] for local workers (default: every GPU, else cpu)")
+    parser.add_argument("--retry-failed", action="store_true", help="run the runs that failed before again")
+    parser.add_argument("--no-progress", action="store_true", help="no bar over the sweep (the per-run lines stay)")
+    parser.set_defaults(func=run)
+
+
+def spec_path(text: str) -> Path:
+    """A spec file, or the shipped spec of that name (neds_slam/configs/sweeps/NAME.yaml)."""
+    path = Path(text)
+    if not path.exists() and "/" not in text and not text.endswith((".yaml", ".yml")):
+        shipped = SHIPPED_DIR / f"{text}.yaml"
+        if shipped.is_file():
+            return shipped
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    from neds_slam.commands.run import pick_device
+    from neds_slam.errors import UserError
+    from neds_slam.sweeps.backends import LocalBackend, RayBackend
+    from neds_slam.sweeps.runner import run_sweep
+
+    if args.ray is not None and args.workers != 1:
+        raise UserError("--workers and --ray: choose one (Ray places the runs on its cluster itself)")
+    if args.workers < 1:
+        raise UserError(f"--workers: must be >= 1, got {args.workers}")
+    if args.ray is None:
+        device = str(pick_device(args.device)) if args.device else None  # checked before anything runs
+
+        def backend():
+            return LocalBackend(args.workers, device)
+    else:
+        def backend():
+            return RayBackend(args.ray)
+    result = run_sweep(spec_path(args.spec), args.out, backend, retry_failed=args.retry_failed,
+                       progress=not args.no_progress)
+    done = sum(row.status == "done" for row in result.rows)
+    print(f"sweep: {done}/{len(result.rows)} runs done, {len(result.failed)} failed; "
+          f"summary in {', '.join(str(p) for p in result.summary_files)}")
+    return 0 if not result.failed else 1

@@ -1,0 +1,101 @@
+"""Where the runs of a sweep execute: local worker processes, or tasks on a Ray cluster.
+
+Both hand back concurrent.futures.Future objects of worker.run_one's result, so the sweep's loop is the
+same for either. Ray is optional (the `ray` extra); nothing else imports it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import Future, ProcessPoolExecutor
+
+from neds_slam.errors import UserError
+from neds_slam.sweeps.plan import SweepRun
+from neds_slam.sweeps.worker import run_one
+
+
+class LocalBackend:
+    """`workers` processes on this machine (spawned: each its own torch and Warp), each run on one device:
+    with several GPUs visible, the least busy one (round-robin as runs start), else the given device."""
+
+    def __init__(self, workers: int, device: str):
+        if workers < 1:
+            raise UserError(f"--workers: must be >= 1, got {workers}")
+        self.workers = workers
+        self.devices = _local_devices(device)
+        self.busy = {d: 0 for d in self.devices}
+        self.threads = max(1, (os.cpu_count() or 1) // workers)
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+    @property
+    def slots(self) -> int:
+        return self.workers
+
+    def describe(self) -> str:
+        return f"{self.workers} local worker(s) on {', '.join(self.devices)}, {self.threads} CPU thread(s) each"
+
+    def submit(self, run: SweepRun, out: str) -> Future:
+        device = min(self.devices, key=lambda d: self.busy[d])
+        self.busy[device] += 1
+        future = self.pool.submit(run_one, run, out, device, self.threads)
+        future.add_done_callback(lambda _: self.busy.__setitem__(device, self.busy[device] - 1))
+        return future
+
+    def shutdown(self, cancel: bool = False) -> None:
+        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+
+
+def _local_devices(device: str) -> list[str]:
+    """The devices local runs use: every visible GPU for 'cuda' (or none given, when CUDA exists), else the
+    one named."""
+    import torch
+
+    if device in (None, "", "cuda") and torch.cuda.is_available():
+        return [f"cuda:{i}" for i in range(torch.cuda.device_count())]
+    return [device or "cpu"]
+
+
+class RayBackend:
+    """Each run a Ray task on an existing cluster (`address`: 'auto' finds the local one, or
+    'ray://host:port'), asking for one GPU where the cluster has GPUs, else `cpus_per_run` CPUs. Run
+    folders are written by the workers at the sweep's paths: on several machines the output folder (and
+    the datasets) must be on a file system they all see at the same path."""
+
+    def __init__(self, address: str, cpus_per_run: int = 1, init_kwargs: dict | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise UserError("--ray: the ray package is not installed (pip install 'wsplat-neds-slam[ray]')") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(address=address, **(init_kwargs or {}))
+        resources = ray.cluster_resources()
+        self.gpus = int(resources.get("GPU", 0))
+        self.cpus_per_run = max(1, cpus_per_run)
+        options = dict(num_gpus=1) if self.gpus else dict(num_cpus=self.cpus_per_run)
+        self.task = ray.remote(**options)(_ray_run_one)
+        self.total_cpus = int(resources.get("CPU", 1))
+
+    @property
+    def slots(self) -> int:
+        """Runs in flight at once: what the cluster can hold (more would only queue inside Ray)."""
+        return max(1, self.gpus or self.total_cpus // self.cpus_per_run)
+
+    def describe(self) -> str:
+        asks = "1 GPU" if self.gpus else f"{self.cpus_per_run} CPU(s)"
+        return f"Ray cluster with {self.total_cpus} CPUs and {self.gpus} GPUs, each run asking for {asks}"
+
+    def submit(self, run: SweepRun, out: str) -> Future:
+        return self.task.remote(run, out, self.cpus_per_run).future()
+
+    def shutdown(self, cancel: bool = False) -> None:
+        pass  # the cluster is the user's: it is left running
+
+
+def _ray_run_one(run: SweepRun, out: str, threads: int) -> dict:
+    """worker.run_one inside a Ray task: on the GPU Ray assigned (CUDA_VISIBLE_DEVICES names it), else the CPU."""
+    import ray
+
+    device = "cuda:0" if ray.get_gpu_ids() else "cpu"
+    return run_one(run, out, device, threads)

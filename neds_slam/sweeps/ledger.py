@@ -1,0 +1,56 @@
+"""DIR/sweep_state.json: what each run of a sweep did last (done, failed with its error, running).
+
+The ledger is the sweep's memory across restarts: a finished run is not run again, a failed one is
+reported and skipped until --retry-failed, and a run the ledger says was running when the sweep stopped
+continues from its run folder's checkpoint. It is rewritten atomically after every change, so a killed
+sweep leaves a readable ledger.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from neds_slam import run_folder
+
+STATE_FILE = "sweep_state.json"
+QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
+
+
+@dataclass
+class RunRecord:
+    """The last known state of one run: its status, the error of a failed run, seconds it took, and its
+    metrics once done."""
+
+    status: str = QUEUED
+    error: str | None = None
+    seconds: float | None = None
+    metrics: dict | None = None
+    updated: float = field(default_factory=time.time)
+
+
+class Ledger:
+    """The records of a sweep's runs by run name, saved to <out>/sweep_state.json on every change."""
+
+    def __init__(self, out: Path):
+        self.path = Path(out) / STATE_FILE
+        self.records: dict[str, RunRecord] = {}
+        if self.path.is_file():
+            saved = json.loads(self.path.read_text(encoding="utf-8"))
+            self.records = {name: RunRecord(**record) for name, record in saved.get("runs", {}).items()}
+
+    def get(self, name: str) -> RunRecord:
+        return self.records.get(name) or RunRecord()
+
+    def set(self, name: str, status: str, **info) -> RunRecord:
+        record = RunRecord(status=status, **info)
+        self.records[name] = record
+        self.save()
+        return record
+
+    def save(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        run_folder.write_text(self.path, json.dumps({"runs": {n: asdict(r) for n, r in self.records.items()}},
+                                                    indent=2, default=str))
