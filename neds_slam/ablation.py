@@ -34,39 +34,25 @@ class AblationRow:
         return re.sub(r"[^a-z0-9]+", "_", self.name.lower()).strip("_")
 
 
-_NOISY_SIM = {"enabled": True, "head": "noisy", "features": "sim"}
-
-#: The paper's Table 6 (SCFF ablation) on the synthetic room with the simulated noisy head.
-SCFF_ROWS = (
-    AblationRow("Base_S (label colours, no SCFF)", {"semantics": {**_NOISY_SIM, "representation": "label_colors"}}),
-    AblationRow("+SCFF w/o SFE (32-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": False,
-                                                       "spatial": "none"}}),
-    AblationRow("+SCFF w/ SFE (32-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": False,
-                                                      "spatial": "sensor"}}),
-    AblationRow("+SCFF w/ SFE + encoder (3-d)", {"semantics": {**_NOISY_SIM, "representation": "codes", "encoder": True,
-                                                               "spatial": "sensor"}}),
-)
-
-def _views(method: str, **settings) -> dict:
-    """The overrides of one VCVP-table row: semantics off (the paper's Base is the plain dense SLAM) and a
-    12-keyframe window, so that w10 checks ten keyframes where the synthetic preset's window holds 8."""
-    return {"semantics": {"enabled": False}, "keyframes": {"window_size": 12},
-            "pruning": {"views": {"method": method, **settings}}}
+SWEEP_SPECS = Path(__file__).resolve().parent / "configs" / "sweeps"
+"""The shipped sweep specs; each ablation table's rows are the configurations of one of them, so that
+`neds-slam ablate TABLE` and `neds-slam sweep TABLE` run the same rows."""
 
 
-#: The paper's Table 5 (VCVP ablation): Base, VCVP on 5 and 10 keyframes of the window with the virtual
-#: views of configuration A, B and C, and the RCVP baseline.
-VCVP_ROWS = (
-    AblationRow("Base", _views("none")),
-    *(AblationRow(f"VCVP_w{w} {views}", _views("vcvp", keyframes=w, virtual_views=views))
-      for w in (5, 10) for views in ("A", "B", "C")),
-    AblationRow("RCVP", _views("rcvp", keyframes=10)),
-)
+def rows_of_spec(name: str) -> tuple[AblationRow, ...]:
+    """The rows of the shipped sweep spec `name` (neds_slam/configs/sweeps/NAME.yaml): each configuration's
+    name and its overrides (the spec's shared ones included) as a nested mapping."""
+    from neds_slam.sweeps.spec import nested, read_spec
 
-#: The orbit angle, VCVP_w10 C at 5, 10, 15 and 20 degrees.
-VCVP_THETA_ROWS = tuple(AblationRow(f"VCVP_w10 C theta {theta}", _views("vcvp", keyframes=10, virtual_views="C",
-                                                                         theta_deg=float(theta)))
-                        for theta in (5, 10, 15, 20))
+    spec = read_spec(SWEEP_SPECS / f"{name}.yaml")
+    return tuple(AblationRow(entry.name, nested(entry.overrides)) for entry in spec.configs)
+
+
+#: The paper's Table 6 (SCFF ablation, simulated noisy head and features), its Table 5 (VCVP: Base, VCVP on
+#: 5 and 10 keyframes with virtual views A, B and C, RCVP), and the orbit angle of VCVP_w10 C.
+SCFF_ROWS = rows_of_spec("scff")
+VCVP_ROWS = rows_of_spec("vcvp")
+VCVP_THETA_ROWS = rows_of_spec("vcvp_theta")
 
 TABLES: dict[str, tuple[AblationRow, ...]] = {"scff": SCFF_ROWS, "vcvp": VCVP_ROWS, "vcvp_theta": VCVP_THETA_ROWS}
 
