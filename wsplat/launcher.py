@@ -12,9 +12,14 @@ checks the arguments as usual. Later calls set array descriptors (array_view's) 
 floats straight into the command without checks, so they must come in the kernel's order and types;
 anything else (a wp.array, say) is packed and checked as wp.launch would.
 
-Launches on CPU threads that run at once must use different slots: a slot's command is filled and then
-launched, so two threads sharing one would race. After its launch a command lets go of the array
-descriptors (each keeps its torch tensor alive), so no render's buffers outlive the render.
+Two threads may launch at once (a tracking and a mapping thread, the parts of a CPU render): each thread
+records and replays commands of its own (a command is filled and then launched, so two threads sharing
+one would race), the first recording of each is serialised (Warp's module loading is not thread-safe),
+CPU tile kernels run one at a time (Warp's CPU tile kernels share one static shared-memory arena), and
+a CUDA launch goes to the calling thread's current torch stream (torch keeps one per thread). `slot`
+tells apart concurrent launches of one kernel from one thread's work split further. After its launch a
+command lets go of the array descriptors (each keeps its torch tensor alive), so no render's buffers
+outlive the render.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import contextlib
 import ctypes
 import math
 import struct
+import threading
 
 import torch
 import warp as wp
@@ -32,7 +38,18 @@ try:  # Warp's array descriptor, which wp.from_torch(return_ctype=True) builds; 
 except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch serves instead
     _array_t = None
 
-_commands: dict = {}
+_per_thread = threading.local()
+"""Each thread's recorded launch commands (`commands`), by (kernel, device, block width, slot)."""
+_record_lock = threading.Lock()
+_cpu_tile_lock = threading.Lock()
+"""Held while a CPU tile kernel runs: Warp's CPU tile kernels share one static shared-memory arena."""
+
+
+def _thread_commands() -> dict:
+    commands = getattr(_per_thread, "commands", None)
+    if commands is None:
+        commands = _per_thread.commands = {}
+    return commands
 
 # array_t's memory layout (data, grad, shape[4], strides[4], ndim, flags), so that a one-dimensional
 # descriptor (most of a render's ~45) is one struct.pack instead of array_t's Python constructor.
@@ -177,25 +194,44 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         return  # wp.launch does nothing for an empty grid either
     key = _key(kernel, device, block_dim, slot)
     args = [*inputs, *outputs]
-    replay = _commands.get(key)
+    commands = _thread_commands()
+    replay = commands.get(key)
     if replay is None:
         dims = _array_dims(kernel)
         _check_dims(kernel, dims, args)
         kwargs = dict(block_dim=block_dim) if block_dim else {}
-        command = wp.launch(kernel, dim=full_dim, inputs=inputs, outputs=outputs, device=device, record_tape=False,
-                            record_cmd=True, **kwargs)
+        with _record_lock:  # loads the kernel's module on first use, which must not happen twice at once
+            command = wp.launch(kernel, dim=full_dim, inputs=inputs, outputs=outputs, device=device,
+                                record_tape=False, record_cmd=True, **kwargs)
         # The command keeps the first call's argument list (for Warp's capture relocations, which replay
         # never updates): drop it, or that call's tensors would stay alive for the whole process, and a
         # capture would record stale pointers instead of failing loudly.
         command.fwd_args = None
         command.adj_args = None
-        replay = _commands[key] = _Replay(command, kernel, dims, full_dim)
+        replay = commands[key] = _Replay(command, kernel, dims, full_dim)
     else:
         replay.set_args(args, full_dim)
     try:
-        replay.command.launch()
+        if device.is_cuda:
+            replay.command.launch(_warp_stream(_torch_cuda_device(device)))
+        elif tiled:
+            with _cpu_tile_lock:
+                replay.command.launch()
+        else:
+            replay.command.launch()
     finally:
         _release_arrays(replay)
+
+
+_torch_cuda_devices: dict[int, torch.device] = {}
+
+
+def _torch_cuda_device(device) -> torch.device:
+    """The torch device of a CUDA wp.Device (made once per ordinal)."""
+    found = _torch_cuda_devices.get(device.ordinal)
+    if found is None:
+        found = _torch_cuda_devices[device.ordinal] = torch.device("cuda", device.ordinal)
+    return found
 
 
 _warp_streams: dict[tuple[int, int], wp.Stream] = {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import torch
@@ -13,6 +14,8 @@ from .validation import check_batched, check_image_size, check_intrinsics, check
 
 _INTRINSICS_CACHE_SIZE = 8
 _intrinsics_cache: dict[int, tuple[torch.Tensor, int, torch.Tensor]] = {}
+_cache_lock = threading.Lock()
+"""Guards the caches' eviction (two threads may render at once)."""
 _zero_backgrounds: dict[tuple[str, int], torch.Tensor] = {}
 
 
@@ -25,9 +28,10 @@ def _packed_intrinsics(K_given: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
     if entry is not None and entry[0] is K_given and entry[1] == K_given._version and entry[2].shape[0] == K.shape[0]:
         return entry[2]
     intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1).contiguous()
-    if len(_intrinsics_cache) >= _INTRINSICS_CACHE_SIZE:
-        _intrinsics_cache.pop(next(iter(_intrinsics_cache)))
-    _intrinsics_cache[id(K_given)] = (K_given, K_given._version, intrinsics)
+    with _cache_lock:
+        if len(_intrinsics_cache) >= _INTRINSICS_CACHE_SIZE:
+            _intrinsics_cache.pop(next(iter(_intrinsics_cache)))
+        _intrinsics_cache[id(K_given)] = (K_given, K_given._version, intrinsics)
     return intrinsics
 
 

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import threading
+
 import torch
 import warp as wp
 
-from .launcher import WARP_SCALARS
+from .launcher import WARP_SCALARS, _torch_cuda_device, _warp_stream
+
+_cuda_sort_lock = threading.Lock()
+"""Warp's sort runs on its device's current stream, which is shared by every thread: a CUDA sort sets it
+to the calling thread's torch stream for the call, one thread at a time."""
 
 
 class _SortBuffer:
@@ -28,4 +34,9 @@ class _SortBuffer:
 def radix_sort_pairs(keys: torch.Tensor, values: torch.Tensor, count: int, device, end_bit: int | None = None) -> None:
     """Sorts keys[:count] and values[:count] by key in place on the current stream (both hold 2 * count:
     the sort's scratch), looking at key bits below `end_bit` only (None: all)."""
-    wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)
+    if not device.is_cuda:
+        wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)
+        return
+    stream = _warp_stream(_torch_cuda_device(device))
+    with _cuda_sort_lock, wp.ScopedStream(stream, sync_enter=False, sync_exit=False):
+        wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)

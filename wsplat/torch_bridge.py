@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import torch
 
 from .launcher import warp_on_torch_stream
@@ -11,6 +13,7 @@ from .scene import Images, Scene
 
 _ZERO_CACHE_SIZE = 8
 _zero_gradients: dict[tuple, torch.Tensor] = {}
+_zeros_lock = threading.Lock()
 
 
 def _zeros_if_none(gradient: torch.Tensor | None, output: torch.Tensor) -> torch.Tensor:
@@ -21,9 +24,11 @@ def _zeros_if_none(gradient: torch.Tensor | None, output: torch.Tensor) -> torch
     key = (output.shape, output.dtype, output.device)
     zeros = _zero_gradients.get(key)
     if zeros is None:
-        if len(_zero_gradients) >= _ZERO_CACHE_SIZE:
-            _zero_gradients.pop(next(iter(_zero_gradients)))
-        zeros = _zero_gradients[key] = torch.zeros_like(output)
+        zeros = torch.zeros_like(output)
+        with _zeros_lock:  # two threads may render at once
+            if len(_zero_gradients) >= _ZERO_CACHE_SIZE:
+                _zero_gradients.pop(next(iter(_zero_gradients)))
+            _zero_gradients[key] = zeros
     return zeros
 
 
