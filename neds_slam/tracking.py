@@ -67,13 +67,13 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     """
     _check_frame(color, depth, K, initial_camera_from_world)
     initial = initial_camera_from_world.detach()
-    pose, loss, history = _optimise_pose(gaussians, color, depth, K, initial, config, config.iterations)
-    first = _accept(pose, initial, loss, config, history, config.iterations, limit_scale)
+    pose, loss, history, taken = _optimise_pose(gaussians, color, depth, K, initial, config, config.iterations)
+    first = _accept(pose, initial, loss, config, history, taken, limit_scale)
     if not first.diverged or recovery_camera_from_world is None or config.recovery_iterations == 0:
         return first
     restart = recovery_camera_from_world.detach()
-    pose, loss, history = _optimise_pose(gaussians, color, depth, K, restart, config, config.recovery_iterations)
-    second = _accept(pose, restart, loss, config, history, config.recovery_iterations, limit_scale)
+    pose, loss, history, taken = _optimise_pose(gaussians, color, depth, K, restart, config, config.recovery_iterations)
+    second = _accept(pose, restart, loss, config, history, taken, limit_scale)
     iterations = first.iterations + second.iterations
     if second.diverged:
         return replace(first, iterations=iterations, reason=f"{first.reason}; the recovery too: {second.reason}")
@@ -82,9 +82,9 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
 
 def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                    initial: torch.Tensor, config: TrackingConfig,
-                   iterations: int) -> tuple[torch.Tensor, float, tuple[float, ...]]:
-    """`iterations` Adam steps on the pose from `initial`: (the lowest-loss pose [4, 4], its loss, the logged
-    losses)."""
+                   iterations: int) -> tuple[torch.Tensor, float, tuple[float, ...], int]:
+    """Up to `iterations` Adam steps on the pose from `initial` (fewer when it converges first, see
+    `converged`): (the lowest-loss pose [4, 4], its loss, the logged losses, the steps taken)."""
     height, width = depth.shape
     # In the camera's own frame, the pose is an increment on the start (camera_from_world = increment @ start,
     # the increment starting at the identity): a rotation step then turns the camera about its own centre.
@@ -117,6 +117,9 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
     # needs no per-pixel weight input (and the mask, depth > 0, is unchanged).
     weights = depth_noise_weights(depth) if config.depth_noise_weighting else None
     target_depth = depth if weights is None else depth * weights
+    window = config.converge_window
+    window_start = (quat.detach().clone(), trans.detach().clone()) if window else None
+    taken = 0
     for iteration in range(iterations):
         camera_from_world = pose_matrix(quat, trans)
         if local:
@@ -138,11 +141,36 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
         optimizer.step()
         if schedule is not None:
             schedule.step()
+        taken = iteration + 1
+        if window and taken % window == 0 and taken < iterations:
+            if converged(window_start, quat, trans, config):
+                break
+            window_start = (quat.detach().clone(), trans.detach().clone())
     with torch.no_grad():
         best_pose = pose_from_quat_translation(best_quat, best_trans)
         if local:
             best_pose = best_pose @ start
-    return best_pose, float(best_loss), tuple(history)
+    return best_pose, float(best_loss), tuple(history), taken
+
+
+def converged(window_start: tuple[torch.Tensor, torch.Tensor], quat: torch.Tensor, trans: torch.Tensor,
+              config: TrackingConfig) -> bool:
+    """Whether, since `window_start`, the pose (quaternion, translation as optimised) moved less than
+    converge_fraction of converge_window steps (window x lr_translation metres, window x 2 lr_rotation
+    radians): one host read of two numbers."""
+    start_quat, start_trans = window_start
+    with torch.no_grad():
+        moved = torch.linalg.vector_norm(trans - start_trans)
+        a = torch.nn.functional.normalize(quat, dim=0)
+        b = torch.nn.functional.normalize(start_quat, dim=0)
+        b = b * torch.where((a * b).sum() < 0, -1.0, 1.0)  # q and -q are the same rotation
+        # The rotation angle from the chord between the unit quaternions: 4 asin(|a - b| / 2), exact in
+        # float32 for small angles (2 acos(a . b) loses them below ~0.04 degrees).
+        turned = 4.0 * torch.asin((torch.linalg.vector_norm(a - b) / 2.0).clamp(max=1.0))
+        steps = config.converge_window * config.converge_fraction
+        limits = torch.tensor([steps * config.lr_translation, steps * 2.0 * config.lr_rotation], device=quat.device,
+                              dtype=quat.dtype)
+        return bool((torch.stack([moved, turned]) < limits).all())
 
 
 def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_threshold: float) -> torch.Tensor:

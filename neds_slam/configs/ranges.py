@@ -67,6 +67,8 @@ RANGES: dict[str, Range] = {
     "tracking.divergence_rotation_deg": Range(0, 180, open_low=True),
     "tracking.recovery_iterations": COUNT,
     "tracking.log_every": COUNT,
+    "tracking.converge_window": COUNT,
+    "tracking.converge_fraction": UNIT,
     "mapping.iterations": COUNT,
     "mapping.every": AT_LEAST_ONE,
     "mapping.lr.means": NON_NEGATIVE,

@@ -91,6 +91,14 @@ class TrackingConfig:
     #: hand-held camera that stops or turns back leaves the constant-velocity guess behind) before falling
     #: back to the motion model; 0 falls back at once. Costs nothing on frames that track.
     recovery_iterations: int = 100
+    #: Stop a frame's tracking early once its pose has converged: when over the last `converge_window`
+    #: iterations its steps no longer add up (see converge_fraction), read back once per window, never
+    #: per iteration; 0 runs every iteration.
+    converge_window: int = 0
+    #: Converged: over the window the pose moved less than this fraction of what `converge_window` full
+    #: steps would move it (window x lr_translation metres, window x 2 lr_rotation radians). Adam's steps
+    #: stay near the learning rate at the optimum, where they go back and forth instead of adding up.
+    converge_fraction: float = 0.1
     #: Read the loss back to the host every this many iterations into TrackingResult.loss_history, a
     #: diagnostic for code that calls tracking.track_frame (a run does not show it; 0 = none).
     log_every: int = 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import sys
 import time
 import traceback
 from pathlib import Path
@@ -53,6 +54,28 @@ def read_progress(path: Path) -> tuple[int, int] | None:
         return None
 
 
+@contextlib.contextmanager
+def _output_to(stream):
+    """Everything the process writes to stdout and stderr goes to `stream` meanwhile: Python's writes and
+    native libraries' (Warp's own messages are written from C), by pointing file descriptors 1 and 2 at it."""
+    for std in (sys.stdout, sys.stderr):
+        std.flush()
+    saved = [os.dup(1), os.dup(2)]
+    try:
+        os.dup2(stream.fileno(), 1)
+        os.dup2(stream.fileno(), 2)
+        with contextlib.redirect_stdout(stream), contextlib.redirect_stderr(stream):
+            yield
+            stream.flush()
+    finally:
+        for std in (sys.stdout, sys.stderr):
+            std.flush()
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
+
+
 def run_one(run: SweepRun, out: str, device: str, threads: int) -> dict:
     """Runs (or resumes, or finds complete) one run of the sweep; never raises for a failed run.
 
@@ -62,8 +85,7 @@ def run_one(run: SweepRun, out: str, device: str, threads: int) -> dict:
     log, progress = side_files(Path(out), run)
     log.parent.mkdir(parents=True, exist_ok=True)
     result = dict(name=run.name, status=FAILED, metrics=None, error=None, seconds=None)
-    with open(log, "a", encoding="utf-8") as stream, contextlib.redirect_stdout(stream), \
-            contextlib.redirect_stderr(stream):
+    with open(log, "a", encoding="utf-8") as stream, _output_to(stream):
         print(f"=== {time.strftime('%Y-%m-%d %H:%M:%S')} {run.name} on {device} (pid {os.getpid()})", flush=True)
         # Imported here, so that what torch and Warp print on start goes to the run's log too.
         import torch

@@ -230,3 +230,27 @@ def test_camera_frame_steps_do_not_depend_on_where_the_world_origin_is(device):
         result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
         errors[local] = float(camera_distance_m(result.camera_from_world, true))
     assert errors[True] < 0.01 and errors[False] > 0.03
+
+
+def test_converged_pose_stops_tracking_early_and_keeps_its_accuracy(device):
+    """With converge_window set, tracking stops at the first window over which the pose barely moved: fewer
+    iterations than asked, the pose as close to the truth as the full run's; a threshold of 0 never stops."""
+    gmap = room_map(device=device)
+    K = intrinsics(device=device)
+    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
+                                      torch.tensor([0.05, -0.03, 0.1], device=device))
+    color, depth = _rendered_frame(gmap, true, K, 64, 48)
+    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
+                                       torch.tensor([0.08, -0.01, 0.12], device=device))
+    base = TrackingConfig(iterations=200, lr_rotation=0.003, lr_translation=0.003)
+    full = track_frame(gmap.render_tensors(), color, depth, K, start, base)
+    early = track_frame(gmap.render_tensors(), color, depth, K, start,
+                        replace(base, converge_window=10))
+    never = track_frame(gmap.render_tensors(), color, depth, K, start,
+                        replace(base, iterations=30, converge_window=10, converge_fraction=0.0))
+    assert full.iterations == 200 and never.iterations == 30
+    assert 10 <= early.iterations < 200 and early.iterations % 10 == 0
+    for result in (full, early):
+        assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
+        assert float(rotation_angle_deg(result.camera_from_world, true)) < 0.5
+    assert float(camera_distance_m(early.camera_from_world, full.camera_from_world)) < 0.002

@@ -182,3 +182,18 @@ def test_a_failed_run_stops_nothing_and_is_retried_only_when_asked(tmp_path):
     assert [r.status for r in retried.rows] == ["done", "failed"]
     log = next((out / ".sweep").glob("*broken.log")).read_text()
     assert log.count("=== ") == 2  # run twice: first, then on --retry-failed
+
+
+def test_a_workers_output_goes_to_its_log_native_writes_included(tmp_path, capfd):
+    """What a run prints, Python's and native libraries' (Warp writes from C), lands in the run's log."""
+    from neds_slam.sweeps.worker import _output_to
+
+    with open(tmp_path / "run.log", "a", encoding="utf-8") as stream, _output_to(stream):
+        print("from python")
+        print("to stderr", file=sys.stderr)
+        os.write(2, b"from native code\n")
+    print("after")
+    log = (tmp_path / "run.log").read_text()
+    assert "from python" in log and "to stderr" in log and "from native code" in log
+    captured = capfd.readouterr()
+    assert "after" in captured.out and "from native code" not in captured.err
