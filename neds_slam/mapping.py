@@ -6,7 +6,7 @@ while those outliers fade, then prune it through the pruning rules.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Protocol, Sequence
+from typing import Callable, Protocol, Sequence
 
 import torch
 
@@ -152,7 +152,8 @@ class Mapper:
         self.generator = torch.Generator().manual_seed(self.seed)
 
     def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float, *,
-            iterations: int | None = None, keyframe: bool = False) -> MappingStats:
+            iterations: int | None = None, keyframe: bool = False,
+            on_densified: Callable[[GaussianMap], None] | None = None) -> MappingStats:
         """Densify from the window's first view (the current frame), find the view-inconsistent outliers
         when it becomes a keyframe, optimise over the window while they fade, prune.
 
@@ -164,6 +165,8 @@ class Mapper:
             iterations: overrides `mapping.iterations` for this call (the first frame's longer fit).
             keyframe: the current frame becomes a keyframe after this call (decided before mapping, so
                 that view-consistency pruning runs on keyframes only).
+            on_densified: called with the map once the current frame's Gaussians are added, before the
+                optimisation (the concurrent loop starts the next frame's tracking there).
         """
         if not window:
             raise ValueError("window: needs at least the current view")
@@ -172,6 +175,8 @@ class Mapper:
         added = densify_frame(gmap, current.color, current.depth, K, current.camera_from_world, self.densify,
                               self.map_config, current.semantics, current.codes)
         densify_s = synchronized_now(gmap.device) - start
+        if on_densified is not None:
+            on_densified(gmap)
         height, width = current.depth.shape
         context = PruningContext(window, K, width, height, scene_radius_m)
         config = self.mapping if iterations is None else replace(self.mapping, iterations=iterations)

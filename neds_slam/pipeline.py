@@ -18,10 +18,11 @@ import numpy as np
 import torch
 
 from neds_slam import checkpoint, report, run_folder
+from neds_slam.concurrent import frame_steps
 from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.densify import initialise_map
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.gaussian_map import GaussianMap, RenderTensors
 from neds_slam.interrupts import DeferredInterrupt
 from neds_slam.keyframes import KeyframeStore, View
 from neds_slam.mapping import Mapper
@@ -30,7 +31,7 @@ from neds_slam.pruning import default_rules
 from neds_slam.run_result import FrameReport, RunResult
 from neds_slam.semantics.fusion import SemanticSystem
 from neds_slam.timing import Timers, synchronized_now
-from neds_slam.tracking import track_frame
+from neds_slam.tracking import TrackingResult, track_frame
 from neds_slam.view_pruning import ViewConsistency
 from neds_slam.warmup import warm_up
 
@@ -41,6 +42,31 @@ SCENE_RADIUS_PER_MAX_DEPTH = 0.5
 
 #: The scene radius's floor, in metres, for a first frame whose depths are all tiny.
 MIN_SCENE_RADIUS_M = 1e-3
+
+
+@dataclass(frozen=True)
+class TrackedFrame:
+    """A frame after tracking (phase 1 of `Slam.process`), before it joins the trajectory and is mapped.
+
+    Attributes:
+        position: the frame's dataset position.
+        frame: the dataset Frame.
+        skipped: why it is not processed (no valid depth), or None.
+        number: how many frames were tracked before it (0: the first, which starts the map).
+        keyframe: whether it becomes a keyframe (when mapped).
+        view: its View at the tracked pose (the first frame's: its start pose).
+        result: the tracking result (None for the first frame).
+        tracking_s: seconds its tracking took.
+    """
+
+    position: int
+    frame: object
+    skipped: str | None = None
+    number: int = 0
+    keyframe: bool = False
+    view: View | None = None
+    result: TrackingResult | None = None
+    tracking_s: float = 0.0
 
 
 @dataclass
@@ -131,80 +157,83 @@ class Slam:
     def process(self, position: int, frame) -> FrameReport:
         """Track (after the first frame), then map when due and store keyframes; returns the frame's report.
         A frame without a single valid depth pixel is skipped (`skip`): it can neither start the map nor
-        be tracked against it."""
+        be tracked against it. The three phases (`track`, `commit`, `map_tracked`) are what the concurrent
+        loop (neds_slam/concurrent.py) runs apart."""
+        tracked = self.track(position, frame)
+        if tracked.skipped is not None:
+            return self.skip(position, frame, tracked.skipped)
+        self.commit(tracked)
+        return self.map_tracked(tracked)
+
+    def track(self, position: int, frame, gaussians: RenderTensors | None = None) -> TrackedFrame:
+        """Phase 1: the frame's pose, tracked against `gaussians` (default: the live map; the concurrent loop
+        passes a snapshot). Changes nothing in this object, so it may run while another thread maps."""
         if not bool((frame.depth > 0).any()):
-            return self.skip(position, frame, "no valid depth")
+            return TrackedFrame(position, frame, skipped="no valid depth")
         tracked = self.tracked()
         number = len(tracked)
         keyframe = self.keyframes.is_keyframe(number)
-        loss, diverged = float("nan"), None
-        mapped = True
-        timing = {"position": position, "tracking_s": 0.0, "tracking_iterations": 0, "mapping_s": 0.0,
-                  "mapping_iterations": 0, "semantic_s": 0.0}
         if number == 0:
             pose = self.first_pose(frame)
-            self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
             view = self.view_of(position, frame, pose)
+            return TrackedFrame(position, frame, number=number, keyframe=keyframe, view=view)
+        view = self.view_of(position, frame, torch.eye(4, device=self.device))
+        start = synchronized_now(self.device)
+        last_position, last_pose = tracked[-1]
+        # After skipped frames the camera moved for `gap` frames: one constant-velocity step would be
+        # wrong, so the start is the last pose and the divergence limits widen by the gap.
+        gap = position - last_position
+        initial = self.predicted_pose(tracked) if gap == 1 else last_pose
+        # A second attempt from the previous pose only where the first started elsewhere.
+        recovery = last_pose if gap == 1 and number > 1 and self.config.tracking.constant_velocity else None
+        result = track_frame(gaussians or self.gmap.render_tensors(), view.color, view.depth, self.K, initial,
+                             self.config.tracking, recovery_camera_from_world=recovery,
+                             limit_scale=float(self.config.dataset.stride * gap))
+        return TrackedFrame(position, frame, number=number, keyframe=keyframe,
+                            view=replace(view, camera_from_world=result.camera_from_world), result=result,
+                            tracking_s=synchronized_now(self.device) - start)
+
+    def commit(self, tracked: TrackedFrame) -> None:
+        """Phase 2: the tracked pose joins the trajectory (the next frame's motion model reads it)."""
+        result = tracked.result
+        if result is not None:
+            if result.recovered_from is not None:
+                self.recoveries.append((tracked.position, result.recovered_from))
+            if result.diverged:
+                self.divergences.append((tracked.position, result.reason or "diverged"))
+        self.poses.append(tracked.view.camera_from_world.detach())
+        self.positions.append(tracked.position)
+        self.timestamps.append(float(tracked.frame.timestamp))
+
+    def map_tracked(self, tracked: TrackedFrame, on_densified: Callable | None = None) -> FrameReport:
+        """Phase 3: on the first frame start the map; map the frame when due and keep it when a keyframe.
+        `on_densified(gmap)` is called once the frame's Gaussians are added, before the optimisation (only
+        when the frame is mapped)."""
+        frame, number, keyframe, view = tracked.frame, tracked.number, tracked.keyframe, tracked.view
+        result = tracked.result
+        # A diverged frame's fallback pose is a guess: mapping it would put Gaussians in the wrong place and
+        # a keyframe at a wrong pose into every later window. The next frame is tracked from it only.
+        mapped = result is None or not result.diverged
+        timing = {"position": tracked.position, "tracking_s": tracked.tracking_s,
+                  "tracking_iterations": 0 if result is None else result.iterations, "mapping_s": 0.0,
+                  "mapping_iterations": 0, "semantic_s": 0.0}
+        # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
+        # never mapped would put images the map was never fitted or densified on into every later window.
+        due = mapped and (number % self.config.mapping.every == 0 or keyframe)
+        if number == 0:
+            self.world_is_ground_truth = frame.world_from_camera is not None and bool(frame.pose_valid)
             start = synchronized_now(self.device)
             view = self.with_semantics(view, frame, keyframe=True)
             timing["semantic_s"] = synchronized_now(self.device) - start
             self.scene_radius_m = max(SCENE_RADIUS_PER_MAX_DEPTH * float(view.depth.max()), MIN_SCENE_RADIUS_M)
-            initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(pose), self.config.map, view.semantics,
-                           view.codes)
-        else:
-            view = self.view_of(position, frame, torch.eye(4, device=self.device))
+            initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(view.camera_from_world),
+                           self.config.map, view.semantics, view.codes)
+        elif due:
             start = synchronized_now(self.device)
-            last_position, last_pose = tracked[-1]
-            # After skipped frames the camera moved for `gap` frames: one constant-velocity step would be
-            # wrong, so the start is the last pose and the divergence limits widen by the gap.
-            gap = position - last_position
-            initial = self.predicted_pose(tracked) if gap == 1 else last_pose
-            # A second attempt from the previous pose only where the first started elsewhere.
-            recovery = last_pose if gap == 1 and number > 1 and self.config.tracking.constant_velocity else None
-            result = track_frame(self.gmap.render_tensors(), view.color, view.depth, self.K, initial,
-                                 self.config.tracking, recovery_camera_from_world=recovery,
-                                 limit_scale=float(self.config.dataset.stride * gap))
-            timing["tracking_s"] = synchronized_now(self.device) - start
-            timing["tracking_iterations"] = result.iterations
-            pose, loss, diverged = result.camera_from_world, result.loss, result.reason
-            if result.recovered_from is not None:
-                self.recoveries.append((position, result.recovered_from))
-            if result.diverged:
-                self.divergences.append((position, result.reason or "diverged"))
-                # The fallback pose is a guess: mapping it would put Gaussians in the wrong place and a
-                # keyframe at a wrong pose into every later window. Track the next frame from it only.
-                mapped = False
-            view = replace(view, camera_from_world=pose)
-            due = mapped and (number % self.config.mapping.every == 0 or keyframe)
-            if due:
-                start = synchronized_now(self.device)
-                view = self.with_semantics(view, frame, keyframe=keyframe)
-                timing["semantic_s"] = synchronized_now(self.device) - start
-        self.poses.append(pose.detach())
-        self.positions.append(position)
-        self.timestamps.append(float(frame.timestamp))
-        # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
-        # never mapped would put images the map was never fitted or densified on into every later window.
-        if mapped and (number % self.config.mapping.every == 0 or keyframe):
-            start = synchronized_now(self.device)
-            if number > 0:
-                # The scale grows with what the camera sees: frozen at a first frame close to a wall, it
-                # would prune the new Gaussians of a far room (they are born one pixel wide, so larger).
-                # From the host copy of the frame: no device read in the loop.
-                self.scene_radius_m = max(self.scene_radius_m, SCENE_RADIUS_PER_MAX_DEPTH * float(np.max(frame.depth)))
-            window = self.keyframes.select_window(view, self.K)
-            window_s = synchronized_now(self.device) - start
-            first = self.config.mapping.first_frame_iterations
-            stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
-                                    iterations=first if number == 0 and first > 0 else None, keyframe=keyframe)
-            timing["mapping_s"] = synchronized_now(self.device) - start
-            timing["mapping_iterations"] = stats.iterations
-            self.timers.window_s += window_s
-            self.timers.densify_s += stats.densify_s
-            if keyframe and self.mapper.view_consistency.enabled:
-                self.timers.view_check_s += stats.view_check_s
-                self.timers.view_checks += 1
-                self.timers.view_outliers += stats.outliers
+            view = self.with_semantics(view, frame, keyframe=keyframe)
+            timing["semantic_s"] = synchronized_now(self.device) - start
+        if due:
+            self._map(view, number, keyframe, frame, timing, on_densified)
         if mapped and keyframe:
             self.keyframes.add(view)
         self.timers.tracking_s += timing["tracking_s"]
@@ -214,7 +243,31 @@ class Slam:
         self.timers.semantic_s += timing["semantic_s"]
         self.timers.per_frame.append({**timing, "num_gaussians": self.gmap.num_gaussians})
         self.timers.frames += 1
-        return FrameReport(position, loss, self.gmap.num_gaussians, diverged)
+        return FrameReport(tracked.position, float("nan") if result is None else result.loss, self.gmap.num_gaussians,
+                           None if result is None else result.reason)
+
+    def _map(self, view: View, number: int, keyframe: bool, frame, timing: dict, on_densified: Callable | None) -> None:
+        """The mapping call of a frame: its window, then the mapper (densify, view check, iterations, pruning)."""
+        start = synchronized_now(self.device)
+        if number > 0:
+            # The scale grows with what the camera sees: frozen at a first frame close to a wall, it would
+            # prune the new Gaussians of a far room (they are born one pixel wide, so larger). From the
+            # host copy of the frame: no device read in the loop.
+            self.scene_radius_m = max(self.scene_radius_m, SCENE_RADIUS_PER_MAX_DEPTH * float(np.max(frame.depth)))
+        window = self.keyframes.select_window(view, self.K)
+        window_s = synchronized_now(self.device) - start
+        first = self.config.mapping.first_frame_iterations
+        stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
+                                iterations=first if number == 0 and first > 0 else None, keyframe=keyframe,
+                                on_densified=on_densified)
+        timing["mapping_s"] = synchronized_now(self.device) - start
+        timing["mapping_iterations"] = stats.iterations
+        self.timers.window_s += window_s
+        self.timers.densify_s += stats.densify_s
+        if keyframe and self.mapper.view_consistency.enabled:
+            self.timers.view_check_s += stats.view_check_s
+            self.timers.view_checks += 1
+            self.timers.view_outliers += stats.outliers
 
     def result(self) -> RunResult:
         """The run so far as the report reads it (`report.finish_run`)."""
@@ -281,13 +334,14 @@ def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folde
     saved_at = completed = start_position
     keyframes_at_last_save = len(slam.keyframes)
     inside_frame = False
+    steps = frame_steps(slam, dataset, config.run.concurrent)
     try:
         with DeferredInterrupt() as interrupt:
             for position in range(start_position, len(dataset)):
                 tick = time.perf_counter()
-                frame = dataset[position]
+                frame = steps.frame(position)
                 inside_frame = True
-                frame_report = slam.process(position, frame)
+                frame_report = steps.process(position, frame)
                 inside_frame, completed = False, position + 1
                 if observer is not None:  # inside the timed loop: what the viewer costs shows in the FPS
                     observer(slam, frame_report, frame)
@@ -301,11 +355,13 @@ def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folde
                     raise KeyboardInterrupt
     except BaseException:
         progress.close()
+        steps.close()  # a frame tracked ahead is dropped: a resume tracks it again
         if not inside_frame and saved_at < completed < len(dataset):
             save(completed)
             print(f"{folder.checkpoint}: saved after frame {completed - 1}; --resume continues at frame {completed}",
                   file=sys.stderr)
         raise
+    steps.close()
     progress.close()
 
 

@@ -10,9 +10,11 @@ import torch
 
 
 def synchronized_now(device: torch.device) -> float:
-    """Wall-clock seconds after the device has finished its queued work (one sync per timed block)."""
+    """Wall-clock seconds after the calling thread's current stream has finished its queued work (one sync
+    per timed block). The stream, not the whole device: in the concurrent mode the tracking thread's
+    timer must not wait for the mapping thread's work (that would serialise the two again)."""
     if device.type == "cuda":
-        torch.cuda.synchronize(device)
+        torch.cuda.current_stream(device).synchronize()
     return time.perf_counter()
 
 

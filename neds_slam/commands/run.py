@@ -40,6 +40,8 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the run in --out, or write into a non-empty folder that is not a run folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--realtime", action="store_true",
+                        help="track the next frame while the current one is mapped (run.concurrent: true)")
     parser.add_argument("--viewer", type=port_number, nargs="?", const=8080, default=None, metavar="PORT",
                         help="watch the run in a browser at http://localhost:PORT (default 8080; needs viser)")
     parser.add_argument("--viewer-host", default="127.0.0.1",
@@ -72,7 +74,8 @@ def parse_frames(text: str) -> tuple[int | None, int | None, int | None]:
 
 
 def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
-    """The run's config: the preset or file, with --frames, --downscale and --no-progress applied on top."""
+    """The run's config: the preset or file, with --frames, --downscale, --no-progress and --realtime
+    applied on top."""
     dataset_type = getattr(args, "dataset_type", None)
     name = args.config
     if name is None:
@@ -87,7 +90,9 @@ def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
     if args.downscale is not None:
         overrides["dataset"]["downscale"] = args.downscale
     if args.no_progress:
-        overrides["run"] = {"progress": False}
+        overrides.setdefault("run", {})["progress"] = False
+    if getattr(args, "realtime", False):
+        overrides.setdefault("run", {})["concurrent"] = True
     return load_config(name, overrides=overrides)
 
 

@@ -264,6 +264,11 @@ class RunConfig:
     lpips_weights: str | None = None
     #: Random seed for the window's frame draws.
     seed: int = 0
+    #: The real-time mode (`neds-slam run --realtime`): track the next frame in a second thread while
+    #: the current one is mapped. Tracking then sees the map with the current frame's Gaussians added but
+    #: not yet optimised over its window, so results differ slightly from the sequential mode's;
+    #: neds_slam/concurrent.py says how the two threads are kept apart.
+    concurrent: bool = False
     #: Before the loop, run a few tracking and mapping iterations on a tiny synthetic frame, so that
     #: kernel compilation and library start-up (seconds on a GPU) stay out of the per-iteration times;
     #: its duration is reported as warmup_seconds.
