@@ -30,7 +30,7 @@ if has tests; then
 fi
 if has variants; then
   stage variants
-  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-warp_unbounded,warp}" \
+  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-simple,warp}" \
     --repeats 20 --json "$OUT/variants.json" 2>&1 | tee "$OUT/variants.txt" | tail -19
 fi
 if has wideforward; then
