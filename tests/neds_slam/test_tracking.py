@@ -20,11 +20,9 @@ def _rendered_frame(gmap, pose, K, width, height):
     return out.color, out.depth
 
 
-@pytest.mark.parametrize("depth_noise_weighting, camera_frame_steps", [(False, False), (True, False), (False, True)],
-                         ids=["plain", "depth_noise_weighted", "camera_frame_steps"])
-def test_recovers_perturbed_pose(device, depth_noise_weighting, camera_frame_steps):
-    """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose (also
-    with the depth residuals weighted by (median / z)^2: the weights carry the gradient through both depths)."""
+def _perturbed_start(device):
+    """The test room, a frame rendered at a known pose, and a start 4 cm and ~3 degrees off it:
+    (map, K, true camera_from_world, color, depth, start camera_from_world)."""
     gmap = room_map(device=device)
     K = intrinsics(device=device)
     true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
@@ -32,6 +30,15 @@ def test_recovers_perturbed_pose(device, depth_noise_weighting, camera_frame_ste
     color, depth = _rendered_frame(gmap, true, K, 64, 48)
     start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
                                        torch.tensor([0.08, -0.01, 0.12], device=device))
+    return gmap, K, true, color, depth, start
+
+
+@pytest.mark.parametrize("depth_noise_weighting, camera_frame_steps", [(False, False), (True, False), (False, True)],
+                         ids=["plain", "depth_noise_weighted", "camera_frame_steps"])
+def test_recovers_perturbed_pose(device, depth_noise_weighting, camera_frame_steps):
+    """From a start 4 cm and ~3 degrees off, tracking lands within 5 mm and 0.5 degree of the true pose (also
+    with the depth residuals weighted by (median / z)^2: the weights carry the gradient through both depths)."""
+    gmap, K, true, color, depth, start = _perturbed_start(device)
     assert float(camera_distance_m(start, true)) > 0.035 and float(rotation_angle_deg(start, true)) > 2.5
     config = TrackingConfig(iterations=80, lr_rotation=0.003, lr_translation=0.003,
                             depth_noise_weighting=depth_noise_weighting, camera_frame_steps=camera_frame_steps)
@@ -235,13 +242,7 @@ def test_camera_frame_steps_do_not_depend_on_where_the_world_origin_is(device):
 def test_converged_pose_stops_tracking_early_and_keeps_its_accuracy(device):
     """With converge_window set, tracking stops at the first window over which the pose barely moved: fewer
     iterations than asked, the pose as close to the truth as the full run's; a threshold of 0 never stops."""
-    gmap = room_map(device=device)
-    K = intrinsics(device=device)
-    true = pose_from_quat_translation(torch.tensor([1.0, 0.02, -0.015, 0.01], device=device),
-                                      torch.tensor([0.05, -0.03, 0.1], device=device))
-    color, depth = _rendered_frame(gmap, true, K, 64, 48)
-    start = pose_from_quat_translation(torch.tensor([1.0, 0.0, 0.0, 0.0], device=device),
-                                       torch.tensor([0.08, -0.01, 0.12], device=device))
+    gmap, K, true, color, depth, start = _perturbed_start(device)
     base = TrackingConfig(iterations=200, lr_rotation=0.003, lr_translation=0.003)
     full = track_frame(gmap.render_tensors(), color, depth, K, start, base)
     early = track_frame(gmap.render_tensors(), color, depth, K, start,
