@@ -69,7 +69,11 @@ class RayBackend:
             raise UserError("--ray: the ray package is not installed (pip install 'wsplat-neds-slam[ray]')") from None
         self.ray = ray
         if not ray.is_initialized():
-            ray.init(address=address, **(init_kwargs or {}))
+            try:
+                ray.init(address=address, **(init_kwargs or {}))
+            except (ConnectionError, RuntimeError, ValueError) as error:
+                raise UserError(f"--ray {address}: no Ray cluster could be reached ({str(error).splitlines()[0]}); "
+                                "start one with `ray start --head` (docs/sweeps.md)") from None
         resources = ray.cluster_resources()
         self.gpus = int(resources.get("GPU", 0))
         self.cpus_per_run = max(1, cpus_per_run)

@@ -197,3 +197,14 @@ def test_a_workers_output_goes_to_its_log_native_writes_included(tmp_path, capfd
     assert "from python" in log and "to stderr" in log and "from native code" in log
     captured = capfd.readouterr()
     assert "after" in captured.out and "from native code" not in captured.err
+
+
+def test_ray_without_a_cluster_is_one_clear_error(monkeypatch):
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'wsplat-neds-slam[ray]')")
+    from neds_slam.errors import UserError
+    from neds_slam.sweeps.backends import RayBackend
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    assert not ray.is_initialized()
+    with pytest.raises(UserError, match="no Ray cluster could be reached.*ray start --head"):
+        RayBackend("auto")
