@@ -186,7 +186,9 @@ class Slam:
         initial = self.predicted_pose(tracked) if gap == 1 else last_pose
         # A second attempt from the previous pose only where the first started elsewhere.
         recovery = last_pose if gap == 1 and number > 1 and self.config.tracking.constant_velocity else None
-        result = track_frame(gaussians or self.gmap.render_tensors(), view.color, view.depth, self.K, initial,
+        if gaussians is None:
+            gaussians = self.gmap.render_tensors()
+        result = track_frame(gaussians, view.color, view.depth, self.K, initial,
                              self.config.tracking, recovery_camera_from_world=recovery,
                              limit_scale=float(self.config.dataset.stride * gap))
         return TrackedFrame(position, frame, number=number, keyframe=keyframe,

@@ -167,10 +167,9 @@ def converged(window_start: tuple[torch.Tensor, torch.Tensor], quat: torch.Tenso
         # The rotation angle from the chord between the unit quaternions: 4 asin(|a - b| / 2), exact in
         # float32 for small angles (2 acos(a . b) loses them below ~0.04 degrees).
         turned = 4.0 * torch.asin((torch.linalg.vector_norm(a - b) / 2.0).clamp(max=1.0))
-        steps = config.converge_window * config.converge_fraction
-        limits = torch.tensor([steps * config.lr_translation, steps * 2.0 * config.lr_rotation], device=quat.device,
-                              dtype=quat.dtype)
-        return bool((torch.stack([moved, turned]) < limits).all())
+        moved_m, turned_rad = torch.stack([moved, turned]).tolist()  # the one host read
+    steps = config.converge_window * config.converge_fraction
+    return moved_m < steps * config.lr_translation and turned_rad < steps * 2.0 * config.lr_rotation
 
 
 def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_threshold: float) -> torch.Tensor:

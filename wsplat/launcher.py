@@ -213,7 +213,7 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         replay.set_args(args, full_dim)
     try:
         if device.is_cuda:
-            replay.command.launch(_warp_stream(_torch_cuda_device(device)))
+            replay.command.launch(thread_cuda_stream(device))
         elif tiled:
             with _cpu_tile_lock:
                 replay.command.launch()
@@ -232,6 +232,12 @@ def _torch_cuda_device(device) -> torch.device:
     if found is None:
         found = _torch_cuda_devices[device.ordinal] = torch.device("cuda", device.ordinal)
     return found
+
+
+def thread_cuda_stream(device) -> wp.Stream:
+    """Warp's wrapper of the calling thread's current torch stream on the CUDA wp.Device `device` (torch
+    keeps a current stream per thread; Warp keeps one per device, shared by every thread)."""
+    return _warp_stream(_torch_cuda_device(device))
 
 
 _warp_streams: dict[tuple[int, int], wp.Stream] = {}

@@ -52,14 +52,13 @@ def from_environment(environ=os.environ) -> Settings:
     composite = environ.get("WSPLAT_COMPOSITE") or None
     threads_text = environ.get("WSPLAT_CPU_THREADS") or None
     try:
-        threads = None if threads_text is None else int(threads_text)
+        Settings(composite=composite)
+    except ValueError as error:
+        raise ValueError(f"WSPLAT_COMPOSITE: {error}") from None
+    try:
+        return Settings(composite, None if threads_text is None else int(threads_text))
     except ValueError:
         raise ValueError(f"WSPLAT_CPU_THREADS must be a positive integer, got {threads_text!r}") from None
-    try:
-        return Settings(composite, threads)
-    except ValueError as error:
-        name = "WSPLAT_COMPOSITE" if composite is not None and composite not in COMPOSITE_VARIANTS else "WSPLAT_CPU_THREADS"
-        raise ValueError(f"{name}: {error}") from None
 
 
 _configured: Settings | None = None

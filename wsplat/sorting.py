@@ -7,7 +7,7 @@ import threading
 import torch
 import warp as wp
 
-from .launcher import WARP_SCALARS, _torch_cuda_device, _warp_stream
+from .launcher import WARP_SCALARS, thread_cuda_stream
 
 _cuda_sort_lock = threading.Lock()
 """Warp's sort runs on its device's current stream, which is shared by every thread: a CUDA sort sets it
@@ -37,6 +37,5 @@ def radix_sort_pairs(keys: torch.Tensor, values: torch.Tensor, count: int, devic
     if not device.is_cuda:
         wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)
         return
-    stream = _warp_stream(_torch_cuda_device(device))
-    with _cuda_sort_lock, wp.ScopedStream(stream, sync_enter=False, sync_exit=False):
+    with _cuda_sort_lock, wp.ScopedStream(thread_cuda_stream(device), sync_enter=False, sync_exit=False):
         wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)

@@ -107,7 +107,8 @@ def run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool
     title = spec.description or f"Sweep {spec.source.stem}"
     if not todo:
         bar.close()
-        return SweepResult(_rows(runs, ledger, out), write_summary(out, _rows(runs, ledger, out), title))
+        rows = _rows(runs, ledger, out)
+        return SweepResult(rows, write_summary(out, rows, title))
     backend = backend_factory()
     print(f"sweep: {len(todo)} of {len(runs)} runs to do on {backend.describe()}")
     for run in todo:

@@ -248,10 +248,6 @@ def _configs(document: LinedDocument, index: int, entry: Any, shared: dict, shar
     return expanded
 
 
-def _field_types(cls) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
 def _dataclass_of(annotation: Any):
     """The dataclass inside an annotation (Optional[X] included), or None."""
     if dataclasses.is_dataclass(annotation):
@@ -273,7 +269,7 @@ def _resolve(dotted: str):
         names = {f.name for f in dataclasses.fields(cls) if f.init}
         if part not in names:
             return None
-        annotation = _field_types(cls)[part]
+        annotation = typing.get_type_hints(cls)[part]
     return annotation
 
 

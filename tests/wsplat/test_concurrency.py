@@ -3,6 +3,7 @@ gives alone: the launcher's commands, the caches and the CPU tile kernels are sa
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 import pytest
@@ -36,7 +37,7 @@ def _in_threads(work, count: int) -> list:
         try:
             stream = torch.cuda.Stream() if torch.cuda.is_available() else None
             barrier.wait()
-            with torch.cuda.stream(stream) if stream is not None else _nothing():
+            with torch.cuda.stream(stream) if stream is not None else contextlib.nullcontext():
                 results[index] = work(index)
             if stream is not None:
                 stream.synchronize()
@@ -51,14 +52,6 @@ def _in_threads(work, count: int) -> list:
     if errors:
         raise errors[0]
     return results
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 @pytest.mark.parametrize("variant", COMPOSITE_VARIANTS)
