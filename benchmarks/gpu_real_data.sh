@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU visit for issue 20: the redkitchen-dev frames at 640 x 480 with the TUM preset (its own 200
 # tracking and 30 mapping iterations, every frame of the 250), then the same with the CPU study's best
-# tracking settings at the preset's counts. Prints the metrics lines; outputs go to $OUT.
+# settings at 160 x 120 (twice the camera-frame step rates, 60 mapping iterations). Prints the metrics lines; outputs go to $OUT.
 # Carry the frames as .dev/redkitchen-dev (cp -r ../shared/data/redkitchen-dev .dev/; about 30 MB) with
 # .dev/warp_on_device.sh, and run after `source .dev/warp_on_device.sh`.
 set -uo pipefail
@@ -11,10 +11,13 @@ DATA=${DATA:-.dev/redkitchen-dev}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 printf 'base: tum\nrun:\n  progress: false\n' > /tmp/rk_tum.yaml
-printf 'base: tum\ntracking:\n  lr_translation: 0.005\n  lr_rotation: 0.004\nmapping:\n  iterations: 60\nrun:\n  progress: false\n' > /tmp/rk_tum_fast.yaml
+printf 'base: tum\ntracking:\n  lr_translation: 0.004\n  lr_rotation: 0.004\nmapping:\n  iterations: 60\nrun:\n  progress: false\n' > /tmp/rk_tum_fast.yaml
 for name in tum tum_fast; do
   echo "=== $name $(date +%T)"
-  timeout 280 python -m neds_slam.cli run --data "$DATA" --config /tmp/rk_$name.yaml --out "$OUT/rk_$name" \
-    --device cuda --no-progress 2>&1 | grep -E "ate_rmse|ate_splatam|psnr|depth_l1|tracking_ms|mapping_ms|fps|gpu_peak|diverge|recovered|skipped"
+  timeout 285 python -m neds_slam.cli run --data "$DATA" --config /tmp/rk_$name.yaml --out "$OUT/rk_$name" \
+    --device cuda --no-progress > "$OUT/rk_$name.log" 2>&1
+  rc=$?
+  grep -E "ate_rmse|ate_splatam|psnr|depth_l1|tracking_ms|mapping_ms|fps|gpu_peak|diverge|recovered|skipped" "$OUT/rk_$name.log"
+  [ $rc -eq 0 ] || { echo "exit $rc; the log's end:"; tail -15 "$OUT/rk_$name.log"; }
   rm -f "$OUT/rk_$name/map.pt"
 done

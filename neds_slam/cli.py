@@ -10,7 +10,7 @@ from typing import Callable
 from neds_slam.errors import UserError
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
-COMMAND_MODULES = ("synth", "run", "export", "render", "ablate", "sweep", "view")
+COMMAND_MODULES = ("synth", "run", "export", "render", "ablate", "sweep", "view", "calibrate_color")
 
 
 def _register_unavailable(subparsers, name: str, error: ImportError) -> None:

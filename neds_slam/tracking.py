@@ -18,6 +18,7 @@ from neds_slam.fused import fused_tracking_loss, keep_best_pose, pose_matrix
 from neds_slam.losses import depth_noise_weights
 from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
                              rotation_angle_deg)
+from neds_slam.pyramid import coarse_frame
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class TrackingResult:
     Attributes:
         camera_from_world: [4, 4] the accepted pose (the motion-model pose when tracking diverged).
         loss: the best loss reached (a Python float; NaN when every iteration was non-finite).
-        iterations: optimisation iterations run.
+        iterations: optimisation iterations run, at both levels (coarse_iterations of them on the coarse frame).
         diverged: whether the optimised pose was rejected.
         reason: why it was rejected, or None.
         loss_history: losses read back every `log_every` iterations (empty when log_every == 0).
@@ -41,6 +42,7 @@ class TrackingResult:
     reason: str | None = None
     loss_history: tuple[float, ...] = ()
     recovered_from: str | None = None
+    coarse_iterations: int = 0
 
 
 def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
@@ -66,18 +68,39 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         start than the config allows) that the recovery does not fix falls back to the initial guess.
     """
     _check_frame(color, depth, K, initial_camera_from_world)
+    coarse = coarse_frame(color, depth, K, config.coarse_factor) if config.coarse_iterations > 0 else None
     initial = initial_camera_from_world.detach()
-    pose, loss, history, taken = _optimise_pose(gaussians, color, depth, K, initial, config, config.iterations)
-    first = _accept(pose, initial, loss, config, history, taken, limit_scale)
+    first = _attempt(gaussians, color, depth, K, coarse, initial, config, config.iterations, limit_scale)
     if not first.diverged or recovery_camera_from_world is None or config.recovery_iterations == 0:
         return first
     restart = recovery_camera_from_world.detach()
-    pose, loss, history, taken = _optimise_pose(gaussians, color, depth, K, restart, config, config.recovery_iterations)
-    second = _accept(pose, restart, loss, config, history, taken, limit_scale)
+    second = _attempt(gaussians, color, depth, K, coarse, restart, config, config.recovery_iterations, limit_scale)
     iterations = first.iterations + second.iterations
+    coarse_iterations = first.coarse_iterations + second.coarse_iterations
     if second.diverged:
-        return replace(first, iterations=iterations, reason=f"{first.reason}; the recovery too: {second.reason}")
-    return replace(second, iterations=iterations, recovered_from=first.reason)
+        return replace(first, iterations=iterations, coarse_iterations=coarse_iterations,
+                       reason=f"{first.reason}; the recovery too: {second.reason}")
+    return replace(second, iterations=iterations, coarse_iterations=coarse_iterations, recovered_from=first.reason)
+
+
+def _attempt(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+             coarse: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None, initial: torch.Tensor,
+             config: TrackingConfig, iterations: int, limit_scale: float) -> TrackingResult:
+    """One tracking attempt from `initial`: coarse_iterations on the coarse frame (when `coarse` is given),
+    then `iterations` at full resolution from the coarse level's best pose, judged against `initial`."""
+    start, coarse_loss, coarse_taken = initial, float("inf"), 0
+    history: tuple[float, ...] = ()
+    if coarse is not None:
+        # A fresh optimiser at the full resolution: the coarse loss sums 1 / factor^2 as many pixels, and
+        # Adam's moments of that loss would size the first full-resolution steps wrongly.
+        start, coarse_loss, history, coarse_taken = _optimise_pose(gaussians, *coarse, initial, config,
+                                                         config.coarse_iterations)
+    pose, loss, fine_history, taken = _optimise_pose(gaussians, color, depth, K, start, config, iterations)
+    if taken == 0 and coarse_taken > 0:
+        # No full-resolution iteration ran: the coarse pose stands, with the loss at its own level.
+        pose, loss = start, coarse_loss
+    result = _accept(pose, initial, loss, config, history + fine_history, coarse_taken + taken, limit_scale)
+    return replace(result, coarse_iterations=coarse_taken)
 
 
 def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,

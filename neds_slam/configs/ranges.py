@@ -69,6 +69,9 @@ RANGES: dict[str, Range] = {
     "tracking.log_every": COUNT,
     "tracking.converge_window": COUNT,
     "tracking.converge_fraction": UNIT,
+    "tracking.coarse_iterations": COUNT,
+    # 1 would "downsample" to the frame itself: coarse_iterations > 0 with factor 1 is a mistake.
+    "tracking.coarse_factor": Range(2, None),
     "mapping.iterations": COUNT,
     "mapping.every": AT_LEAST_ONE,
     "mapping.lr.means": NON_NEGATIVE,

@@ -99,6 +99,12 @@ class TrackingConfig:
     #: steps would move it (window x lr_translation metres, window x 2 lr_rotation radians). Adam's steps
     #: stay near the learning rate at the optimum, where they go back and forth instead of adding up.
     converge_fraction: float = 0.1
+    #: Coarse-to-fine: run this many iterations first on the frame downsampled by `coarse_factor` (about
+    #: 1 / coarse_factor^2 of a full-resolution iteration's cost; `neds_slam.pyramid.coarse_frame`), then
+    #: `iterations` at full resolution from its best pose. Also in a divergence's recovery. 0: none.
+    coarse_iterations: int = 0
+    #: The coarse level's integer downsampling factor (>= 2).
+    coarse_factor: int = 2
     #: Read the loss back to the host every this many iterations into TrackingResult.loss_history, a
     #: diagnostic for code that calls tracking.track_frame (a run does not show it; 0 = none).
     log_every: int = 0

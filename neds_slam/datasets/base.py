@@ -19,6 +19,7 @@ import numpy as np
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import read_color, read_depth_raw, read_labels, resize_area, resize_nearest, scale_intrinsics
+from neds_slam.datasets.registration import ColorCameraConfig, register_color_to_depth
 
 #: The largest 16-bit depth value. Kinect-based datasets (7-Scenes, whose redkitchen frames 836-880 hold
 #: thousands of them) store "no measurement" as 65535 as well as 0, and in any depth scale it is the
@@ -109,6 +110,7 @@ class RGBDDataset(abc.ABC):
         has_poses: bool,
         has_semantics: bool,
         num_classes: int | None = None,
+        color_camera: ColorCameraConfig | None = None,
     ) -> None:
         self.root = Path(root)
         self.name = self.root.resolve().name
@@ -118,6 +120,8 @@ class RGBDDataset(abc.ABC):
         self.has_semantics = has_semantics
         self.num_classes = num_classes
         self._native_size = native_size
+        # The run's dataset.color_camera wins over the layout's (an own camera.yaml's `color:` block).
+        self.color_camera = config.color_camera if config.color_camera is not None else color_camera
         self._native_K = self._override_intrinsics(np.asarray(native_K, dtype=np.float64), config)
         self._size = (
             max(1, int(round(native_size[0] / config.downscale))),
@@ -180,12 +184,16 @@ class RGBDDataset(abc.ABC):
         images = self._read_images(index)
         self._check_sizes(images)
         pose = self._world_from_camera(index)
+        depth = self._native_depth_metres(images.depth_raw)
+        color, semantics = images.color, images.semantics
+        if self.color_camera is not None:
+            color, semantics = register_color_to_depth(color, semantics, depth, self._native_K, self.color_camera)
         return Frame(
             index=index,
             timestamp=float(self._timestamp(index)),
-            color=resize_area(images.color, *self._size),
-            depth=self._depth_metres(images.depth_raw),
-            semantics=None if images.semantics is None else resize_nearest(images.semantics, *self._size),
+            color=resize_area(color, *self._size),
+            depth=resize_nearest(depth, *self._size),
+            semantics=None if semantics is None else resize_nearest(semantics, *self._size),
             K=self.K,
             world_from_camera=None if pose is None else pose.copy(),
             pose_valid=pose is not None,
@@ -257,26 +265,37 @@ class RGBDDataset(abc.ABC):
 
     def _check_sizes(self, images: FrameImages) -> None:
         width, height = self._native_size
-        if images.color.shape[:2] != (height, width):
-            raise DatasetError(images.color_path, f"color is {images.color.shape[1]}x{images.color.shape[0]}, expected {width}x{height}")
+        # With a separate colour camera, colour (and the labels, which label colour pixels) has its own size.
+        color_width, color_height = self._native_size if self.color_camera is None else self.color_camera.size(self._native_size)
+        of_camera = "" if self.color_camera is None else " (dataset.color_camera)"
+        if images.color.shape[:2] != (color_height, color_width):
+            raise DatasetError(images.color_path, f"color is {images.color.shape[1]}x{images.color.shape[0]}, "
+                                                  f"expected {color_width}x{color_height}{of_camera}")
         if images.depth_raw.shape != (height, width):
             raise DatasetError(
                 images.depth_path,
-                f"depth is {images.depth_raw.shape[1]}x{images.depth_raw.shape[0]} but color is {width}x{height}",
+                f"depth is {images.depth_raw.shape[1]}x{images.depth_raw.shape[0]} but "
+                + (f"color is {width}x{height}" if self.color_camera is None else f"the depth camera's is {width}x{height}"),
             )
-        if images.semantics is not None and images.semantics.shape != (height, width):
+        if images.semantics is not None and images.semantics.shape != (color_height, color_width):
             raise DatasetError(
                 images.semantics_path,
-                f"semantic labels are {images.semantics.shape[1]}x{images.semantics.shape[0]}, expected {width}x{height}",
+                f"semantic labels are {images.semantics.shape[1]}x{images.semantics.shape[0]}, "
+                f"expected {color_width}x{color_height}{of_camera}",
             )
 
-    def _depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
-        """Metres at the output size; 0 (invalid) where the raw depth is 0 or SATURATED_DEPTH_RAW."""
+    def _native_depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
+        """float32 metres at the native size; 0 (invalid) where the raw depth is 0 or SATURATED_DEPTH_RAW,
+        or beyond `max_depth_m`."""
         depth_raw = np.where(depth_raw == SATURATED_DEPTH_RAW, 0, depth_raw)
-        depth = resize_nearest(depth_raw, *self._size).astype(np.float32) / np.float32(self.depth_scale)
+        depth = depth_raw.astype(np.float32) / np.float32(self.depth_scale)
         if self.config.max_depth_m is not None:
             depth[depth > self.config.max_depth_m] = 0.0
         return depth
+
+    def _depth_metres(self, depth_raw: np.ndarray) -> np.ndarray:
+        """Metres at the output size (see `_native_depth_metres`)."""
+        return resize_nearest(self._native_depth_metres(depth_raw), *self._size)
 
 
 class FrameFilesDataset(RGBDDataset):

@@ -9,9 +9,12 @@ import numpy as np
 import yaml
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
+from neds_slam.datasets.registration import ColorCameraConfig
 from neds_slam.errors import yaml_error_text
 
 CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
+#: The keys of camera.yaml's optional `color:` block (a colour camera apart from the depth camera).
+COLOR_CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "translation_m", "rotation")
 
 
 @dataclass(frozen=True)
@@ -40,9 +43,7 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
-def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
-    """Parse and check a camera.yaml with the keys fx, fy, cx, cy, width, height, depth_scale."""
-    path = Path(path)
+def _camera_mapping(path: Path) -> dict:
     if not path.is_file():
         raise DatasetFileNotFoundError(path, "camera intrinsics file not found")
     try:
@@ -51,6 +52,42 @@ def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
         raise DatasetError(path, f"not valid YAML ({yaml_error_text(error)})") from None
     if not isinstance(data, dict):
         raise DatasetError(path, "expected a mapping with keys " + ", ".join(CAMERA_KEYS))
+    return data
+
+
+def read_color_camera(path: str | Path) -> ColorCameraConfig | None:
+    """The optional `color:` block of a camera.yaml: the colour camera when it is not the depth camera
+    (its fx, fy, cx, cy at the colour images' size; optional width, height, translation_m and rotation of
+    colour_from_depth, see `ColorCameraConfig`); None without one."""
+    path = Path(path)
+    block = _camera_mapping(path).get("color")
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        raise DatasetError(path, f"color: expected a mapping with keys {', '.join(COLOR_CAMERA_KEYS)}, got {block!r}")
+    unknown = sorted(set(block) - set(COLOR_CAMERA_KEYS))
+    missing = [key for key in ("fx", "fy", "cx", "cy") if key not in block]
+    if unknown or missing:
+        problem = f"unknown keys {', '.join(unknown)}" if unknown else f"missing keys {', '.join(missing)}"
+        raise DatasetError(path, f"color: {problem} (known: {', '.join(COLOR_CAMERA_KEYS)})")
+    values = dict(block)
+    for key in ("translation_m", "rotation"):
+        if key in values:
+            if not isinstance(values[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                            for v in values[key]):
+                raise DatasetError(path, f"color.{key}: expected a list of numbers, got {values[key]!r}")
+            values[key] = tuple(float(v) for v in values[key])
+    try:
+        return ColorCameraConfig(**values)
+    except DatasetError as error:
+        raise DatasetError(path, error.problem.replace("dataset.color_camera.", "color.")) from None
+
+
+def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
+    """Parse and check a camera.yaml with the keys fx, fy, cx, cy, width, height, depth_scale (and an
+    optional `color:` block, read by `read_color_camera`)."""
+    path = Path(path)
+    data = _camera_mapping(path)
     missing = [key for key in CAMERA_KEYS if key not in data]
     if missing:
         raise DatasetError(path, f"missing keys: {', '.join(missing)}")

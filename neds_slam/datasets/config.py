@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neds_slam.datasets.errors import DatasetError
+from neds_slam.datasets.registration import ColorCameraConfig
 
 DATASET_TYPES = ("auto", "replica", "tum", "scannet", "own", "synthetic")
 
@@ -25,6 +26,10 @@ class DatasetConfig:
         depth_scale: Override of the stored depth units per metre (depth_m = raw / depth_scale).
         max_depth_m: Depths beyond this many metres become 0 (invalid); None keeps all.
         max_time_difference_s: TUM only: largest color/depth timestamp gap for an associated pair.
+        color_camera: The colour camera when it is not the depth camera (a raw Kinect v1 recording such as
+            7-Scenes): colour is then registered to the depth camera's pixels on loading
+            (`neds_slam.datasets.registration`); None uses colour as it is, or an own camera.yaml's
+            `color:` block.
     """
 
     type: str = "auto"
@@ -39,6 +44,7 @@ class DatasetConfig:
     depth_scale: float | None = None
     max_depth_m: float | None = None
     max_time_difference_s: float = 0.08
+    color_camera: ColorCameraConfig | None = None
 
     def __post_init__(self) -> None:
         if self.type not in DATASET_TYPES:

@@ -3,12 +3,26 @@
 ```
 <root>/rgb/<name>.(png|jpg)      color images
 <root>/depth/<name>.png          16-bit depth images, the same sorted names (suffixes may differ)
-<root>/camera.yaml               fx, fy, cx, cy, width, height, depth_scale
+<root>/camera.yaml               fx, fy, cx, cy, width, height, depth_scale (the depth camera's), and an
+                                 optional `color:` block for a colour camera apart from it (see below)
 <root>/groundtruth.txt           optional TUM format, one line per frame in frame order (world_from_camera)
 <root>/semantic/<name>.png       optional class-id images, the same names
 ```
 Timestamps come from groundtruth.txt when present, else from the file names when they are all numbers
 (seconds), else index / 30.
+
+A sensor whose colour camera is not its depth camera (a raw Kinect v1 recording) describes the colour
+camera in camera.yaml, and its colour is registered to the depth camera's pixels on loading
+(`neds_slam.datasets.registration`):
+```
+color:
+  fx: 526.5                           # at the colour images' size
+  fy: 529.4
+  cx: 324.0
+  cy: 238.2
+  translation_m: [-0.038, 0.0, 0.0]   # optional: t of colour_from_depth; `rotation` (9 numbers) optional
+```
+Semantic labels then label the colour images, and are registered with them.
 """
 
 from __future__ import annotations
@@ -18,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from neds_slam.datasets.base import FrameFilesDataset
-from neds_slam.datasets.camera import read_camera_yaml
+from neds_slam.datasets.camera import read_camera_yaml, read_color_camera
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.files import image_files, read_num_classes, require_dir
@@ -71,5 +85,5 @@ class OwnCameraDataset(FrameFilesDataset):
         super().__init__(
             root, config, native_K=camera.K, native_size=(camera.width, camera.height), depth_scale=camera.depth_scale,
             has_poses=groundtruth.is_file(), has_semantics=self._label_files is not None,
-            num_classes=read_num_classes(root / "classes.json"),
+            num_classes=read_num_classes(root / "classes.json"), color_camera=read_color_camera(root / "camera.yaml"),
         )

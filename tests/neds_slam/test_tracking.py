@@ -255,3 +255,41 @@ def test_converged_pose_stops_tracking_early_and_keeps_its_accuracy(device):
         assert float(camera_distance_m(result.camera_from_world, true)) < 0.005
         assert float(rotation_angle_deg(result.camera_from_world, true)) < 0.5
     assert float(camera_distance_m(early.camera_from_world, full.camera_from_world)) < 0.002
+
+
+def test_coarse_level_alone_brings_the_pose_most_of_the_way(device):
+    """40 iterations on the half-resolution frame and none at full resolution take the start (3.8 cm and
+    3.1 degrees off) most of the way: a coarse render is blurrier and its depth on the walls seen at a
+    slant is nearer than the block mean of the full-resolution depth, so it stops short of the truth,
+    which the full-resolution iterations reach (next test)."""
+    gmap, K, true, color, depth, start = _perturbed_start(device)
+    config = TrackingConfig(iterations=0, coarse_iterations=40, lr_rotation=0.003, lr_translation=0.003)
+    result = track_frame(gmap.render_tensors(), color, depth, K, start, config)
+    assert not result.diverged and result.iterations == 40 and result.coarse_iterations == 40
+    assert float(camera_distance_m(result.camera_from_world, true)) < 0.4 * float(camera_distance_m(start, true))
+    assert float(rotation_angle_deg(result.camera_from_world, true)) < 0.4 * float(rotation_angle_deg(start, true))
+    assert math.isfinite(result.loss)
+
+
+def test_coarse_iterations_help_the_full_resolution_ones_and_both_are_counted(device):
+    """30 coarse iterations before 20 at full resolution end nearer the truth than the 20 alone (rotation
+    error 0.23 against 0.90 degrees here): the cheap level does the long way."""
+    gmap, K, true, color, depth, start = _perturbed_start(device)
+    fine = TrackingConfig(iterations=20, lr_rotation=0.003, lr_translation=0.003)
+    alone = track_frame(gmap.render_tensors(), color, depth, K, start, fine)
+    both = track_frame(gmap.render_tensors(), color, depth, K, start, replace(fine, coarse_iterations=30))
+    assert both.iterations == 50 and both.coarse_iterations == 30 and alone.coarse_iterations == 0
+    assert float(rotation_angle_deg(both.camera_from_world, true)) < 0.5 * float(rotation_angle_deg(alone.camera_from_world, true))
+    assert float(camera_distance_m(both.camera_from_world, true)) <= float(camera_distance_m(alone.camera_from_world, true))
+
+
+def test_the_recovery_runs_coarse_to_fine_too(device):
+    gmap, K, previous, color, depth, guess, config = _stopped_camera(device)
+    config = replace(config, coarse_iterations=10)
+    result = track_frame(gmap.render_tensors(), color, depth, K, guess, config, recovery_camera_from_world=previous)
+    assert not result.diverged and result.recovered_from is not None
+    assert result.coarse_iterations == 20
+    assert result.iterations == 10 + config.iterations + 10 + config.recovery_iterations
+    # Within 1 cm, not the 3 mm of the full-resolution recovery: it starts at the true pose, and the coarse
+    # level's bias on this room (see test_coarse_level_alone_brings_the_pose_most_of_the_way) moves it off first.
+    assert float(camera_distance_m(result.camera_from_world, previous)) < 0.01

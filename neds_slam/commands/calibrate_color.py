@@ -1,0 +1,55 @@
+"""`neds-slam calibrate-color DATA [--frames N]`: estimate a colour camera apart from the depth camera (a raw
+Kinect v1 recording without calibration, such as 7-Scenes) from the frames, and print it as camera.yaml's
+`color:` block and as a run config's `dataset.color_camera`."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import yaml
+
+from neds_slam import datasets
+from neds_slam.datasets import DatasetConfig
+from neds_slam.datasets.color_calibration import estimate_color_camera
+
+#: Below this gain (edge alignment under the estimate / with colour as is) the colour is probably
+#: registered already, or the frames have too few outlines to tell: registration is not advised.
+MIN_USEFUL_GAIN = 1.2
+
+
+def register(subparsers) -> None:
+    """Add the `calibrate-color` sub-command."""
+    parser = subparsers.add_parser(
+        "calibrate-color", help="estimate the colour camera of an unregistered RGB-D recording",
+        description="Estimate the colour camera of a recording whose colour and depth cameras differ (a raw "
+                    "Kinect v1, 7-Scenes) from where the colour edges meet the depth outlines, and print it as "
+                    "camera.yaml's `color:` block. See docs/datasets.md, 'Colour from a second camera'.")
+    parser.add_argument("data", type=Path, help="the dataset folder (any layout)")
+    parser.add_argument("--frames", type=int, default=12, help="frames to use, spread over the sequence (default 12)")
+    parser.add_argument("--type", default="auto", help="dataset layout (default auto)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Estimate and print; returns 0, or 1 when the estimate does not improve the alignment enough."""
+    if args.frames < 1:
+        raise datasets.DatasetError(None, f"--frames: must be >= 1, got {args.frames}")
+    dataset = datasets.open(args.data, DatasetConfig(type=args.type))
+    start = time.perf_counter()
+    result = estimate_color_camera(dataset, frames=args.frames)
+    block = {key: value for key, value in asdict(result.camera).items() if value is not None}
+    block["translation_m"] = list(block["translation_m"])
+    print(f"# {args.data}: {result.frames} frames, {time.perf_counter() - start:.0f} s; outline alignment "
+          f"{result.identity_score:.3f} with colour as is, {result.score:.3f} registered ({result.gain:.2f}x)")
+    if result.gain < MIN_USEFUL_GAIN:
+        print(f"# under {MIN_USEFUL_GAIN}x: the colour looks registered already (or the frames show too few "
+              "outlines); registration is not advised")
+        return 1
+    print("# camera.yaml (own-camera layout):")
+    print(yaml.safe_dump({"color": block}, sort_keys=False, default_flow_style=None).rstrip())
+    print("# or, for any layout, in a run config:")
+    print(yaml.safe_dump({"dataset": {"color_camera": block}}, sort_keys=False, default_flow_style=None).rstrip())
+    return 0

@@ -1,0 +1,270 @@
+"""Estimate a colour camera apart from the depth camera from the frames alone, for recordings without a
+calibration (Microsoft's 7-Scenes: "the RGB and depth cameras have not been calibrated").
+
+Where the depth jumps (an object's outline) the colour image has an edge too. The estimate is the colour
+camera under which the colour image's edges lie on the depth image's jumps: it maximises the correlation of
+the depth-jump map with the colour-gradient map sampled through the registration
+(`neds_slam.datasets.registration`), over
+
+    u_colour = cx_c + s_x (u - cx) + b / z,    v_colour = cy_c + s_y (v - cy)
+
+(s_x = fx_c / fx, s_y = fy_c / fy; b = fx_c t_x, a horizontal baseline, the Kinect's, whose parallax b / z
+is what tells it from a shift of the principal point). A grid over the scale and shift, then over the
+baseline, then a coordinate search with halving steps. A rotation and a vertical or forward offset are
+not estimated (they stay 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from neds_slam.datasets.base import RGBDDataset
+from neds_slam.datasets.registration import ColorCameraConfig, sample_bilinear
+
+#: Neighbouring depths that differ by more than this fraction of the depth are a jump (an outline).
+DEPTH_JUMP_FRACTION = 0.04
+#: Blur of the edge maps, in pixels at 640 px width (scaled with the image), so the score is smooth
+#: over a few pixels of misalignment.
+EDGE_BLUR_PX_AT_640 = 2.0
+#: The colour image's gradient is taken after a blur this wide (pixels at 640 px width): JPEG noise.
+COLOR_BLUR_PX_AT_640 = 1.0
+#: Pixels within this margin of the border are left out of the score (the sampled image's clamped edge).
+BORDER_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class ColorCalibration:
+    """The estimate and how much better it aligns the edges than colour used as it is.
+
+    Attributes:
+        camera: the estimated colour camera (at the depth images' native size: same width and height).
+        score: the edge correlation under it (1 = identical maps; about 0.05-0.3 on real frames).
+        identity_score: the correlation with colour used as is (colour camera = depth camera).
+        frames: how many frames were used.
+    """
+
+    camera: ColorCameraConfig
+    score: float
+    identity_score: float
+    frames: int
+
+    @property
+    def gain(self) -> float:
+        """score / identity_score: how many times better the outlines line up."""
+        return self.score / self.identity_score if self.identity_score > 0 else float("inf")
+
+
+def box_blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    """An approximately Gaussian blur of [H, W] by three box filters of matching variance (edges repeat)."""
+    radius = max(1, int(round(np.sqrt(3.0 * sigma * sigma / 3.0 + 0.25) - 0.5)))  # 3 passes of width 2r+1
+    out = image.astype(np.float64)
+    for axis in (0, 1):
+        for _ in range(3):
+            padded = np.pad(out, [(radius + 1, radius) if a == axis else (0, 0) for a in range(2)], mode="edge")
+            sums = np.cumsum(padded, axis=axis)
+            hi = np.take(sums, np.arange(2 * radius + 1, sums.shape[axis]), axis=axis)
+            lo = np.take(sums, np.arange(0, sums.shape[axis] - 2 * radius - 1), axis=axis)
+            out = (hi - lo) / (2 * radius + 1)
+    return out
+
+
+def depth_jumps(depth_m: np.ndarray) -> np.ndarray:
+    """float [H, W]: 1 on both pixels of every horizontal or vertical neighbour pair whose depths (both
+    valid) differ by > DEPTH_JUMP_FRACTION, else 0. Both, so that the map is centred on the outline
+    (between the two pixels) as the colour gradient's central differences are."""
+    jumps = np.zeros(depth_m.shape)
+    for axis in (0, 1):
+        a = np.take(depth_m, np.arange(depth_m.shape[axis] - 1), axis=axis)
+        b = np.take(depth_m, np.arange(1, depth_m.shape[axis]), axis=axis)
+        jump = (a > 0) & (b > 0) & (np.abs(a - b) > DEPTH_JUMP_FRACTION * np.minimum(a, b))
+        if axis == 0:
+            jumps[1:, :] += jump
+            jumps[:-1, :] += jump
+        else:
+            jumps[:, 1:] += jump
+            jumps[:, :-1] += jump
+    return np.minimum(jumps, 1.0)
+
+
+def foreground_depth(depth_m: np.ndarray, radius: int = 3) -> np.ndarray:
+    """The nearest valid depth within `radius` pixels (an outline belongs to the nearer surface), the
+    frame's median where none is valid."""
+    valid = depth_m > 0
+    fill = float(np.median(depth_m[valid])) if valid.any() else 1.0
+    far = np.where(valid, depth_m, np.inf)
+    out = far.copy()
+    for axis in (0, 1):
+        padded = np.pad(out, [(radius, radius) if a == axis else (0, 0) for a in range(2)], mode="edge")
+        out = np.min(np.stack([np.take(padded, np.arange(k, k + out.shape[axis]), axis=axis)
+                               for k in range(2 * radius + 1)]), axis=0)
+    return np.where(np.isfinite(out), out, fill)
+
+
+@dataclass(frozen=True)
+class _Frame:
+    jumps: np.ndarray  # [H, W] blurred depth-jump map, normalised
+    gradient: np.ndarray  # [H, W, 1] blurred colour-gradient magnitude
+    depth: np.ndarray  # [H, W] foreground depth (metres)
+
+
+def _prepare(color: np.ndarray, depth_m: np.ndarray) -> _Frame:
+    scale = depth_m.shape[1] / 640.0
+    gray = color.astype(np.float64).mean(axis=-1)
+    smooth = box_blur(gray, COLOR_BLUR_PX_AT_640 * scale)
+    gy, gx = np.gradient(smooth)
+    gradient = box_blur(np.hypot(gx, gy), EDGE_BLUR_PX_AT_640 * scale)
+    jumps = box_blur(depth_jumps(depth_m), EDGE_BLUR_PX_AT_640 * scale)
+    return _Frame(jumps, gradient[..., None].astype(np.float32), foreground_depth(depth_m))
+
+
+class _Objective:
+    """The edge correlation of the frames as a function of (s_x, s_y, cx_c, cy_c, b)."""
+
+    def __init__(self, frames: list[_Frame], K_depth: np.ndarray) -> None:
+        self.frames = frames
+        self.K = K_depth
+        height, width = frames[0].jumps.shape
+        self.v, self.u = np.mgrid[0:height, 0:width].astype(np.float64)
+        margin = int(round(BORDER_FRACTION * min(height, width)))
+        self.inner = (slice(margin, height - margin), slice(margin, width - margin))
+        self.jumps = [self._normalised(f.jumps[self.inner]) for f in frames]
+
+    @staticmethod
+    def _normalised(a: np.ndarray) -> np.ndarray:
+        a = a - a.mean()
+        return a / (np.sqrt((a * a).mean()) + 1e-12)
+
+    def __call__(self, params: tuple[float, float, float, float, float]) -> float:
+        sx, sy, cx_c, cy_c, b = params
+        total = 0.0
+        for frame, jumps in zip(self.frames, self.jumps):
+            u = cx_c + sx * (self.u - self.K[0, 2]) + b / frame.depth
+            v = cy_c + sy * (self.v - self.K[1, 2])
+            sampled = sample_bilinear(frame.gradient, u.astype(np.float32), v.astype(np.float32))[..., 0]
+            total += float((self._normalised(sampled[self.inner]) * jumps).mean())
+        return total / len(self.frames)
+
+
+#: The estimate works on frames downsampled to about this width (half of a Kinect's 640): the edge maps
+#: are blurred over a few pixels anyway, and every evaluation is 4 times cheaper.
+WORKING_WIDTH = 320
+
+
+def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCalibration:
+    """Estimate the colour camera of `dataset` from up to `frames` of its frames, spread over the sequence.
+
+    The dataset must use its colour as is (no `color_camera` set) and be at its native size (no
+    downscale): the estimate is for camera.yaml's `color:` block, at the colour images' native size
+    (which must be the depth's).
+
+    Args:
+        dataset: an opened dataset (`neds_slam.datasets.open`).
+        frames: how many frames to use (each adds about 5 ms to an evaluation; there are about 600).
+
+    Returns:
+        The estimate and its scores.
+    """
+    if dataset.color_camera is not None:
+        raise ValueError("dataset: its colour is registered already (color_camera is set); open it without")
+    if dataset.config.downscale != 1.0:
+        raise ValueError("dataset: open it at its native size (dataset.downscale 1) to estimate its colour camera")
+    factor = max(1, int(round(dataset.width / WORKING_WIDTH)))
+    positions = np.unique(np.linspace(0, len(dataset) - 1, num=min(frames, len(dataset))).round().astype(int))
+    prepared = []
+    for position in positions:
+        frame = dataset[int(position)]
+        color, depth = _downsampled(frame.color, frame.depth, factor)
+        if (depth > 0).mean() > 0.2:
+            prepared.append(_prepare(color, depth))
+    if not prepared:
+        raise ValueError("dataset: no frame has valid depth on more than 20 % of its pixels")
+    K = dataset.K.copy()
+    K[:2, :2] /= factor
+    K[:2, 2] = (K[:2, 2] + 0.5) / factor - 0.5
+    objective = _Objective(prepared, K)
+    identity = (1.0, 1.0, float(K[0, 2]), float(K[1, 2]), 0.0)
+    best = _search(objective, identity, K)
+    sx, sy, cx_c, cy_c, b = best
+    # Back to the native size: scales unchanged, pixel centres at integers, the parallax b = fx_c t_x in pixels.
+    cx_c, cy_c, b = (cx_c + 0.5) * factor - 0.5, (cy_c + 0.5) * factor - 0.5, b * factor
+    native_K = dataset.K
+    fx_c, fy_c = sx * native_K[0, 0], sy * native_K[1, 1]
+    camera = ColorCameraConfig(fx=round(float(fx_c), 2), fy=round(float(fy_c), 2), cx=round(float(cx_c), 2),
+                               cy=round(float(cy_c), 2), translation_m=(round(float(b / fx_c), 4), 0.0, 0.0))
+    return ColorCalibration(camera, objective(best), objective(identity), len(prepared))
+
+
+def _downsampled(color: np.ndarray, depth: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """Colour block means and each block's nearest valid depth (an outline stays an outline)."""
+    if factor == 1:
+        return color, depth
+    height, width = depth.shape[0] - depth.shape[0] % factor, depth.shape[1] - depth.shape[1] % factor
+    blocks = color[:height, :width].reshape(height // factor, factor, width // factor, factor, 3)
+    far = np.where(depth > 0, depth, np.inf)[:height, :width].reshape(height // factor, factor, width // factor, factor)
+    nearest = far.min(axis=(1, 3))
+    return blocks.mean(axis=(1, 3)), np.where(np.isfinite(nearest), nearest, 0.0)
+
+
+def _best_shift(objective: _Objective, scale: float, cx: float, cy: float, limit_px: float) -> tuple[float, float]:
+    """The shift (dx, dy) of the colour principal point, within +-limit_px, that best aligns the colour
+    gradient scaled by `scale` about (cx, cy) with the depth jumps: the peak of their cross-correlation,
+    summed over the frames (by FFT: one evaluation per scale instead of one per shift)."""
+    total = None
+    for frame in objective.frames:
+        u = cx + scale * (objective.u - cx)
+        v = cy + scale * (objective.v - cy)
+        sampled = sample_bilinear(frame.gradient, u.astype(np.float32), v.astype(np.float32))[..., 0]
+        a = sampled - sampled.mean()
+        j = frame.jumps - frame.jumps.mean()
+        # corr[dy, dx] = sum_p a(p + d) j(p): the gradient at p + d belongs to the outline at p.
+        corr = np.real(np.fft.ifft2(np.fft.fft2(a) * np.conj(np.fft.fft2(j))))
+        corr /= np.sqrt((a * a).sum() * (j * j).sum()) + 1e-12
+        total = corr if total is None else total + corr
+    height, width = total.shape
+    limit = int(limit_px)
+    dys = np.r_[0:limit + 1, -limit:0]
+    dxs = np.r_[0:limit + 1, -limit:0]
+    window = total[np.ix_(dys % height, dxs % width)]
+    row, column = np.unravel_index(np.argmax(window), window.shape)
+    # The sampled image shifted by d holds colour pixel cx_c + s (u - cx) with cx_c = cx + d / ... : a shift
+    # d of the sample positions is a shift d of the colour principal point.
+    return float(dxs[column]), float(dys[row])
+
+
+def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[float, ...]:
+    """For each scale, the best shift by cross-correlation (no baseline); then a grid over the baseline
+    with the shift along x re-fitted (the two trade against each other at the typical depth); then a
+    coordinate search with halving steps."""
+    width = objective.u.shape[1]
+    px = width / 640.0  # pixel counts below are at 640 px width
+    cx, cy = float(K[0, 2]), float(K[1, 2])
+    best, best_score = identity, objective(identity)
+    for scale in np.arange(0.8, 1.2001, 0.02):
+        dx, dy = _best_shift(objective, float(scale), cx, cy, 32 * px)
+        candidate = (float(scale), float(scale), cx + dx, cy + dy, 0.0)
+        score = objective(candidate)
+        if score > best_score:
+            best, best_score = candidate, score
+    base = best
+    for b in np.arange(-60.0, 60.01, 10.0) * px:
+        for dx in np.arange(-32, 32.01, 2) * px:
+            candidate = (base[0], base[1], base[2] + dx, base[3], float(b))
+            score = objective(candidate)
+            if score > best_score:
+                best, best_score = candidate, score
+    steps = [0.01, 0.01, 2.0 * px, 2.0 * px, 5.0 * px]
+    for _ in range(4):
+        improved = True
+        while improved:
+            improved = False
+            for k in range(5):
+                for sign in (-1.0, 1.0):
+                    candidate = list(best)
+                    candidate[k] += sign * steps[k]
+                    score = objective(tuple(candidate))
+                    if score > best_score:
+                        best, best_score, improved = tuple(candidate), score, True
+        steps = [s / 2 for s in steps]
+    return best

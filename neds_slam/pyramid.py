@@ -1,0 +1,59 @@
+"""A frame downsampled for coarse-to-fine tracking: the coarse level's colour, depth and intrinsics.
+
+Tracking on a frame downsampled by an integer factor costs about 1 / factor^2 of a full-resolution
+iteration and sees each residual averaged over a block, which smooths the loss over the pose: its first
+iterations reach the pose's basin cheaply, and the full-resolution iterations then refine it.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+#: A block whose largest depth exceeds its smallest by more than this ratio straddles a depth edge: its
+#: mean would be a surface that is not there (a Kinect's 1-2 cm noise at 2 m is ~1 %), so it is invalid.
+DEPTH_EDGE_RATIO = 1.1
+
+
+def coarse_frame(color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                 factor: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The frame downsampled by `factor` in each direction, with the intrinsics that go with it.
+
+    The image is cropped at its right and bottom to a multiple of `factor` (which moves no pixel centre),
+    then each factor x factor block becomes one pixel: colour is the block's mean; depth is the block's
+    mean where every pixel of the block has a depth and the block holds no depth edge (see
+    DEPTH_EDGE_RATIO), else 0 (invalid). Pixel centres sit at integers at both levels, as in
+    `neds_slam.datasets.image_io.scale_intrinsics`: cx' + 0.5 = (cx + 0.5) / factor.
+
+    Args:
+        color: [H, W, 3] RGB in [0, 1].
+        depth: [H, W] depth in metres, 0 where invalid.
+        K: [3, 3] pinhole intrinsics in pixels at H x W.
+        factor: the integer downsampling factor (>= 1; 1 returns the inputs).
+
+    Returns:
+        (color [H // factor, W // factor, 3], depth [H // factor, W // factor], K [3, 3]).
+    """
+    if isinstance(factor, bool) or not isinstance(factor, int) or factor < 1:
+        raise ValueError(f"factor: expected an integer >= 1, got {factor!r}")
+    if factor == 1:
+        return color, depth, K
+    height, width = depth.shape
+    if height < factor or width < factor:
+        raise ValueError(f"factor: {factor} is larger than the {width} x {height} frame")
+    crop_h, crop_w = height - height % factor, width - width % factor
+    blocks = depth[:crop_h, :crop_w].reshape(crop_h // factor, factor, crop_w // factor, factor)
+    nearest = blocks.amin(dim=(1, 3))
+    farthest = blocks.amax(dim=(1, 3))
+    mean = blocks.mean(dim=(1, 3))
+    valid = (nearest > 0) & (farthest <= nearest * DEPTH_EDGE_RATIO)
+    coarse_depth = torch.where(valid, mean, torch.zeros_like(mean))
+    image = color[:crop_h, :crop_w].permute(2, 0, 1).unsqueeze(0)
+    coarse_color = F.avg_pool2d(image, factor).squeeze(0).permute(1, 2, 0).contiguous()
+    coarse_K = K.clone()
+    coarse_K[0, 0] = K[0, 0] / factor
+    coarse_K[0, 1] = K[0, 1] / factor
+    coarse_K[1, 1] = K[1, 1] / factor
+    coarse_K[0, 2] = (K[0, 2] + 0.5) / factor - 0.5
+    coarse_K[1, 2] = (K[1, 2] + 0.5) / factor - 0.5
+    return coarse_color, coarse_depth.contiguous(), coarse_K

@@ -1,0 +1,135 @@
+"""Colour registered to the depth camera, the camera.yaml `color:` block, and the colour camera's estimate
+from the frames alone, on a scene ray-cast exactly for both cameras."""
+
+import numpy as np
+import pytest
+import yaml
+
+from neds_slam import datasets
+from neds_slam.datasets import DatasetConfig, DatasetError
+from neds_slam.datasets.color_calibration import estimate_color_camera
+from neds_slam.datasets.registration import ColorCameraConfig, register_color_to_depth, sample_bilinear
+
+from tests.neds_slam.datasets.dataset_fixtures import write_gray, write_rgb
+from tests.neds_slam.datasets.two_camera_scene import COLOR_CAMERA, DEPTH_K, HEIGHT, WIDTH, frame_pair
+
+
+def _wrong_fraction(color: np.ndarray, truth: np.ndarray) -> float:
+    return float((np.abs(color - truth).max(axis=-1) > 0.1).mean())
+
+
+def test_registered_colour_is_what_the_depth_camera_would_see():
+    color, depth, truth = frame_pair(0)
+    registered, _ = register_color_to_depth(color, None, depth, DEPTH_K, COLOR_CAMERA)
+    assert registered.shape == (HEIGHT, WIDTH, 3) and registered.dtype == np.float32
+    # Left wrong: outlines (a pixel's width of bilinear mixing) and the wall the colour camera can't see
+    # behind a box's side.
+    assert _wrong_fraction(registered, truth) < 0.04
+    assert _wrong_fraction(color, truth) > 0.3
+
+
+def test_labels_are_registered_without_mixing_classes():
+    color, depth, _ = frame_pair(1)
+    labels = (np.arange(WIDTH * HEIGHT).reshape(HEIGHT, WIDTH) % 7).astype(np.int64)
+    _, registered = register_color_to_depth(color, labels, depth, DEPTH_K, COLOR_CAMERA)
+    assert registered.dtype == np.int64 and set(np.unique(registered)) <= set(range(7))
+
+
+def test_bilinear_sampling_hits_pixel_centres_and_clamps_outside():
+    image = np.arange(12, dtype=np.float32).reshape(3, 4, 1)
+    u = np.array([[0.0, 1.5, 3.0, -5.0]], dtype=np.float32)
+    v = np.array([[0.0, 0.5, 2.0, 9.0]], dtype=np.float32)
+    assert sample_bilinear(image, u, v)[0, :, 0].tolist() == [0.0, 3.5, 11.0, 8.0]
+
+
+def _write_two_camera_folder(root, frames=6, color_block=None):
+    for i in range(frames):
+        color, depth, _ = frame_pair(i)
+        write_rgb(root / "rgb" / f"{i:04d}.png", np.round(color * 255).astype(np.uint8))
+        write_gray(root / "depth" / f"{i:04d}.png", np.round(depth * 1000).astype(np.uint16))
+    camera = {"fx": float(DEPTH_K[0, 0]), "fy": float(DEPTH_K[1, 1]), "cx": float(DEPTH_K[0, 2]),
+              "cy": float(DEPTH_K[1, 2]), "width": WIDTH, "height": HEIGHT, "depth_scale": 1000.0}
+    if color_block is not None:
+        camera["color"] = color_block
+    (root / "camera.yaml").write_text(yaml.safe_dump(camera))
+    return root
+
+
+def test_camera_yaml_color_block_registers_on_loading(tmp_path):
+    block = {"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "translation_m": [-0.025, 0.0, 0.0]}
+    ds = datasets.open(_write_two_camera_folder(tmp_path / "cam", frames=2, color_block=block))
+    assert ds.color_camera == COLOR_CAMERA
+    _, _, truth = frame_pair(0)
+    assert _wrong_fraction(ds[0].color, truth) < 0.05
+    raw = datasets.open(tmp_path / "cam", DatasetConfig(color_camera=ColorCameraConfig(fx=150.0, fy=150.0, cx=79.5, cy=59.5)))
+    assert _wrong_fraction(raw[0].color, truth) > 0.3  # the run's dataset.color_camera wins over camera.yaml's
+    half = datasets.open(tmp_path / "cam", DatasetConfig(downscale=2.0))
+    assert half[0].color.shape == (HEIGHT // 2, WIDTH // 2, 3)
+
+
+@pytest.mark.parametrize("block, message", [
+    ({"fx": 135.0, "fy": 136.0, "cx": 81.0}, "missing keys cy"),
+    ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "baseline": 0.02}, "unknown keys baseline"),
+    ({"fx": -1.0, "fy": 136.0, "cx": 81.0, "cy": 58.0}, "color.fx: must be positive"),
+    ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "rotation": [1, 0, 0, 0, 2, 0, 0, 0, 1]}, "not a rotation"),
+    ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "translation_m": "2 cm"}, "list of numbers"),
+])
+def test_bad_color_block_names_the_file_and_key(tmp_path, block, message):
+    root = _write_two_camera_folder(tmp_path / "cam", frames=1, color_block=block)
+    with pytest.raises(DatasetError, match=message) as error:
+        datasets.open(root)
+    assert "camera.yaml" in str(error.value)
+
+
+def test_colour_of_another_size_than_the_colour_camera_is_an_error(tmp_path):
+    root = _write_two_camera_folder(tmp_path / "cam", frames=1)
+    ds = datasets.open(root, DatasetConfig(color_camera=ColorCameraConfig(fx=135.0, fy=136.0, cx=81.0, cy=58.0,
+                                                                          width=320, height=240)))
+    with pytest.raises(DatasetError, match=r"expected 320x240 \(dataset.color_camera\)"):
+        ds[0]
+
+
+def test_the_colour_camera_is_estimated_from_the_frames(tmp_path):
+    ds = datasets.open(_write_two_camera_folder(tmp_path / "cam", frames=6))
+    result = estimate_color_camera(ds, frames=6)
+    camera = result.camera
+    assert camera.fx == pytest.approx(COLOR_CAMERA.fx, rel=0.02) and camera.fy == pytest.approx(COLOR_CAMERA.fy, rel=0.02)
+    assert camera.cx == pytest.approx(COLOR_CAMERA.cx, abs=1.5) and camera.cy == pytest.approx(COLOR_CAMERA.cy, abs=1.5)
+    assert camera.translation_m[0] == pytest.approx(COLOR_CAMERA.translation_m[0], abs=0.01)
+    assert result.gain > 1.5 and result.frames == 6
+
+
+def test_estimating_needs_the_native_size_and_unregistered_colour(tmp_path):
+    root = _write_two_camera_folder(tmp_path / "cam", frames=1)
+    with pytest.raises(ValueError, match="native size"):
+        estimate_color_camera(datasets.open(root, DatasetConfig(downscale=2.0)))
+    with pytest.raises(ValueError, match="registered already"):
+        estimate_color_camera(datasets.open(root, DatasetConfig(color_camera=COLOR_CAMERA)))
+
+
+def test_calibrate_color_command_prints_a_block_that_loads(tmp_path, capsys):
+    from neds_slam.cli import main
+
+    root = _write_two_camera_folder(tmp_path / "cam", frames=6)
+    assert main(["calibrate-color", str(root), "--frames", "6"]) == 0
+    printed = capsys.readouterr().out
+    camera_yaml = yaml.safe_load(printed.split("# camera.yaml (own-camera layout):")[1].split("# or,")[0])
+    config = yaml.safe_load(printed.split("in a run config:")[1])
+    assert camera_yaml["color"] == config["dataset"]["color_camera"]
+    written = yaml.safe_load((root / "camera.yaml").read_text())
+    written["color"] = camera_yaml["color"]
+    (root / "camera.yaml").write_text(yaml.safe_dump(written))
+    _, _, truth = frame_pair(0)
+    assert _wrong_fraction(datasets.open(root)[0].color, truth) < 0.05
+
+
+def test_calibrate_color_declines_colour_that_is_registered_already(tmp_path, capsys):
+    from neds_slam.cli import main
+
+    root = tmp_path / "cam"
+    _write_two_camera_folder(root, frames=4)
+    for i in range(4):  # replace the colour with what the depth camera sees: registered already
+        _, _, truth = frame_pair(i)
+        write_rgb(root / "rgb" / f"{i:04d}.png", np.round(truth * 255).astype(np.uint8))
+    assert main(["calibrate-color", str(root), "--frames", "4"]) == 1
+    assert "registered already" in capsys.readouterr().out
