@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One GPU visit for issue 20: the redkitchen-dev frames at 640 x 480 with the TUM preset (its own 200
-# tracking and 30 mapping iterations, every frame of the 250), then the same with the CPU study's best
-# settings at 160 x 120 (twice the camera-frame step rates, 60 mapping iterations). Prints the metrics lines; outputs go to $OUT.
+# tracking and 30 mapping iterations, every frame of the 250), with the colour registered to the depth
+# camera (calibrate-color's estimate, docs/datasets.md), then the same with colour as it is. Prints the
+# metrics lines; outputs go to $OUT.
 # Carry the frames as .dev/redkitchen-dev (cp -r ../shared/data/redkitchen-dev .dev/; about 30 MB) with
 # .dev/warp_on_device.sh, and run after `source .dev/warp_on_device.sh`.
 set -uo pipefail
@@ -11,8 +12,8 @@ DATA=${DATA:-.dev/redkitchen-dev}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 printf 'base: tum\nrun:\n  progress: false\n' > /tmp/rk_tum.yaml
-printf 'base: tum\ntracking:\n  lr_translation: 0.004\n  lr_rotation: 0.004\nmapping:\n  iterations: 60\nrun:\n  progress: false\n' > /tmp/rk_tum_fast.yaml
-for name in tum tum_fast; do
+printf 'base: tum\ndataset:\n  color_camera: {fx: 526.5, fy: 522.84, cx: 318.75, cy: 240.0, translation_m: [-0.0202, 0.0, 0.0]}\nrun:\n  progress: false\n' > /tmp/rk_tum_registered.yaml
+for name in tum_registered tum; do
   echo "=== $name $(date +%T)"
   timeout 285 python -m neds_slam.cli run --data "$DATA" --config /tmp/rk_$name.yaml --out "$OUT/rk_$name" \
     --device cuda --no-progress > "$OUT/rk_$name.log" 2>&1

@@ -149,7 +149,7 @@ class Slam:
         self.positions.append(position)
         self.timestamps.append(float(frame.timestamp))
         self.timers.per_frame.append({"position": position, "tracking_s": 0.0, "tracking_iterations": 0,
-                                      "mapping_s": 0.0, "mapping_iterations": 0, "semantic_s": 0.0,
+                                      "tracking_coarse_iterations": 0, "mapping_s": 0.0, "mapping_iterations": 0, "semantic_s": 0.0,
                                       "num_gaussians": self.gmap.num_gaussians})
         self.timers.frames += 1
         return FrameReport(position, float("nan"), self.gmap.num_gaussians, skipped=reason)
@@ -217,7 +217,8 @@ class Slam:
         # a keyframe at a wrong pose into every later window. The next frame is tracked from it only.
         mapped = result is None or not result.diverged
         timing = {"position": tracked.position, "tracking_s": tracked.tracking_s,
-                  "tracking_iterations": 0 if result is None else result.iterations, "mapping_s": 0.0,
+                  "tracking_iterations": 0 if result is None else result.iterations,
+                  "tracking_coarse_iterations": 0 if result is None else result.coarse_iterations, "mapping_s": 0.0,
                   "mapping_iterations": 0, "semantic_s": 0.0}
         # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
         # never mapped would put images the map was never fitted or densified on into every later window.
@@ -240,6 +241,7 @@ class Slam:
             self.keyframes.add(view)
         self.timers.tracking_s += timing["tracking_s"]
         self.timers.tracking_iterations += timing["tracking_iterations"]
+        self.timers.tracking_coarse_iterations += timing["tracking_coarse_iterations"]
         self.timers.mapping_s += timing["mapping_s"]
         self.timers.mapping_iterations += timing["mapping_iterations"]
         self.timers.semantic_s += timing["semantic_s"]

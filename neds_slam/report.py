@@ -202,7 +202,9 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
         **{k: v for k, v in renders.items() if k.startswith(("miou", "semantic_"))},
         **semantic_timings(run),
         **view_pruning_summary(run),
+        # Over the iterations of both levels when tracking is coarse-to-fine (tracking_coarse_iterations).
         "tracking_ms_per_iter": 1e3 * timers.tracking_s / max(timers.tracking_iterations, 1),
+        "tracking_coarse_iterations": timers.tracking_coarse_iterations,
         "mapping_ms_per_iter": 1e3 * timers.mapping_s / max(timers.mapping_iterations, 1),
         # The optimisation alone: without the window's selection and copies, densification and the view check.
         "mapping_optimise_ms_per_iter": 1e3 * (timers.mapping_s - timers.window_s - timers.densify_s - timers.view_check_s)

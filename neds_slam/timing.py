@@ -23,7 +23,10 @@ class Timers:
     """Accumulated wall-clock seconds and iteration counts (device-synchronised per frame)."""
 
     tracking_s: float = 0.0
+    #: Tracking iterations at both levels; `tracking_coarse_iterations` of them on the coarse frame
+    #: (coarse-to-fine tracking), which cost about a quarter of a full-resolution one each.
     tracking_iterations: int = 0
+    tracking_coarse_iterations: int = 0
     mapping_s: float = 0.0
     mapping_iterations: int = 0
     loop_s: float = 0.0
