@@ -12,7 +12,7 @@ DATA=${DATA:-.dev/redkitchen-dev}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 printf 'base: tum\nrun:\n  progress: false\n' > /tmp/rk_tum.yaml
-printf 'base: tum\ndataset:\n  color_camera: {fx: 526.5, fy: 522.84, cx: 318.75, cy: 240.0, translation_m: [-0.0202, 0.0, 0.0]}\nrun:\n  progress: false\n' > /tmp/rk_tum_registered.yaml
+printf 'base: tum\ndataset:\n  color_camera: {fx: 526.5, fy: 522.84, cx: 319.55, cy: 240.0, translation_m: [-0.0226, 0.0, 0.0]}\nrun:\n  progress: false\n' > /tmp/rk_tum_registered.yaml
 for name in tum_registered tum; do
   echo "=== $name $(date +%T)"
   timeout 285 python -m neds_slam.cli run --data "$DATA" --config /tmp/rk_$name.yaml --out "$OUT/rk_$name" \

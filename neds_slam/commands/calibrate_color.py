@@ -38,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
     if args.frames < 1:
         raise datasets.DatasetError(None, f"--frames: must be >= 1, got {args.frames}")
     dataset = datasets.open(args.data, DatasetConfig(type=args.type))
+    if dataset.color_camera is not None:
+        # Estimating again (new frames, a check): from the colour as it is stored, not as registered.
+        print(f"# ignoring {dataset.color_camera_source}: estimating from the colour as it is stored")
+        dataset.color_camera = None
     start = time.perf_counter()
     result = estimate_color_camera(dataset, frames=args.frames)
     block = {key: value for key, value in asdict(result.camera).items() if value is not None}

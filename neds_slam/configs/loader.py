@@ -105,6 +105,11 @@ def from_tree(cls: type[T], data: Any, *, path: str = "", source: str = "") -> T
     if unknown:
         key = _join(path, unknown[0])
         raise ConfigError(f"{where}unknown key {key!r} (known at {path or '<root>'}: {', '.join(sorted(names))})")
+    required = [f.name for f in dataclasses.fields(cls) if f.init and f.default is dataclasses.MISSING
+                and f.default_factory is dataclasses.MISSING]
+    missing = [name for name in required if name not in data]
+    if missing:
+        raise ConfigError(f"{where}{_join(path, missing[0])}: missing (required at {path or '<root>'}: {', '.join(required)})")
     values = {name: _convert(hints[name], data[name], _join(path, name), source) for name in data}
     return cls(**values)
 

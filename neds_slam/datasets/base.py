@@ -95,6 +95,8 @@ class RGBDDataset(abc.ABC):
         has_poses: Whether the layout provides ground-truth poses (single frames may still lack one).
         has_semantics: Whether frames carry semantic label images.
         num_classes: Number of class ids (max id + 1) when the layout states it, else None.
+        color_camera: The colour camera colour is registered from (`dataset.color_camera`, else the
+            layout's, e.g. an own camera.yaml's `color:` block), or None; `color_camera_source` says which.
     """
 
     layout: str = "rgbd"
@@ -122,6 +124,8 @@ class RGBDDataset(abc.ABC):
         self._native_size = native_size
         # The run's dataset.color_camera wins over the layout's (an own camera.yaml's `color:` block).
         self.color_camera = config.color_camera if config.color_camera is not None else color_camera
+        self.color_camera_source = ("dataset.color_camera" if config.color_camera is not None
+                                    else f"{self.root / 'camera.yaml'}'s color: block" if color_camera is not None else None)
         self._native_K = self._override_intrinsics(np.asarray(native_K, dtype=np.float64), config)
         self._size = (
             max(1, int(round(native_size[0] / config.downscale))),
@@ -267,7 +271,7 @@ class RGBDDataset(abc.ABC):
         width, height = self._native_size
         # With a separate colour camera, colour (and the labels, which label colour pixels) has its own size.
         color_width, color_height = self._native_size if self.color_camera is None else self.color_camera.size(self._native_size)
-        of_camera = "" if self.color_camera is None else " (dataset.color_camera)"
+        of_camera = "" if self.color_camera is None else f" (by {self.color_camera_source})"
         if images.color.shape[:2] != (color_height, color_width):
             raise DatasetError(images.color_path, f"color is {images.color.shape[1]}x{images.color.shape[0]}, "
                                                   f"expected {color_width}x{color_height}{of_camera}")

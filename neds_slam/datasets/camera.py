@@ -71,6 +71,9 @@ def read_color_camera(path: str | Path) -> ColorCameraConfig | None:
         problem = f"unknown keys {', '.join(unknown)}" if unknown else f"missing keys {', '.join(missing)}"
         raise DatasetError(path, f"color: {problem} (known: {', '.join(COLOR_CAMERA_KEYS)})")
     values = dict(block)
+    for key in ("width", "height"):  # 640.0 is 640, as for the depth camera's keys
+        if isinstance(values.get(key), float) and values[key].is_integer():
+            values[key] = int(values[key])
     for key in ("translation_m", "rotation"):
         if key in values:
             if not isinstance(values[key], list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)

@@ -21,12 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from neds_slam.datasets.base import RGBDDataset
+from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.registration import ColorCameraConfig, sample_bilinear
 
 #: Neighbouring depths that differ by more than this fraction of the depth are a jump (an outline).
 DEPTH_JUMP_FRACTION = 0.04
 #: Blur of the edge maps, in pixels at 640 px width (scaled with the image), so the score is smooth
-#: over a few pixels of misalignment.
+#: over a few pixels of misalignment. `box_blur` makes it from boxes at least 3 px wide, so below about
+#: 1.4 px (the working width's 0.5 and 1.0 px) it is 1.4 px.
 EDGE_BLUR_PX_AT_640 = 2.0
 #: The colour image's gradient is taken after a blur this wide (pixels at 640 px width): JPEG noise.
 COLOR_BLUR_PX_AT_640 = 1.0
@@ -52,7 +54,10 @@ class ColorCalibration:
 
     @property
     def gain(self) -> float:
-        """score / identity_score: how many times better the outlines line up."""
+        """score / identity_score: how many times better the outlines line up (0 when the estimate does
+        not correlate at all; infinite when only it does)."""
+        if self.score <= 0:
+            return 0.0
         return self.score / self.identity_score if self.identity_score > 0 else float("inf")
 
 
@@ -104,7 +109,7 @@ def foreground_depth(depth_m: np.ndarray, radius: int = 3) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Frame:
-    jumps: np.ndarray  # [H, W] blurred depth-jump map, normalised
+    jumps: np.ndarray  # [H, W] blurred depth-jump map
     gradient: np.ndarray  # [H, W, 1] blurred colour-gradient magnitude
     depth: np.ndarray  # [H, W] foreground depth (metres)
 
@@ -157,7 +162,13 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
 
     The dataset must use its colour as is (no `color_camera` set) and be at its native size (no
     downscale): the estimate is for camera.yaml's `color:` block, at the colour images' native size
-    (which must be the depth's).
+    (which must be the depth's). The baseline is the least determined part: the score changes by about 1 %
+    over a centimetre of it (its parallax is a pixel or two at typical depths), and on the ray-cast test
+    scene it comes out 0.7 cm short of the true 2.5 cm.
+
+    Raises:
+        DatasetError: for a dataset registered already, not at its native size, or without frames with
+            enough valid depth.
 
     Args:
         dataset: an opened dataset (`neds_slam.datasets.open`).
@@ -167,9 +178,10 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
         The estimate and its scores.
     """
     if dataset.color_camera is not None:
-        raise ValueError("dataset: its colour is registered already (color_camera is set); open it without")
+        raise DatasetError(dataset.root, f"its colour is registered already (by {dataset.color_camera_source}); "
+                                         "estimate from the colour as it is")
     if dataset.config.downscale != 1.0:
-        raise ValueError("dataset: open it at its native size (dataset.downscale 1) to estimate its colour camera")
+        raise DatasetError(dataset.root, "open it at its native size (dataset.downscale 1) to estimate its colour camera")
     factor = max(1, int(round(dataset.width / WORKING_WIDTH)))
     positions = np.unique(np.linspace(0, len(dataset) - 1, num=min(frames, len(dataset))).round().astype(int))
     prepared = []
@@ -179,7 +191,8 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
         if (depth > 0).mean() > 0.2:
             prepared.append(_prepare(color, depth))
     if not prepared:
-        raise ValueError("dataset: no frame has valid depth on more than 20 % of its pixels")
+        raise DatasetError(dataset.root, f"none of the {len(positions)} frames used has valid depth on more than "
+                                         "20 % of its pixels: nothing to estimate the colour camera from")
     K = dataset.K.copy()
     K[:2, :2] /= factor
     K[:2, 2] = (K[:2, 2] + 0.5) / factor - 0.5
@@ -228,9 +241,9 @@ def _best_shift(objective: _Objective, scale: float, cx: float, cy: float, limit
     dxs = np.r_[0:limit + 1, -limit:0]
     window = total[np.ix_(dys % height, dxs % width)]
     row, column = np.unravel_index(np.argmax(window), window.shape)
-    # The sampled image shifted by d holds colour pixel cx_c + s (u - cx) with cx_c = cx + d / ... : a shift
-    # d of the sample positions is a shift d of the colour principal point.
-    return float(dxs[column]), float(dys[row])
+    # The sample at p + d is colour pixel cx + s (p + d - cx) = (cx + s d) + s (p - cx): a shift d of the
+    # sampled image is a shift s d of the colour principal point.
+    return scale * float(dxs[column]), scale * float(dys[row])
 
 
 def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[float, ...]:

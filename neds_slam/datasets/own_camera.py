@@ -17,10 +17,10 @@ camera in camera.yaml, and its colour is registered to the depth camera's pixels
 ```
 color:
   fx: 526.5                           # at the colour images' size
-  fy: 529.4
-  cx: 324.0
-  cy: 238.2
-  translation_m: [-0.038, 0.0, 0.0]   # optional: t of colour_from_depth; `rotation` (9 numbers) optional
+  fy: 522.84
+  cx: 319.55
+  cy: 240.0
+  translation_m: [-0.0226, 0.0, 0.0]  # optional: t of colour_from_depth; `rotation` (9 numbers) optional
 ```
 Semantic labels then label the colour images, and are registered with them.
 """

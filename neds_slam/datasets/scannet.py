@@ -91,6 +91,11 @@ class ScanNetDataset(FrameFilesDataset):
     def __init__(self, root: str | Path, config: DatasetConfig | None = None) -> None:
         root = Path(root)
         config = config or DatasetConfig()
+        if config.color_camera is not None:
+            # Its colour is resized to the depth size on reading (its intrinsic/ files hold both cameras'),
+            # so a colour camera given at the colour's native size would be applied at the wrong size.
+            raise DatasetError(root, "dataset.color_camera: not supported for ScanNet, whose colour is resized to "
+                                     "the depth images on reading; its colour and depth are registered already")
         self._color_files = numbered_files(require_dir(root / "color", "color/<i>.jpg"), "")
         self._depth_files = numbered_files(require_dir(root / "depth", "depth/<i>.png"), "", (".png",))
         pose_files = numbered_files(require_dir(root / "pose", "pose/<i>.txt"), "", (".txt",))

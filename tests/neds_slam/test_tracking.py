@@ -284,6 +284,7 @@ def test_coarse_iterations_help_the_full_resolution_ones_and_both_are_counted(de
 
 
 def test_the_recovery_runs_coarse_to_fine_too(device):
+    """A diverged first attempt is tracked again coarse-to-fine: both attempts' coarse iterations count."""
     gmap, K, previous, color, depth, guess, config = _stopped_camera(device)
     config = replace(config, coarse_iterations=10)
     result = track_frame(gmap.render_tensors(), color, depth, K, guess, config, recovery_camera_from_world=previous)

@@ -11,7 +11,9 @@ from neds_slam.datasets.color_calibration import estimate_color_camera
 from neds_slam.datasets.registration import ColorCameraConfig, register_color_to_depth, sample_bilinear
 
 from tests.neds_slam.datasets.dataset_fixtures import write_gray, write_rgb
-from tests.neds_slam.datasets.two_camera_scene import COLOR_CAMERA, DEPTH_K, HEIGHT, WIDTH, frame_pair
+from neds_slam.datasets.image_io import resize_area
+
+from tests.neds_slam.datasets.two_camera_scene import COLOR_CAMERA, DEPTH_K, HEIGHT, WIDTH, frame_pair, frame_with_ids
 
 
 def _wrong_fraction(color: np.ndarray, truth: np.ndarray) -> float:
@@ -28,11 +30,26 @@ def test_registered_colour_is_what_the_depth_camera_would_see():
     assert _wrong_fraction(color, truth) > 0.3
 
 
-def test_labels_are_registered_without_mixing_classes():
-    color, depth, _ = frame_pair(1)
-    labels = (np.arange(WIDTH * HEIGHT).reshape(HEIGHT, WIDTH) % 7).astype(np.int64)
-    _, registered = register_color_to_depth(color, labels, depth, DEPTH_K, COLOR_CAMERA)
-    assert registered.dtype == np.int64 and set(np.unique(registered)) <= set(range(7))
+def test_labels_are_registered_like_the_colour_without_mixing_classes():
+    """The colour camera's surface ids, registered, are the depth camera's own ids on 99 % of the pixels;
+    as they are, 6 % name another surface (the boxes' outlines moved)."""
+    color, depth, _, ids, truth_ids = frame_with_ids(1)
+    _, registered = register_color_to_depth(color, ids, depth, DEPTH_K, COLOR_CAMERA)
+    assert registered.dtype == np.int64
+    assert float((registered != truth_ids).mean()) < 0.02
+    assert float((ids != truth_ids).mean()) > 0.05
+
+
+def test_colour_of_another_size_than_the_depth_is_registered():
+    """A colour camera at twice the depth camera's resolution (its K doubled about the pixel edge)."""
+    K = COLOR_CAMERA.K
+    larger = ColorCameraConfig(fx=2 * K[0, 0], fy=2 * K[1, 1], cx=(K[0, 2] + 0.5) * 2 - 0.5, cy=(K[1, 2] + 0.5) * 2 - 0.5,
+                               width=2 * WIDTH, height=2 * HEIGHT, translation_m=COLOR_CAMERA.translation_m)
+    color, depth, truth = frame_pair(0, larger)
+    assert color.shape == (2 * HEIGHT, 2 * WIDTH, 3)
+    registered, _ = register_color_to_depth(color, None, depth, DEPTH_K, larger)
+    assert registered.shape == (HEIGHT, WIDTH, 3)
+    assert _wrong_fraction(registered, truth) < 0.04
 
 
 def test_bilinear_sampling_hits_pixel_centres_and_clamps_outside():
@@ -63,8 +80,10 @@ def test_camera_yaml_color_block_registers_on_loading(tmp_path):
     assert _wrong_fraction(ds[0].color, truth) < 0.05
     raw = datasets.open(tmp_path / "cam", DatasetConfig(color_camera=ColorCameraConfig(fx=150.0, fy=150.0, cx=79.5, cy=59.5)))
     assert _wrong_fraction(raw[0].color, truth) > 0.3  # the run's dataset.color_camera wins over camera.yaml's
-    half = datasets.open(tmp_path / "cam", DatasetConfig(downscale=2.0))
-    assert half[0].color.shape == (HEIGHT // 2, WIDTH // 2, 3)
+    half = datasets.open(tmp_path / "cam", DatasetConfig(downscale=2.0))[0].color
+    assert half.shape == (HEIGHT // 2, WIDTH // 2, 3)
+    # Registered at the native size, then downscaled: the downscaled truth.
+    assert _wrong_fraction(half, resize_area(truth, WIDTH // 2, HEIGHT // 2)) < 0.08
 
 
 @pytest.mark.parametrize("block, message", [
@@ -85,7 +104,7 @@ def test_colour_of_another_size_than_the_colour_camera_is_an_error(tmp_path):
     root = _write_two_camera_folder(tmp_path / "cam", frames=1)
     ds = datasets.open(root, DatasetConfig(color_camera=ColorCameraConfig(fx=135.0, fy=136.0, cx=81.0, cy=58.0,
                                                                           width=320, height=240)))
-    with pytest.raises(DatasetError, match=r"expected 320x240 \(dataset.color_camera\)"):
+    with pytest.raises(DatasetError, match=r"expected 320x240 \(by dataset.color_camera\)"):
         ds[0]
 
 
@@ -99,12 +118,42 @@ def test_the_colour_camera_is_estimated_from_the_frames(tmp_path):
     assert result.gain > 1.5 and result.frames == 6
 
 
+def test_the_estimate_at_a_working_size_below_the_native_converts_back(tmp_path, monkeypatch):
+    """With the working width at half the frames' (as 640 x 480 frames are worked on at 320), the estimate
+    comes back at the native size: pixel centres, focal lengths and the baseline's parallax converted."""
+    from neds_slam.datasets import color_calibration
+
+    monkeypatch.setattr(color_calibration, "WORKING_WIDTH", WIDTH // 2)
+    ds = datasets.open(_write_two_camera_folder(tmp_path / "cam", frames=6))
+    camera = estimate_color_camera(ds, frames=6).camera
+    assert camera.fx == pytest.approx(COLOR_CAMERA.fx, rel=0.02) and camera.fy == pytest.approx(COLOR_CAMERA.fy, rel=0.02)
+    assert camera.cx == pytest.approx(COLOR_CAMERA.cx, abs=1.5) and camera.cy == pytest.approx(COLOR_CAMERA.cy, abs=1.5)
+    assert camera.translation_m[0] == pytest.approx(COLOR_CAMERA.translation_m[0], abs=0.01)
+
+
 def test_estimating_needs_the_native_size_and_unregistered_colour(tmp_path):
     root = _write_two_camera_folder(tmp_path / "cam", frames=1)
-    with pytest.raises(ValueError, match="native size"):
+    with pytest.raises(DatasetError, match="native size"):
         estimate_color_camera(datasets.open(root, DatasetConfig(downscale=2.0)))
-    with pytest.raises(ValueError, match="registered already"):
+    with pytest.raises(DatasetError, match=r"registered already \(by dataset.color_camera\)"):
         estimate_color_camera(datasets.open(root, DatasetConfig(color_camera=COLOR_CAMERA)))
+
+
+def test_a_run_config_color_camera_without_a_required_key_names_it(tmp_path):
+    from neds_slam.configs import ConfigError, load_config
+
+    path = tmp_path / "run.yaml"
+    path.write_text("base: tum\ndataset:\n  color_camera: {fx: 500.0}\n")
+    with pytest.raises(ConfigError, match=r"dataset.color_camera.fy: missing"):
+        load_config(path)
+
+
+def test_scannet_refuses_a_color_camera(tmp_path):
+    from tests.neds_slam.datasets.dataset_fixtures import make_scannet
+
+    root = make_scannet(tmp_path / "scene0000_00")
+    with pytest.raises(DatasetError, match="dataset.color_camera: not supported for ScanNet"):
+        datasets.open(root, DatasetConfig(color_camera=COLOR_CAMERA))
 
 
 def test_calibrate_color_command_prints_a_block_that_loads(tmp_path, capsys):
@@ -121,6 +170,18 @@ def test_calibrate_color_command_prints_a_block_that_loads(tmp_path, capsys):
     (root / "camera.yaml").write_text(yaml.safe_dump(written))
     _, _, truth = frame_pair(0)
     assert _wrong_fraction(datasets.open(root)[0].color, truth) < 0.05
+
+
+def test_calibrate_color_estimates_afresh_over_a_color_block(tmp_path, capsys):
+    from neds_slam.cli import main
+
+    wrong = {"fx": 150.0, "fy": 150.0, "cx": 79.5, "cy": 59.5}
+    root = _write_two_camera_folder(tmp_path / "cam", frames=6, color_block=wrong)
+    assert main(["calibrate-color", str(root), "--frames", "6"]) == 0
+    printed = capsys.readouterr().out
+    assert "ignoring" in printed and "camera.yaml's color: block" in printed
+    block = yaml.safe_load(printed.split("# camera.yaml (own-camera layout):")[1].split("# or,")[0])["color"]
+    assert block["fx"] == pytest.approx(COLOR_CAMERA.fx, rel=0.02)
 
 
 def test_calibrate_color_declines_colour_that_is_registered_already(tmp_path, capsys):

@@ -49,27 +49,38 @@ def _texture(points: np.ndarray, hue: tuple[float, float, float]) -> np.ndarray:
     return np.clip(np.asarray(hue) + pattern[..., None], 0.0, 1.0)
 
 
-def ray_cast(boxes: list[Box], K: np.ndarray, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(colour float32 [H, W, 3], depth along the camera's z float32 [H, W]) of a camera at `centre` (depth
-    camera frame, same orientation) with intrinsics K."""
-    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
+def ray_cast(boxes: list[Box], K: np.ndarray, centre: np.ndarray, width: int = WIDTH,
+             height: int = HEIGHT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(colour float32 [H, W, 3], depth along the camera's z float32 [H, W], surface id int64 [H, W]: 0 the
+    wall, k the k-th box) of a camera at `centre` (depth camera frame, same orientation) with intrinsics K."""
+    v, u = np.mgrid[0:height, 0:width].astype(np.float64)
     directions = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
-    depth = np.full((HEIGHT, WIDTH), WALL_DEPTH_M - centre[2])
+    depth = np.full((height, width), WALL_DEPTH_M - centre[2])
     color = _texture(centre + depth[..., None] * directions, (0.5, 0.55, 0.6))
-    for box in sorted(boxes, key=lambda b: -b.z):  # far to near: nearer boxes overwrite
+    ids = np.zeros((height, width), dtype=np.int64)
+    order = sorted(range(len(boxes)), key=lambda k: -boxes[k].z)  # far to near: nearer boxes overwrite
+    for k in order:
+        box = boxes[k]
         distance = box.z - centre[2]
         points = centre + distance * directions
         inside = (points[..., 0] >= box.x0) & (points[..., 0] <= box.x1) & (points[..., 1] >= box.y0) & (points[..., 1] <= box.y1)
         depth = np.where(inside, distance, depth)
         color = np.where(inside[..., None], _texture(points, box.hue), color)
-    return color.astype(np.float32), depth.astype(np.float32)
+        ids = np.where(inside, k + 1, ids)
+    return color.astype(np.float32), depth.astype(np.float32), ids
 
 
-def frame_pair(frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frame_pair(frame: int, color_camera: ColorCameraConfig = COLOR_CAMERA) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(colour camera's image, depth camera's depth, the colour the depth camera would have seen)."""
-    boxes = boxes_for(frame)
-    truth_color, depth = ray_cast(boxes, DEPTH_K, np.zeros(3))
-    colour_centre = -np.asarray(COLOR_CAMERA.translation_m)  # colour_from_depth: X_c = X + t
-    color_K = COLOR_CAMERA.K
-    color, _ = ray_cast(boxes, color_K, colour_centre)
+    color, depth, truth_color, _, _ = frame_with_ids(frame, color_camera)
     return color, depth, truth_color
+
+
+def frame_with_ids(frame: int, color_camera: ColorCameraConfig = COLOR_CAMERA):
+    """frame_pair's three images, then the surface ids seen by the colour camera and by the depth camera."""
+    boxes = boxes_for(frame)
+    truth_color, depth, truth_ids = ray_cast(boxes, DEPTH_K, np.zeros(3))
+    colour_centre = -np.asarray(color_camera.translation_m)  # colour_from_depth: X_c = X + t
+    width, height = color_camera.size((WIDTH, HEIGHT))
+    color, _, ids = ray_cast(boxes, color_camera.K, colour_centre, width, height)
+    return color, depth, truth_color, ids, truth_ids
