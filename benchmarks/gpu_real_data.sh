@@ -3,12 +3,17 @@
 # tracking and 30 mapping iterations, every frame of the 250), with the colour registered to the depth
 # camera (calibrate-color's estimate, docs/datasets.md), then the same with colour as it is. Prints the
 # metrics lines; outputs go to $OUT.
-# Carry the frames as .dev/redkitchen-dev (cp -r ../shared/data/redkitchen-dev .dev/; about 30 MB) with
-# .dev/warp_on_device.sh, and run after `source .dev/warp_on_device.sh`.
+# The frames (29 MB) and warp's second part (39 MB) exceed one call's 64 MiB, so they go in two parts:
+#   mkdir -p .dev/rk1 .dev/rk2 && cp -r ../shared/data/redkitchen-dev/depth .dev/rk1/ &&
+#   cp -r ../shared/data/redkitchen-dev/{rgb,camera.yaml,groundtruth.txt,README.md} .dev/rk2/
+# call 1 carries .dev/warp_gpu.part00 and .dev/rk1: mkdir -p /tmp/wparts /tmp/rk && cp .dev/warp_gpu.part00
+#   /tmp/wparts/ && cp -r .dev/rk1/* /tmp/rk/
+# call 2 carries .dev/warp_gpu.part01, .dev/warp_on_device.sh and .dev/rk2: source .dev/warp_on_device.sh &&
+#   cp -r .dev/rk2/* /tmp/rk/ && DATA=/tmp/rk bash benchmarks/gpu_real_data.sh
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
-DATA=${DATA:-.dev/redkitchen-dev}
+DATA=${DATA:-/tmp/rk}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 printf 'base: tum\nrun:\n  progress: false\n' > /tmp/rk_tum.yaml
