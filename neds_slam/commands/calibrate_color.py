@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if dataset.color_camera is not None:
         # Estimating again (new frames, a check): from the colour as it is stored, not as registered.
         print(f"# ignoring {dataset.color_camera_source}: estimating from the colour as it is stored")
-        dataset.color_camera = None
+        dataset.color_camera = dataset.color_camera_source = None
     start = time.perf_counter()
     result = estimate_color_camera(dataset, frames=args.frames)
     block = {key: value for key, value in asdict(result.camera).items() if value is not None}

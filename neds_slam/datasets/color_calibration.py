@@ -22,6 +22,7 @@ import numpy as np
 
 from neds_slam.datasets.base import RGBDDataset
 from neds_slam.datasets.errors import DatasetError
+from neds_slam.datasets.image_io import scale_intrinsics
 from neds_slam.datasets.registration import ColorCameraConfig, sample_bilinear
 
 #: Neighbouring depths that differ by more than this fraction of the depth are a jump (an outline).
@@ -63,7 +64,8 @@ class ColorCalibration:
 
 def box_blur(image: np.ndarray, sigma: float) -> np.ndarray:
     """An approximately Gaussian blur of [H, W] by three box filters of matching variance (edges repeat)."""
-    radius = max(1, int(round(np.sqrt(3.0 * sigma * sigma / 3.0 + 0.25) - 0.5)))  # 3 passes of width 2r+1
+    # Three passes of width w = 2r + 1 have variance 3 (w^2 - 1) / 12 = r (r + 1): r = sqrt(sigma^2 + 1/4) - 1/2.
+    radius = max(1, int(round(np.sqrt(sigma * sigma + 0.25) - 0.5)))
     out = image.astype(np.float64)
     for axis in (0, 1):
         for _ in range(3):
@@ -166,16 +168,16 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
     over a centimetre of it (its parallax is a pixel or two at typical depths), and on the ray-cast test
     scene it comes out 0.7 cm short of the true 2.5 cm.
 
-    Raises:
-        DatasetError: for a dataset registered already, not at its native size, or without frames with
-            enough valid depth.
-
     Args:
         dataset: an opened dataset (`neds_slam.datasets.open`).
         frames: how many frames to use (each adds about 5 ms to an evaluation; there are about 600).
 
     Returns:
         The estimate and its scores.
+
+    Raises:
+        DatasetError: for a dataset registered already, not at its native size, or without frames with
+            enough valid depth.
     """
     if dataset.color_camera is not None:
         raise DatasetError(dataset.root, f"its colour is registered already (by {dataset.color_camera_source}); "
@@ -193,19 +195,22 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
     if not prepared:
         raise DatasetError(dataset.root, f"none of the {len(positions)} frames used has valid depth on more than "
                                          "20 % of its pixels: nothing to estimate the colour camera from")
-    K = dataset.K.copy()
-    K[:2, :2] /= factor
-    K[:2, 2] = (K[:2, 2] + 0.5) / factor - 0.5
+    # The working frame is the native one cropped to a multiple of the factor (no pixel centre moves), then
+    # downsampled by it: exactly 1 / factor, pixel centres at integers at both sizes.
+    working_size = prepared[0].jumps.shape[::-1]
+    cropped_size = (working_size[0] * factor, working_size[1] * factor)
+    K = scale_intrinsics(dataset.K, cropped_size, working_size)
     objective = _Objective(prepared, K)
     identity = (1.0, 1.0, float(K[0, 2]), float(K[1, 2]), 0.0)
     best = _search(objective, identity, K)
     sx, sy, cx_c, cy_c, b = best
-    # Back to the native size: scales unchanged, pixel centres at integers, the parallax b = fx_c t_x in pixels.
-    cx_c, cy_c, b = (cx_c + 0.5) * factor - 0.5, (cy_c + 0.5) * factor - 0.5, b * factor
-    native_K = dataset.K
-    fx_c, fy_c = sx * native_K[0, 0], sy * native_K[1, 1]
-    camera = ColorCameraConfig(fx=round(float(fx_c), 2), fy=round(float(fy_c), 2), cx=round(float(cx_c), 2),
-                               cy=round(float(cy_c), 2), translation_m=(round(float(b / fx_c), 4), 0.0, 0.0))
+    working_color_K = np.array([[sx * K[0, 0], 0.0, cx_c], [0.0, sy * K[1, 1], cy_c], [0.0, 0.0, 1.0]])
+    color_K = scale_intrinsics(working_color_K, working_size, cropped_size)
+    # The parallax b = fx_c t_x is in working pixels x metres: t_x is the same at both sizes.
+    translation_x = b / working_color_K[0, 0]
+    camera = ColorCameraConfig(fx=round(float(color_K[0, 0]), 2), fy=round(float(color_K[1, 1]), 2),
+                               cx=round(float(color_K[0, 2]), 2), cy=round(float(color_K[1, 2]), 2),
+                               translation_m=(round(float(translation_x), 4), 0.0, 0.0))
     return ColorCalibration(camera, objective(best), objective(identity), len(prepared))
 
 
