@@ -31,10 +31,9 @@ def adam_rows_step(param: torch.Tensor, exp_avg: torch.Tensor, exp_avg_sq: torch
         raise ValueError(f"step: expected shape [{param.shape[0]}], got {list(step.shape)}")
     lo, hi = clamp if clamp is not None else (0.0, 0.0)
     view = launcher.array_view
-    with launcher.warp_on_torch_stream(param.device):
-        launcher.launch(
-            adam_rows, (param.shape[0], _rows(param).shape[1]),
-            [view(_rows(grad)), view(step), float(lr), float(betas[0]), float(betas[1]), float(eps),
-             int(clamp is not None), float(lo), float(hi)],
-            [view(_rows(param)), view(_rows(exp_avg)), view(_rows(exp_avg_sq))],
-            launcher.warp_device(param.device))
+    launcher.launch(
+        adam_rows, (param.shape[0], _rows(param).shape[1]),
+        [view(_rows(grad)), view(step), float(lr), float(betas[0]), float(betas[1]), float(eps),
+         int(clamp is not None), float(lo), float(hi)],
+        [view(_rows(param)), view(_rows(exp_avg)), view(_rows(exp_avg_sq))],
+        launcher.warp_device(param.device))

@@ -44,14 +44,13 @@ class _TrackingLoss(torch.autograd.Function):
         adj_alpha = torch.empty_like(rendered_alpha)
         block = _loss_block(device)
         view = launcher.array_view
-        with launcher.warp_on_torch_stream(device):
-            launcher.launch(
-                tracking_loss_tiles, ((num_pixels + block - 1) // block,),
-                [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)), view(rendered_alpha.view(-1)),
-                 view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), num_pixels, float(silhouette_threshold), float(color_weight), float(depth_weight),
-                 int(normalise_depth)],
-                [view(loss), view(adj_color.view(-1, 3), wp.vec3), view(adj_depth.view(-1)), view(adj_alpha.view(-1))],
-                launcher.warp_device(device), block_dim=block, tiled=True)
+        launcher.launch(
+            tracking_loss_tiles, ((num_pixels + block - 1) // block,),
+            [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)), view(rendered_alpha.view(-1)),
+             view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), num_pixels, float(silhouette_threshold), float(color_weight), float(depth_weight),
+             int(normalise_depth)],
+            [view(loss), view(adj_color.view(-1, 3), wp.vec3), view(adj_depth.view(-1)), view(adj_alpha.view(-1))],
+            launcher.warp_device(device), block_dim=block, tiled=True)
         ctx.save_for_backward(adj_color, adj_depth, adj_alpha if normalise_depth else None)
         return loss.view(())
 
@@ -85,10 +84,9 @@ class _PoseMatrix(torch.autograd.Function):
         device = quat.device
         pose = torch.empty(4, 4, dtype=torch.float32, device=device)
         view = launcher.array_view
-        with launcher.warp_on_torch_stream(device):
-            launcher.launch(pk.pose_from_quat_translation_kernel, (1,),
-                            [view(quat.view(1, 4), wp.vec4), view(translation.view(1, 3), wp.vec3)],
-                            [view(pose.view(1, 4, 4), wp.mat44)], launcher.warp_device(device))
+        launcher.launch(pk.pose_from_quat_translation_kernel, (1,),
+                        [view(quat.view(1, 4), wp.vec4), view(translation.view(1, 3), wp.vec3)],
+                        [view(pose.view(1, 4, 4), wp.mat44)], launcher.warp_device(device))
         ctx.save_for_backward(quat)
         return pose
 
@@ -99,11 +97,10 @@ class _PoseMatrix(torch.autograd.Function):
         adj_quat = torch.empty(4, dtype=torch.float32, device=device)
         adj_translation = torch.empty(3, dtype=torch.float32, device=device)
         view = launcher.array_view
-        with launcher.warp_on_torch_stream(device):
-            launcher.launch(pk.pose_from_quat_translation_backward, (1,),
-                            [view(quat.view(1, 4), wp.vec4), view(adj_pose.contiguous().view(1, 4, 4), wp.mat44)],
-                            [view(adj_quat.view(1, 4), wp.vec4), view(adj_translation.view(1, 3), wp.vec3)],
-                            launcher.warp_device(device))
+        launcher.launch(pk.pose_from_quat_translation_backward, (1,),
+                        [view(quat.view(1, 4), wp.vec4), view(adj_pose.contiguous().view(1, 4, 4), wp.mat44)],
+                        [view(adj_quat.view(1, 4), wp.vec4), view(adj_translation.view(1, 3), wp.vec3)],
+                        launcher.warp_device(device))
         return adj_quat, adj_translation
 
 
@@ -122,13 +119,12 @@ def keep_best_pose(loss: torch.Tensor, quat_wxyz: torch.Tensor, translation: tor
     """In place: best_* = (loss, quat, translation) when loss (0-d) is finite and below best_loss (0-d);
     all float32 on one device, read and written there (no host read)."""
     view = launcher.array_view
-    with launcher.warp_on_torch_stream(loss.device):
-        launcher.launch(pk.keep_best_pose, (1,),
-                        [view(loss.detach().reshape(1)), view(quat_wxyz.detach().view(1, 4), wp.vec4),
-                         view(translation.detach().view(1, 3), wp.vec3)],
-                        [view(best_loss.view(1)), view(best_quat.view(1, 4), wp.vec4),
-                         view(best_translation.view(1, 3), wp.vec3)],
-                        launcher.warp_device(loss.device))
+    launcher.launch(pk.keep_best_pose, (1,),
+                    [view(loss.detach().reshape(1)), view(quat_wxyz.detach().view(1, 4), wp.vec4),
+                     view(translation.detach().view(1, 3), wp.vec3)],
+                    [view(best_loss.view(1)), view(best_quat.view(1, 4), wp.vec4),
+                     view(best_translation.view(1, 3), wp.vec3)],
+                    launcher.warp_device(loss.device))
 
 
 def _blur_valid(planes: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
@@ -164,16 +160,15 @@ class _MappingLoss(torch.autograd.Function):
         partials = torch.zeros(mk.NUM_PARTIAL_PLANES, out_h, out_w, dtype=torch.float32, device=device)
         constants = (float(3 * num_pixels), float(3 * out_h * out_w), float(color_weight), float(depth_weight),
                      float(ssim_lambda))
-        with launcher.warp_on_torch_stream(device):
-            launcher.launch(mk.stack_ssim_inputs, (height, width),
-                            [view(rendered_color, wp.vec3), view(color, wp.vec3)], [view(planes)], wp_device)
-            stats = _blur_valid(planes, window).contiguous()
-            launcher.launch(mk.mapping_loss_terms, ((num_pixels + block - 1) // block,),
-                            [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)),
-                             view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), view(stats), width, height,
-                             SSIM_K1 ** 2, SSIM_K2 ** 2],  # C1, C2 for images in [0, 1]
-                            [view(sums), view(partials)], wp_device, block_dim=block, tiled=True)
-            launcher.launch(mk.mapping_loss_total, (1,), [view(sums), *constants], [view(loss)], wp_device)
+        launcher.launch(mk.stack_ssim_inputs, (height, width),
+                        [view(rendered_color, wp.vec3), view(color, wp.vec3)], [view(planes)], wp_device)
+        stats = _blur_valid(planes, window).contiguous()
+        launcher.launch(mk.mapping_loss_terms, ((num_pixels + block - 1) // block,),
+                        [view(rendered_color.view(-1, 3), wp.vec3), view(rendered_depth.view(-1)),
+                         view(color.view(-1, 3), wp.vec3), view(depth.view(-1)), view(stats), width, height,
+                         SSIM_K1 ** 2, SSIM_K2 ** 2],  # C1, C2 for images in [0, 1]
+                        [view(sums), view(partials)], wp_device, block_dim=block, tiled=True)
+        launcher.launch(mk.mapping_loss_total, (1,), [view(sums), *constants], [view(loss)], wp_device)
         ctx.constants = constants
         ctx.save_for_backward(rendered_color, rendered_depth, color, depth, partials, sums)
         return loss.view(())
@@ -188,11 +183,10 @@ class _MappingLoss(torch.autograd.Function):
         adj_color = torch.empty_like(rendered_color)
         adj_depth = torch.empty_like(rendered_depth)
         view = launcher.array_view
-        with launcher.warp_on_torch_stream(device):
-            launcher.launch(mk.mapping_loss_backward, (height, width),
-                            [view(grad_loss.reshape(1).contiguous()), view(sums), view(rendered_color, wp.vec3),
-                             view(rendered_depth), view(color, wp.vec3), view(depth), view(blurred), *ctx.constants],
-                            [view(adj_color, wp.vec3), view(adj_depth)], launcher.warp_device(device))
+        launcher.launch(mk.mapping_loss_backward, (height, width),
+                        [view(grad_loss.reshape(1).contiguous()), view(sums), view(rendered_color, wp.vec3),
+                         view(rendered_depth), view(color, wp.vec3), view(depth), view(blurred), *ctx.constants],
+                        [view(adj_color, wp.vec3), view(adj_depth)], launcher.warp_device(device))
         return adj_color, adj_depth, None, None, None, None, None
 
 

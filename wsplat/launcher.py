@@ -254,13 +254,44 @@ def _warp_stream(device: torch.device) -> wp.Stream:
     return stream
 
 
+def stream_key(device: torch.device) -> int:
+    """The calling thread's current CUDA stream on `device` as a cache key (0 on the CPU). Caches of tensors
+    that a render only reads key on it: an entry evicted and freed while another stream still reads it
+    would go back to its own stream's pool and be reused there at once."""
+    return torch.cuda.current_stream(device).cuda_stream if device.type == "cuda" else 0
+
+
+device_stream_lock = threading.RLock()
+"""Held while Warp's current stream of a CUDA device is set to a thread's torch stream. Warp keeps ONE
+current stream per device, shared by every thread: two threads setting it at once (a tracking and a
+mapping thread) would each run work meant for its stream on the other's, unordered with what it reads
+(this was the concurrent mode's illegal memory access on CUDA). wsplat's own launches never use it (each
+passes its thread's stream, `launch`); only Warp calls that take no stream (the radix sort) set it, under
+this lock."""
+
+
+@contextlib.contextmanager
+def device_stream_of_thread(device):
+    """Within it, Warp's current stream of the wp.Device `device` is the calling thread's torch stream, and
+    no other thread can change it (`device_stream_lock` is held): for Warp calls that read the device's
+    current stream instead of taking one. Nothing is set on the CPU."""
+    if not device.is_cuda:
+        yield
+        return
+    with device_stream_lock, wp.ScopedStream(thread_cuda_stream(device), sync_enter=False, sync_exit=False):
+        yield
+
+
 @contextlib.contextmanager
 def warp_on_torch_stream(device: torch.device):
-    """Runs Warp launches on torch's current stream of `device`, so no extra synchronisation is needed."""
+    """For code that calls wp.launch (or other Warp functions) itself: within it, Warp's current stream of
+    the torch device `device` is torch's current stream of the calling thread, so no extra synchronisation
+    is needed. Holds `device_stream_lock` (Warp's stream is device-wide), so keep it short where threads
+    run at once; `launch` needs no such scope."""
     if device.type != "cuda":
         yield
         return
-    with wp.ScopedStream(_warp_stream(device), sync_enter=False, sync_exit=False):
+    with device_stream_of_thread(warp_device(device)):
         yield
 
 

@@ -7,13 +7,14 @@ from dataclasses import dataclass
 
 import torch
 
+from .launcher import stream_key
 from .torch_bridge import RenderFunction
 from .types import RenderOutput
 from .validation import check_batched, check_image_size, check_intrinsics, check_same_device, check_tensor
 
 
 _INTRINSICS_CACHE_SIZE = 8
-_intrinsics_cache: dict[int, tuple[torch.Tensor, int, torch.Tensor]] = {}
+_intrinsics_cache: dict[tuple[int, int], tuple[torch.Tensor, int, torch.Tensor]] = {}
 _cache_lock = threading.Lock()
 """Guards the caches' eviction (two threads may render at once)."""
 _zero_backgrounds: dict[tuple[str, int], torch.Tensor] = {}
@@ -23,15 +24,16 @@ def _packed_intrinsics(K_given: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
     """[C, 4] (fx, fy, cx, cy) of K ([C, 3, 3], built from the caller's K_given), remembered per K_given
     tensor while it is unchanged: a SLAM loop passes one K thousands of times, and packing it costs nine
     small device operations per render. The entry holds K_given, so its id is not reused while cached,
-    and its version counter tells an in-place change apart."""
-    entry = _intrinsics_cache.get(id(K_given))
+    and its version counter tells an in-place change apart; each CUDA stream has entries of its own."""
+    key = (id(K_given), stream_key(K.device))
+    entry = _intrinsics_cache.get(key)
     if entry is not None and entry[0] is K_given and entry[1] == K_given._version and entry[2].shape[0] == K.shape[0]:
         return entry[2]
     intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1).contiguous()
     with _cache_lock:
         if len(_intrinsics_cache) >= _INTRINSICS_CACHE_SIZE:
             _intrinsics_cache.pop(next(iter(_intrinsics_cache)))
-        _intrinsics_cache[id(K_given)] = (K_given, K_given._version, intrinsics)
+        _intrinsics_cache[key] = (K_given, K_given._version, intrinsics)
     return intrinsics
 
 

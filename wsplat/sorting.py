@@ -2,16 +2,10 @@
 
 from __future__ import annotations
 
-import threading
-
 import torch
 import warp as wp
 
-from .launcher import WARP_SCALARS, thread_cuda_stream
-
-_cuda_sort_lock = threading.Lock()
-"""Warp's sort runs on its device's current stream, which is shared by every thread: a CUDA sort sets it
-to the calling thread's torch stream for the call, one thread at a time."""
+from .launcher import WARP_SCALARS, device_stream_of_thread
 
 
 class _SortBuffer:
@@ -34,8 +28,7 @@ class _SortBuffer:
 def radix_sort_pairs(keys: torch.Tensor, values: torch.Tensor, count: int, device, end_bit: int | None = None) -> None:
     """Sorts keys[:count] and values[:count] by key in place on the current stream (both hold 2 * count:
     the sort's scratch), looking at key bits below `end_bit` only (None: all)."""
-    if not device.is_cuda:
-        wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)
-        return
-    with _cuda_sort_lock, wp.ScopedStream(thread_cuda_stream(device), sync_enter=False, sync_exit=False):
+    # Warp's sort takes no stream: it runs on the device's current stream (and keeps its scratch per
+    # stream), which is set to this thread's for the call, with no other thread able to change it meanwhile.
+    with device_stream_of_thread(device):
         wp.utils.radix_sort_pairs(_SortBuffer(keys, device), _SortBuffer(values, device), count, 0, end_bit)

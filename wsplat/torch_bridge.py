@@ -6,7 +6,7 @@ import threading
 
 import torch
 
-from .launcher import warp_on_torch_stream
+from .launcher import stream_key
 from .rasterize import Rasterization
 from .scene import Images, Scene
 
@@ -18,10 +18,10 @@ _zeros_lock = threading.Lock()
 
 def _zeros_if_none(gradient: torch.Tensor | None, output: torch.Tensor) -> torch.Tensor:
     """`gradient`, or for an output the loss did not use a zero one of its shape: made once per shape,
-    dtype and device and shared, since the backward kernels only read image gradients."""
+    dtype, device and CUDA stream and shared, since the backward kernels only read image gradients."""
     if gradient is not None:
         return gradient
-    key = (output.shape, output.dtype, output.device)
+    key = (output.shape, output.dtype, output.device, stream_key(output.device))
     zeros = _zero_gradients.get(key)
     if zeros is None:
         zeros = torch.zeros_like(output)
@@ -41,8 +41,7 @@ class RenderFunction(torch.autograd.Function):
         scene = Scene(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
                       width, height, near, far)
         raster = Rasterization(scene)
-        with warp_on_torch_stream(means.device):
-            images: Images = raster.forward()
+        images: Images = raster.forward()
         ctx.raster = raster
         # An output the loss does not use gets None, not a zero-filled gradient: visibility and radii_px
         # never have one, and alpha often not (a fill and an allocation each per backward, at 3M Gaussians
@@ -67,8 +66,7 @@ class RenderFunction(torch.autograd.Function):
         adj_channels = _zeros_if_none(adj_channels, images.channels)
         adj_depth = _zeros_if_none(adj_depth, images.depth)
         adj_alpha = _zeros_if_none(adj_alpha, images.alpha)
-        with warp_on_torch_stream(adj_channels.device):
-            g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, camera=needs[6],
-                                appearance=appearance)
+        g = raster.backward(adj_channels, adj_depth, adj_alpha, geometry=geometry, camera=needs[6],
+                            appearance=appearance)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
                 None, None, None, None, None, None)

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import torch
 
-from .launcher import warp_on_torch_stream
 from .rasterize import Rasterization
 from .scene import Scene
 from .render import _full_background, _packed_intrinsics, check_geometry
@@ -81,7 +80,6 @@ def visibility(
                   contiguous(geometry.quats), contiguous(geometry.opacities), _channels_placeholder(n, device),
                   contiguous(geometry.camera_from_world), _packed_intrinsics(geometry.K_given, geometry.K).contiguous(),
                   _full_background(None, 1, device), width, height, float(near), float(far))
-    with warp_on_torch_stream(device):
-        seen, radii_px = Rasterization(scene, visibility_only=True).forward_visibility()
+    seen, radii_px = Rasterization(scene, visibility_only=True).forward_visibility()
     cameras = (num_cameras,) if geometry.batched else ()
     return VisibilityOutput(visibility=seen.view(*cameras, n), radii_px=radii_px.view(*cameras, n))

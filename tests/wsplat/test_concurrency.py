@@ -92,3 +92,69 @@ def test_two_threads_tracking_and_visibility_at_once(device):
     for result in renders:
         for want, got in zip(render_alone, result):
             assert torch.allclose(want, got, rtol=1e-5, atol=1e-6)
+
+
+def _cuda_only(device) -> None:
+    if device.type != "cuda":
+        pytest.skip("Warp's device-wide current stream exists on CUDA only")
+
+
+def test_warp_device_stream_is_set_only_under_the_lock(device, monkeypatch):
+    """A render, its backward, the fused losses and the Adam step set Warp's device-wide current stream only
+    while holding launcher.device_stream_lock (another thread's work would run on it otherwise)."""
+    _cuda_only(device)
+    from neds_slam import fused
+    from neds_slam.adam import adam_rows_step
+    from wsplat import launcher
+
+    wp_device = launcher.warp_device(device)
+    owned: list[bool] = []
+    original = type(wp_device).set_stream
+
+    def spy(self, stream, sync=True):
+        owned.append(launcher.device_stream_lock._is_owned())
+        return original(self, stream, sync)
+
+    monkeypatch.setattr(type(wp_device), "set_stream", spy)
+    scene = make_scene(n=220, width=64, height=48, feature_dim=3, cameras=1, seed=4).to(device)
+    _render_and_grad(scene)
+    image = torch.rand(48, 64, 3, device=device, requires_grad=True)
+    depth = torch.rand(48, 64, device=device, requires_grad=True)
+    fused.fused_mapping_loss(image, depth, image.detach(), depth.detach(), color_weight=0.5, depth_weight=1.0,
+                             ssim_lambda=0.2).backward()
+    param = torch.rand(10, 3, device=device)
+    adam_rows_step(param, torch.zeros_like(param), torch.zeros_like(param), torch.zeros(10, device=device),
+                   torch.rand_like(param), lr=0.1, betas=(0.9, 0.999), eps=1e-8)
+    torch.cuda.synchronize(device)
+    assert owned, "the render's sorts set the device stream"
+    assert all(owned), f"{owned.count(False)} of {len(owned)} stream changes were made without the lock"
+
+
+def test_each_sort_runs_on_its_threads_stream(device, monkeypatch):
+    """Two threads rendering at once on their own streams: every radix sort is issued on the stream of the
+    thread that asked for it, never on the other thread's (which does not wait for its inputs)."""
+    _cuda_only(device)
+    import warp as wp
+
+    from wsplat import launcher
+
+    wp_device = launcher.warp_device(device)
+    mismatches: list[tuple[int, int]] = []
+    sorts: list[int] = []
+    original = wp.utils.radix_sort_pairs
+
+    def spy(*args, **kwargs):
+        wanted = torch.cuda.current_stream(device).cuda_stream
+        used = wp_device.stream.cuda_stream
+        sorts.append(used)
+        if used != wanted:
+            mismatches.append((wanted, used))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(wp.utils, "radix_sort_pairs", spy)
+    scenes = [make_scene(n=220, width=64, height=48, feature_dim=3, cameras=2, seed=seed).to(device)
+              for seed in (5, 6)]
+    _in_threads(lambda i: [_render_and_grad(scenes[i]) for _ in range(5 * ROUNDS)], 2)
+    assert len(sorts) >= 2 * 2 * 5 * ROUNDS  # two sorts a render
+    assert len(set(sorts)) == 2  # the two threads' streams
+    assert not mismatches, f"{len(mismatches)} of {len(sorts)} sorts ran on another thread's stream"
