@@ -122,7 +122,8 @@ def render_summary(run: RunResult, dataset, config: RunConfig) -> tuple[dict, di
         if semantics is not None:  # the head once per frame: the noisy one is a simulation per call
             decoded, head = semantics.decode(out.features), run.semantics.head.labels(frame)
         if semantics is not None and position in positions:
-            semantics.add(frame, decoded, head)
+            predicted = run.semantics.predicted_labels(frame, color, depth)
+            semantics.add(frame, decoded, head, None if predicted is None else predicted.cpu().numpy())
         if position in positions:
             scores["psnr"].append(float(image_metrics.psnr(rendered, color)))
             scores["ssim"].append(float(image_metrics.ssim(rendered, color)))

@@ -4,7 +4,9 @@
 ground-truth labels, pixels pooled over the evaluated frames, unlabeled GT pixels ignored; `miou_head` is
 the head's labels against the same GT on the same frames, pooled the same way, so a reader sees what
 fusion added; `miou_head_per_frame` is the mean of the head's per-frame mIoUs, as a 2D model's mIoU is
-usually quoted (the paper's 52.4 for Mask2Former on ScanNet).
+usually quoted (the paper's 52.4 for Mask2Former on ScanNet); `miou_2d` is the 2D networks' own prediction
+(SCFF, encoder and decoder on the frame's features, without the map) against the same GT, so a class lost
+by the map is told apart from one the networks never learned.
 """
 
 from __future__ import annotations
@@ -29,20 +31,24 @@ class SemanticEvaluation:
         self.has_ground_truth = has_ground_truth
         self.fused = MiouAccumulator(system.num_classes)
         self.head = MiouAccumulator(system.num_classes)
+        self.predicted = MiouAccumulator(system.num_classes)
         self.head_per_frame: list[float] = []
 
     def decode(self, rendered_features: torch.Tensor) -> np.ndarray:
         """int64 [H, W] classes of one rendered view's features [H, W, D]."""
         return self.system.decode(rendered_features).cpu().numpy()
 
-    def add(self, frame, decoded: np.ndarray, head: np.ndarray) -> None:
-        """Count one evaluated frame: its decoded render and the head's labels against its GT labels."""
+    def add(self, frame, decoded: np.ndarray, head: np.ndarray, predicted: np.ndarray | None = None) -> None:
+        """Count one evaluated frame: its decoded render, the head's labels and the 2D networks' prediction
+        (None: not made, as for label colours) against its GT labels."""
         if not self.has_ground_truth or frame.semantics is None:
             return
         if not (frame.semantics != 0).any():
             return
         self.fused.add(decoded, frame.semantics)
         self.head.add(head, frame.semantics)
+        if predicted is not None:
+            self.predicted.add(predicted, frame.semantics)
         self.head_per_frame.append(miou(head, frame.semantics, num_classes=self.system.num_classes).miou)
 
     def metrics(self) -> dict:
@@ -52,7 +58,7 @@ class SemanticEvaluation:
                   "representation": config.representation.value, "encoder": config.encoder,
                   "gaussian_dim": self.system.gaussian_dim, "simulated": self.system.simulated_inputs}
         out = {"miou": None, "miou_per_class": None, "miou_head": None, "miou_head_per_frame": None,
-               "semantic_source": source}
+               "miou_2d": None, "miou_2d_per_class": None, "semantic_source": source}
         if not self.has_ground_truth:
             out["miou_note"] = "the dataset has no ground-truth labels to score against"
         elif self.fused.empty:
@@ -63,4 +69,8 @@ class SemanticEvaluation:
             out.update(miou=fused.miou, miou_head=self.head.result().miou,
                        miou_head_per_frame=float(np.mean(self.head_per_frame)),
                        miou_per_class={names.get(c, str(c)): iou for c, iou in fused.per_class.items()})
+            if not self.predicted.empty:
+                predicted = self.predicted.result()
+                out.update(miou_2d=predicted.miou,
+                           miou_2d_per_class={names.get(c, str(c)): iou for c, iou in predicted.per_class.items()})
         return out

@@ -252,6 +252,18 @@ class SemanticSystem:
 
     # -------------------------------------------------------------------------------------- decoding
     @torch.no_grad()
+    def predicted_labels(self, frame: Frame, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor | None:
+        """The 2D networks' own classes [H, W] for a frame (decoder(encoder(SCFF(F_df, F_ds))), no map), or
+        None for label colours: set beside the map's decoded render, it tells a class the networks never
+        learned apart from one the map lost."""
+        if self.networks is None:
+            return None
+        semantic = None if self.features is None else self.features.features(frame, color)
+        spatial = None if self.spatial is None else self.spatial.spatial(frame, color, depth)
+        codes = self.networks.codes(semantic, spatial, tuple(depth.shape))
+        return self.networks.decoder.classes(codes).reshape(depth.shape)
+
+    @torch.no_grad()
     def decode(self, rendered: torch.Tensor) -> torch.Tensor:
         """Class ids [...] of rendered codes or label colours [..., D]."""
         if self.networks is None:
