@@ -48,11 +48,14 @@ if has slam; then
   wait_for_data
   printf 'base: replica\nsemantics:\n  enabled: false\n' > /tmp/nosem.yaml
   printf 'base: replica\nsemantics:\n  enabled: false\nrun:\n  concurrent: true\n' > /tmp/rt.yaml
-  for name in nosem rt; do
+  printf 'base: replica\nsemantics:\n  enabled: true\n  head: gt\n  features: sim\n  spatial: sensor\n' > /tmp/sem.yaml
+  printf 'base: replica\nsemantics:\n  enabled: false\nrun:\n  concurrent: true\ntracking:\n  converge_window: 10\n' > /tmp/rt_exit.yaml
+  for name in nosem rt rt_exit sem; do
     stage "slam $name 1200x680"
     timeout 200 python -m neds_slam.cli run --data "$data" --config /tmp/$name.yaml --out /tmp/slam_$name --overwrite \
       --device cuda --no-progress > "$OUT/slam_$name.log" 2>&1
-    echo "exit $?"; grep -E "ate_rmse|psnr |tracking_ms|mapping_ms|fps|Error|error" "$OUT/slam_$name.log" | head -8
+    echo "exit $?"; grep -E "ate_rmse|psnr |miou |tracking_ms|mapping_ms|fps|Error|error" "$OUT/slam_$name.log" | head -9
+    python -c "import json; m = json.load(open('/tmp/slam_$name/metrics.json')); print({k: m.get(k) for k in ('semantic_2d_ms_per_frame', 'scff_ms_per_keyframe', 'miou_per_class', 'gpu_peak_mb')})" 2>/dev/null
   done
   stage "compute-sanitizer memcheck: concurrent SLAM, 160 x 120, 8 frames"
   printf 'base: synthetic\nsemantics:\n  enabled: false\nmapping:\n  final_iterations: 0\nrun:\n  concurrent: true\n  warmup: false\n' > /tmp/rt_small.yaml
@@ -65,38 +68,38 @@ if has sem; then
   stage "semantic path profile 1200x680"
   timeout 200 python benchmarks/semantic_profile.py "$data" --rows 30 > "$OUT/semantic_profile.txt" 2>&1
   head -12 "$OUT/semantic_profile.txt"
-  stage "issue 27 suspects sweep (GT head, simulated features)"
+  stage "issue 27 sweep: decoders, heads, Table 6 rows (3 runs at once: mIoU only, not timings)"
+  [ -d "$data/semantic_pred" ] || python benchmarks/make_pred_labels.py "$data" | tee "$OUT/pred_head.json"
   cat > /tmp/suspects.yaml <<EOS
-description: "Issue 27 suspects: synthetic room 1200 x 680, 20 frames, Replica preset, GT head, simulated features"
+description: "Issue 27: synthetic room 1200 x 680, 20 frames, Replica preset, simulated features and heads"
 datasets:
   - name: room
     path: $data
 overrides:
   semantics: {enabled: true, head: gt, features: sim, spatial: sensor}
 configs:
-  - {name: default, config: replica}
-  - {name: 32-d, config: replica, overrides: {semantics.encoder: false}}
-  - {name: penalty 0, config: replica, overrides: {semantics.code_penalty: 0.0}}
-  - {name: penalty 0.1, config: replica, overrides: {semantics.code_penalty: 0.1}}
-  - {name: map lr x10, config: replica, overrides: {mapping.lr.features: 0.05}}
-  - {name: decoder frozen in mapping, config: replica, overrides: {semantics.decoder_lr: 0.0}}
-  - {name: scff 200, config: replica, overrides: {semantics.scff_iterations: 200}}
-  - {name: unbalanced, config: replica, overrides: {semantics.balanced_classes: false}}
-  - {name: no smoothing, config: replica, overrides: {semantics.label_smoothing: 0.0}}
-  - {name: crop 384, config: replica, overrides: {semantics.scff_crop_px: 384}}
-  - {name: lambda x10, config: replica, overrides: {semantics.loss_weight: 0.5}}
+  - {name: gt mlp decoder (efc50ec), config: replica, overrides: {semantics.decoder: mlp}}
+  - {name: gt code book, config: replica}
+  - {name: gt code book scff 150, config: replica, overrides: {semantics.scff_iterations: 150}}
+  - {name: gt 32-d, config: replica, overrides: {semantics.encoder: false}}
+  - {name: noisy Base_S, config: replica, overrides: {semantics.head: noisy, semantics.representation: label_colors}}
+  - {name: noisy 32-d, config: replica, overrides: {semantics.head: noisy, semantics.encoder: false}}
+  - {name: noisy code book, config: replica, overrides: {semantics.head: noisy}}
+  - {name: noisy mlp decoder (efc50ec), config: replica, overrides: {semantics.head: noisy, semantics.decoder: mlp}}
+  - {name: pred cells code book no features, config: replica, overrides: {semantics.head: pred, semantics.features: none}}
+  - {name: pred cells Base_S, config: replica, overrides: {semantics.head: pred, semantics.representation: label_colors}}
 EOS
-  timeout 420 python -m neds_slam.cli sweep /tmp/suspects.yaml --out /tmp/suspects --workers 3 --no-progress \
+  timeout 480 python -m neds_slam.cli sweep /tmp/suspects.yaml --out /tmp/suspects --workers 3 --no-progress \
     > "$OUT/suspects_sweep.log" 2>&1
   echo "exit $?"
   python benchmarks/semantic_codes.py /tmp/suspects/*/room > "$OUT/suspects_codes.md" 2>&1
   python - <<'EOS'
 import json, glob
 for path in sorted(glob.glob("/tmp/suspects/*/room/metrics.json")):
-    m = json.load(open(path)); pc = m.get("miou_per_class") or {}; p2 = m.get("miou_2d_per_class") or {}
-    low = {k: round(v, 3) for k, v in pc.items() if v < 0.9}
-    print(f"{path.split('/')[3]:<28} miou {m.get('miou', 0):.3f} 2d {m.get('miou_2d') or 0:.3f} mapping {m.get('mapping_ms_per_iter', 0):.2f} "
-          f"ate {m.get('ate_rmse_cm', 0):.3f} low {low} 2d-low {({k: round(v, 3) for k, v in p2.items() if v < 0.9})}")
+    m = json.load(open(path)); pc = m.get("miou_per_class") or {}
+    low = {k: round(v, 2) for k, v in pc.items() if v < 0.9}
+    print(f"{path.split('/')[3][:34]:<34} miou {m.get('miou') or 0:.3f} 2d {m.get('miou_2d') or 0:.3f} head {m.get('miou_head_per_frame') or 0:.3f} "
+          f"MB {m.get('map_mb', 0):.1f} ate {m.get('ate_rmse_cm', 0):.3f} psnr {m.get('psnr', 0):.2f} low {low}")
 EOS
   cp /tmp/suspects/summary.md "$OUT/" 2>/dev/null
 fi

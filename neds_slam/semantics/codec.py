@@ -1,10 +1,13 @@
-"""The code encoder (32 SCFF channels -> a D-d code in [0, 1]) and the decoder (a code -> class logits).
+"""The code encoder (32 SCFF channels -> a D-d code in [0, 1]) and the decoders (a code -> class logits).
 
-Both are per-pixel MLPs on channels-last rows [P, channels]. The encoder's sigmoid keeps codes in [0, 1]
-(the paper's F3_scff), which the map's optimiser keeps them in too.
+All work on channels-last rows [P, channels]. The encoder's sigmoid keeps codes in [0, 1] (the paper's
+F3_scff), which the map's optimiser keeps them in too. The decoder is either the fixed code book (the
+default with the encoder: docs/semantics.md, "Why a fixed code book") or a learnt MLP.
 """
 
 from __future__ import annotations
+
+import functools
 
 import torch
 from torch import nn
@@ -52,3 +55,96 @@ class CodeDecoder(nn.Module):
         """[..., code_dim] -> [...] int64 class ids in 1 .. num_classes - 1 (the best labelled class)."""
         logits = self(codes.reshape(-1, self.code_dim).float())
         return (logits[:, 1:].argmax(dim=1) + 1).reshape(codes.shape[:-1])
+
+
+CODE_BOOK_SHARPNESS = 4.0
+"""A code book's logits are -|s - p_k|^2 / (2 sigma^2) with sigma = spacing / CODE_BOOK_SHARPNESS (spacing the
+smallest distance between two points): at a class's point the nearest other class's logit is lower by
+CODE_BOOK_SHARPNESS^2 / 2 = 8 (softmax 0.9997), and half-way to it the two are equal."""
+
+CODE_BOOK_RADIUS = 0.4
+"""The labelled classes' points lie on the sphere of this radius about the centre of [0, 1]^D: codes stay
+in [0.1, 0.9], off the encoder sigmoid's flat ends."""
+
+_REPULSION_STEPS = 400
+
+
+@functools.lru_cache(maxsize=16)
+def _sphere_points(code_dim: int, count: int) -> torch.Tensor:
+    """`count` unit vectors of R^code_dim spread evenly (minimum energy sum 1 / d^2, by projected gradient
+    steps from a seeded start, in float64 on the CPU): the same on every machine for given arguments."""
+    if code_dim == 1:
+        return torch.tensor([[-1.0], [1.0]], dtype=torch.float64)[:count]
+    generator = torch.Generator().manual_seed(code_dim * 1000 + count)
+    points = torch.randn(count, code_dim, generator=generator, dtype=torch.float64)
+    points = points / points.norm(dim=1, keepdim=True)
+    for step in range(_REPULSION_STEPS):
+        difference = points[:, None] - points[None]
+        squared = difference.square().sum(-1) + torch.eye(count, dtype=torch.float64)
+        push = (difference / squared.square()[..., None]).sum(1)
+        push = push - (push * points).sum(1, keepdim=True) * points  # along the sphere
+        length = push.norm(dim=1, keepdim=True).clamp_min(1e-12)
+        points = points + (0.1 / (1 + step / 50)) * push / length.max()
+        points = points / points.norm(dim=1, keepdim=True)
+    return points
+
+
+def code_book_points(code_dim: int, num_classes: int) -> tuple[torch.Tensor, float]:
+    """The code book of num_classes classes in [0, 1]^code_dim: unlabeled (class 0) at the centre, the
+    labelled classes spread evenly on the sphere of radius CODE_BOOK_RADIUS about it; and the spacing
+    (the smallest distance between two points). The centre is where an untrained encoder's codes (sigmoid
+    of about 0) and blends of distant codes fall: no labelled class owns it, and as the unlabeled class
+    never gets a target the cross-entropy pushes codes out of it. Deterministic: a saved map decodes the
+    same everywhere.
+
+    Returns:
+        (points [num_classes, code_dim] float32, spacing).
+    """
+    labelled = num_classes - 1
+    if code_dim < 1 or labelled < 1:
+        raise ValueError(f"code_dim must be >= 1 and num_classes >= 2, got {code_dim}, {num_classes}")
+    if code_dim == 1 and labelled > 2:
+        raise ValueError(f"a 1-d code book holds 2 labelled classes, not {labelled}: raise semantics.code_dim")
+    directions = _sphere_points(code_dim, labelled)
+    points = torch.cat([torch.zeros(1, code_dim, dtype=torch.float64), CODE_BOOK_RADIUS * directions]) + 0.5
+    distances = torch.cdist(points, points) + torch.eye(num_classes, dtype=torch.float64)
+    return points.float(), float(distances.min())
+
+
+class CodeBookDecoder(nn.Module):
+    """The fixed decoder: class k owns the point p_k of [0, 1]^code_dim (`code_book_points`), and a code's
+    logits are -|s - p_k|^2 / (2 sigma^2). It has no parameters: a code stored in the map at the first
+    keyframe means the same class at the last, and no class can lose its region of the code space to
+    classes seen more often (as a learnt 3-d decoder let happen)."""
+
+    def __init__(self, code_dim: int, num_classes: int):
+        super().__init__()
+        if num_classes < 2:
+            raise ValueError(f"num_classes: need the unlabeled class 0 and at least one more, got {num_classes}")
+        self.code_dim, self.num_classes = int(code_dim), int(num_classes)
+        points, spacing = code_book_points(self.code_dim, self.num_classes)
+        self.register_buffer("points", points, persistent=False)
+        self.spacing = spacing
+        self.inverse_two_sigma_sq = 0.5 * (CODE_BOOK_SHARPNESS / spacing) ** 2
+
+    def forward(self, codes: torch.Tensor) -> torch.Tensor:
+        """[P, code_dim] -> [P, num_classes] logits."""
+        # |s|^2 - 2 s.p + |p|^2 by one matrix product: no [P, C, D] intermediate.
+        squared = (codes.square().sum(dim=1, keepdim=True) - 2.0 * codes @ self.points.T
+                   + self.points.square().sum(dim=1)[None])
+        return -self.inverse_two_sigma_sq * squared.clamp_min(0.0)
+
+    @torch.no_grad()
+    def classes(self, codes: torch.Tensor) -> torch.Tensor:
+        """[..., code_dim] -> [...] int64 class ids in 1 .. num_classes - 1 (the nearest labelled class)."""
+        logits = self(codes.reshape(-1, self.code_dim).float())
+        return (logits[:, 1:].argmax(dim=1) + 1).reshape(codes.shape[:-1])
+
+
+def make_decoder(kind: str, code_dim: int, num_classes: int, hidden: int) -> nn.Module:
+    """The decoder of `kind` ('code_book' or 'mlp', CodeDecoderKind's values)."""
+    if kind == "code_book":
+        return CodeBookDecoder(code_dim, num_classes)
+    if kind == "mlp":
+        return CodeDecoder(code_dim, num_classes, hidden)
+    raise ValueError(f"unknown decoder kind {kind!r} (code_book or mlp)")

@@ -57,7 +57,7 @@ class SemanticEvaluation:
         source = {"head": config.head.value, "features": config.features.value, "spatial": config.spatial.value,
                   "representation": config.representation.value, "encoder": config.encoder,
                   "gaussian_dim": self.system.gaussian_dim, "simulated": self.system.simulated_inputs}
-        out = {"miou": None, "miou_per_class": None, "miou_head": None, "miou_head_per_frame": None,
+        out = {"miou": None, "miou_per_class": None, "miou_confusions": None, "miou_head": None, "miou_head_per_frame": None,
                "miou_2d": None, "miou_2d_per_class": None, "semantic_source": source}
         if not self.has_ground_truth:
             out["miou_note"] = "the dataset has no ground-truth labels to score against"
@@ -66,6 +66,7 @@ class SemanticEvaluation:
         else:
             fused = self.fused.result()
             names = self.system.class_names
+            out["miou_confusions"] = top_confusions(self.fused.confusion, names)
             out.update(miou=fused.miou, miou_head=self.head.result().miou,
                        miou_head_per_frame=float(np.mean(self.head_per_frame)),
                        miou_per_class={names.get(c, str(c)): iou for c, iou in fused.per_class.items()})
@@ -74,3 +75,24 @@ class SemanticEvaluation:
                 out.update(miou_2d=predicted.miou,
                            miou_2d_per_class={names.get(c, str(c)): iou for c, iou in predicted.per_class.items()})
         return out
+
+
+TOP_CONFUSIONS = 5
+
+
+def top_confusions(confusion: np.ndarray, names: dict[int, str], count: int = TOP_CONFUSIONS) -> list[dict]:
+    """The `count` largest mistakes of a confusion matrix [true, predicted] (pixels): each the true and the
+    predicted class's names and the share of the true class's pixels taken, largest share first."""
+    totals = confusion.sum(axis=1)
+    shares = confusion / np.maximum(totals, 1)[:, None]
+    np.fill_diagonal(shares, 0.0)
+    shares[0] = 0.0  # unlabeled ground truth is never scored
+    order = np.argsort(shares, axis=None)[::-1][:count]
+    found = []
+    for flat in order:
+        true, predicted = np.unravel_index(flat, shares.shape)
+        if shares[true, predicted] <= 0:
+            break
+        found.append({"true": names.get(int(true), str(true)), "predicted": names.get(int(predicted), str(predicted)),
+                      "share": float(shares[true, predicted])})
+    return found

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import torch
 
-from neds_slam.configs import ConfigError, SemanticRepresentation, SemanticsConfig, to_tree
+from neds_slam.configs import CodeDecoderKind, ConfigError, SemanticRepresentation, SemanticsConfig, to_tree
 from neds_slam.datasets.base import Frame
-from neds_slam.semantics.codec import CodeDecoder, CodeEncoder
+from neds_slam.semantics.codec import CodeEncoder, make_decoder
 from neds_slam.semantics.features import make_feature_source, make_spatial_source
 from neds_slam.semantics.heads import make_head
 from neds_slam.semantics.loss import label_color_l1, labelled_cross_entropy
@@ -31,7 +31,8 @@ from neds_slam.semantics.palette import nearest_label, palette
 from neds_slam.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
-SEMANTICS_FILE_VERSION = 1
+SEMANTICS_FILE_VERSION = 2
+"""2: the decoder's kind (`decoder`: code_book or mlp); 1 (an MLP decoder) is still read."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class SemanticNetworks(torch.nn.Module):
         super().__init__()
         self.scff = ScffNetwork(semantic_channels, spatial)
         self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
-        self.decoder = CodeDecoder(config.gaussian_dim, num_classes, config.decoder_hidden)
+        self.decoder = make_decoder(config.decoder_kind.value, config.gaussian_dim, num_classes, config.decoder_hidden)
 
     def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
               crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
@@ -119,6 +120,9 @@ class SemanticSystem:
     def __init__(self, config: SemanticsConfig, dataset, device: torch.device, *, seed: int = 0):
         if not config.enabled:
             raise ValueError("config: semantics.enabled is false")
+        if config.decoder_kind is CodeDecoderKind.CODE_BOOK and not config.encoder:
+            raise ConfigError("semantics.decoder: the code book needs codes in [0, 1], from the encoder; "
+                              "with encoder: false use decoder: mlp (or auto)")
         self.config = config
         self.device = torch.device(device)
         self.num_classes = resolve_num_classes(config, dataset)
@@ -148,7 +152,9 @@ class SemanticSystem:
             mlps = [p for n, p in self.networks.named_parameters() if not n.startswith("scff.")]
             self.scff_optimizer = torch.optim.Adam([{"params": convs, "lr": config.scff_lr},
                                                     {"params": mlps, "lr": config.codec_lr}])
-            self.decoder_optimizer = torch.optim.Adam(self.networks.decoder.parameters(), lr=config.decoder_lr)
+            decoder_parameters = list(self.networks.decoder.parameters())  # none for the code book
+            self.decoder_optimizer = (torch.optim.Adam(decoder_parameters, lr=config.decoder_lr)
+                                      if decoder_parameters else None)
 
     # ------------------------------------------------------------------------------------- properties
     @property
@@ -236,6 +242,8 @@ class SemanticSystem:
         decoder = self.networks.decoder
         flat, target = rendered.reshape(-1, rendered.shape[-1]), labels.reshape(-1)
         options = {"balanced": self.config.balanced_classes, "label_smoothing": self.config.label_smoothing}
+        if self.decoder_optimizer is None:  # a fixed decoder: the term trains the codes alone
+            return self.config.loss_weight * labelled_cross_entropy(decoder(flat), target, **options)
         frozen = {name: p.detach() for name, p in decoder.named_parameters()}
         codes_term = labelled_cross_entropy(torch.func.functional_call(decoder, frozen, (flat,)), target, **options)
         if self.config.decoder_lr <= 0:
@@ -246,7 +254,7 @@ class SemanticSystem:
     def after_mapping_step(self) -> None:
         """The decoder's Adam step on what the mapping term gave it (nothing for label colours or a decoder
         frozen in mapping, `decoder_lr` 0)."""
-        if self.networks is not None and self.config.decoder_lr > 0:
+        if self.decoder_optimizer is not None and self.config.decoder_lr > 0:
             self.decoder_optimizer.step()
             self.decoder_optimizer.zero_grad(set_to_none=True)
 
@@ -276,7 +284,7 @@ class SemanticSystem:
         state: dict = {"timers": vars(self.timers).copy(), "generator": self._generator.get_state()}
         if self.networks is not None:
             state.update(networks=self.networks.state_dict(), scff_optimizer=self.scff_optimizer.state_dict(),
-                         decoder_optimizer=self.decoder_optimizer.state_dict(),
+                         decoder_optimizer=None if self.decoder_optimizer is None else self.decoder_optimizer.state_dict(),
                          replay=[tuple(None if t is None else t.cpu() for t in item) for item in self.replay])
         return state
 
@@ -286,7 +294,8 @@ class SemanticSystem:
         if self.networks is not None:
             self.networks.load_state_dict(state["networks"])
             self.scff_optimizer.load_state_dict(state["scff_optimizer"])
-            self.decoder_optimizer.load_state_dict(state["decoder_optimizer"])
+            if self.decoder_optimizer is not None:
+                self.decoder_optimizer.load_state_dict(state["decoder_optimizer"])
             self.replay.clear()
             self.replay.extend(tuple(None if t is None else t.to(self.device) for t in item) for item in state["replay"])
 
@@ -295,7 +304,7 @@ class SemanticSystem:
         return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
                 "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
                 "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
-                "decoder_hidden": self.config.decoder_hidden,
+                "decoder": self.config.decoder_kind.value, "decoder_hidden": self.config.decoder_hidden,
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
 
@@ -307,17 +316,18 @@ class SavedSemantics:
     num_classes: int
     class_names: dict[int, str]
     gaussian_dim: int
-    decoder: CodeDecoder | None = field(default=None)
+    decoder: torch.nn.Module | None = field(default=None)
 
     @classmethod
     def load(cls, path: str | Path, device: torch.device | str = "cpu") -> "SavedSemantics":
         state = torch.load(path, map_location="cpu", weights_only=True)
-        if state.get("format_version") != SEMANTICS_FILE_VERSION:
+        if state.get("format_version") not in (1, SEMANTICS_FILE_VERSION):
             raise ValueError(f"{path}: unsupported semantics file version {state.get('format_version')!r}")
         representation = SemanticRepresentation(state["representation"])
         decoder = None
         if representation is SemanticRepresentation.CODES:
-            decoder = CodeDecoder(int(state["gaussian_dim"]), int(state["num_classes"]), int(state["decoder_hidden"]))
+            decoder = make_decoder(state.get("decoder", "mlp"), int(state["gaussian_dim"]), int(state["num_classes"]),
+                                   int(state["decoder_hidden"]))
             prefix = "decoder."
             decoder.load_state_dict({k[len(prefix):]: v for k, v in state["networks"].items() if k.startswith(prefix)})
             decoder = decoder.to(device).eval()

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import wsplat
-from neds_slam.configs import SemanticRepresentation, SemanticsConfig, SpatialSource, FeatureSource
+from neds_slam.configs import CodeDecoderKind, SemanticRepresentation, SemanticsConfig, SpatialSource, FeatureSource
 from neds_slam.semantics.fusion import SavedSemantics, SemanticSystem
 from tests.wsplat.test_gradients import smooth_scene
 
@@ -113,16 +113,17 @@ def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, d
 
 
 def test_decoder_in_mapping_steps_learns_only_when_asked(tiny_dataset):
-    """With decoder_lr > 0 (the default) after_mapping_step applies the decoder's gradient and clears it;
-    at 0 the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
+    """With an MLP decoder and decoder_lr > 0 after_mapping_step applies the decoder's gradient and clears
+    it; at 0 the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
     labels = torch.randint(1, 16, (6, 8))
-    system = SemanticSystem(replace(SIM, decoder_lr=0.01), tiny_dataset, torch.device("cpu"))
+    mlp = replace(SIM, decoder=CodeDecoderKind.MLP)
+    system = SemanticSystem(replace(mlp, decoder_lr=0.01), tiny_dataset, torch.device("cpu"))
     weight = system.networks.decoder.net[0].weight.detach().clone()
     system.mapping_term(torch.rand(6, 8, 3), labels).backward()
     system.after_mapping_step()
     assert not torch.equal(weight, system.networks.decoder.net[0].weight)
     assert system.networks.decoder.net[0].weight.grad is None
-    frozen = SemanticSystem(replace(SIM, decoder_lr=0.0), tiny_dataset, torch.device("cpu"))
+    frozen = SemanticSystem(replace(mlp, decoder_lr=0.0), tiny_dataset, torch.device("cpu"))
     weight = frozen.networks.decoder.net[0].weight.detach().clone()
     rendered = torch.rand(6, 8, 3, requires_grad=True)
     frozen.mapping_term(rendered, labels).backward()
@@ -161,11 +162,11 @@ def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
 
 
 def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):
-    """The decoder's last-layer bias gets gradient only for the classes the view holds; the term's value
+    """An MLP decoder's last-layer bias gets gradient only for the classes the view holds; the term's value
     is the full-softmax cross-entropy."""
     from neds_slam.semantics.loss import labelled_cross_entropy
 
-    system = SemanticSystem(SIM, tiny_dataset, torch.device("cpu"))
+    system = SemanticSystem(replace(SIM, decoder=CodeDecoderKind.MLP), tiny_dataset, torch.device("cpu"))
     rendered = torch.rand(6, 8, 3)
     labels = torch.where(torch.rand(6, 8) < 0.5, 1, 2)
     term = system.mapping_term(rendered, labels)

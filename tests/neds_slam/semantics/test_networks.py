@@ -60,3 +60,49 @@ def test_palette_round_trip_and_unlabeled_black():
     assert len({tuple(c) for c in palette(41).round(3).tolist()}) == 41
     with pytest.raises(ValueError, match="ids must be in"):
         label_colors(torch.tensor([41]), 41)
+
+
+@pytest.mark.parametrize("code_dim, num_classes", [(3, 16), (3, 41), (2, 6), (8, 41)])
+def test_code_book_points_are_spread_inside_the_sigmoids_range(code_dim, num_classes):
+    """Unlabeled sits at the centre, the labelled classes on a sphere about it: every point in [0.1, 0.9],
+    no two closer than the stated spacing, which is at least half what evenly spread points would get."""
+    from neds_slam.semantics.codec import CODE_BOOK_RADIUS, code_book_points
+
+    points, spacing = code_book_points(code_dim, num_classes)
+    assert points.shape == (num_classes, code_dim)
+    torch.testing.assert_close(points[0], torch.full((code_dim,), 0.5))
+    radii = (points[1:] - 0.5).norm(dim=1)
+    torch.testing.assert_close(radii, torch.full_like(radii, CODE_BOOK_RADIUS), atol=1e-5, rtol=0)
+    assert float(points.min()) >= 0.1 - 1e-6 and float(points.max()) <= 0.9 + 1e-6
+    distances = torch.cdist(points.double(), points.double()) + 10 * torch.eye(num_classes)
+    assert float(distances.min()) == pytest.approx(spacing, abs=1e-5)
+    if code_dim == 3:  # the area each of n points gets on the sphere, as a disc's diameter
+        even = 2 * CODE_BOOK_RADIUS * (4 / (num_classes - 1)) ** 0.5
+        assert spacing >= 0.5 * min(even, CODE_BOOK_RADIUS)
+
+
+def test_code_book_is_deterministic_and_decodes_each_point_to_its_class():
+    """The same points on every call (a saved map decodes the same later); each labelled point decodes
+    to its own class with near-certain softmax, and the logits' gradient reaches the codes."""
+    from neds_slam.semantics.codec import CodeBookDecoder, code_book_points
+
+    first, _ = code_book_points(3, 16)
+    decoder = CodeBookDecoder(3, 16)
+    assert torch.equal(decoder.points, first) and list(decoder.parameters()) == []
+    assert torch.equal(decoder.classes(first[1:]), torch.arange(1, 16))
+    probabilities = torch.softmax(decoder(first), dim=1)
+    assert float(probabilities.diagonal().min()) > 0.999
+    codes = torch.rand(20, 3, requires_grad=True)
+    decoder(codes)[:, 3].sum().backward()
+    assert float(codes.grad.abs().sum()) > 0
+
+
+def test_code_book_decoder_matches_squared_distances():
+    """Its logits are minus the squared distances to the points over 2 sigma^2 (the matrix-product form
+    against the direct one)."""
+    from neds_slam.semantics.codec import CodeBookDecoder
+
+    decoder = CodeBookDecoder(3, 13)
+    codes = torch.rand(50, 3)
+    direct = -decoder.inverse_two_sigma_sq * (codes[:, None] - decoder.points[None]).square().sum(-1)
+    torch.testing.assert_close(decoder(codes), direct, atol=1e-3, rtol=1e-5)
