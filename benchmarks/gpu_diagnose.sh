@@ -1,17 +1,18 @@
 #!/usr/bin/env bash
 # One GPU visit of diagnosis for issues 27 and 28, in stages (STAGES=race,slam,sem; default all):
-#   race: the CUDA concurrency tests on this tree, the same tests on the tree before the fix (.dev/old_tree,
-#         `git archive efc50ec wsplat neds_slam pyproject.toml`, when carried), and the two-thread render
-#         test under compute-sanitizer memcheck and racecheck;
-#   slam: the synthetic room at 1200 x 680 (20 frames, Replica preset, semantics off) sequential and
-#         concurrent; a concurrent run of a small room under memcheck;
+#   race: the CUDA concurrency tests on this tree, and the same tests on the tree before the fix
+#         (.dev/old_tree, `git archive efc50ec wsplat neds_slam pyproject.toml`, when carried);
+#   slam: the synthetic room at 1200 x 680 (20 frames, Replica preset) sequential and concurrent, with and
+#         without tracking's early exit, semantics off; and sequential with semantics on (GT head);
+#   sanitize: the two-thread render test under compute-sanitizer memcheck and racecheck, and a concurrent
+#         run of a small room under memcheck;
 #   sem:  benchmarks/semantic_profile.py at 1200 x 680, then a sweep of the suspects of issue 27 (GT head,
 #         simulated features) and benchmarks/semantic_codes.py on each run.
 # Run after `source .dev/warp_on_device.sh`. Full outputs under $OUT.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
-STAGES=${STAGES:-race,slam,sem}
+STAGES=${STAGES:-race,slam,sanitize,sem}
 mkdir -p "$OUT"
 has() { [[ ",$STAGES," == *",$1,"* ]]; }
 stage() { echo "=== $1 $(date +%T)"; }
@@ -37,12 +38,6 @@ if has race; then
     (cd .dev/old_tree && timeout 200 python -m pytest tests/wsplat/test_concurrency.py -q -p no:cacheprovider -k cuda \
       2>&1 | tee "$OUT/pytest_concurrency_old.log" | grep -E "passed|failed|^FAILED|Error" | head -8)
   fi
-  for tool in memcheck racecheck; do
-    stage "compute-sanitizer $tool: two threads rendering at once"
-    timeout 240 compute-sanitizer --tool $tool --print-limit 20 python -m pytest tests/wsplat/test_concurrency.py -q \
-      -p no:cacheprovider -k "cuda and two_threads_rendering" > "$OUT/sanitizer_$tool.log" 2>&1
-    echo "exit $?"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|passed|failed" "$OUT/sanitizer_$tool.log" | tail -3
-  done
 fi
 if has slam; then
   wait_for_data
@@ -57,6 +52,15 @@ if has slam; then
     echo "exit $?"; grep -E "ate_rmse|psnr |miou |tracking_ms|mapping_ms|fps|Error|error" "$OUT/slam_$name.log" | head -9
     python -c "import json; m = json.load(open('/tmp/slam_$name/metrics.json')); print({k: m.get(k) for k in ('semantic_2d_ms_per_frame', 'scff_ms_per_keyframe', 'miou_per_class', 'gpu_peak_mb')})" 2>/dev/null
   done
+fi
+if has sanitize; then
+  for tool in memcheck racecheck; do
+    stage "compute-sanitizer $tool: two threads rendering at once"
+    timeout 240 compute-sanitizer --tool $tool --print-limit 20 python -m pytest tests/wsplat/test_concurrency.py -q \
+      -p no:cacheprovider -k "cuda and two_threads_rendering" > "$OUT/sanitizer_$tool.log" 2>&1
+    echo "exit $?"; grep -E "ERROR SUMMARY|RACECHECK SUMMARY|passed|failed" "$OUT/sanitizer_$tool.log" | tail -3
+  done
+  wait_for_data
   stage "compute-sanitizer memcheck: concurrent SLAM, 160 x 120, 8 frames"
   printf 'base: synthetic\nsemantics:\n  enabled: false\nmapping:\n  final_iterations: 0\nrun:\n  concurrent: true\n  warmup: false\n' > /tmp/rt_small.yaml
   timeout 300 compute-sanitizer --tool memcheck --print-limit 20 python -m neds_slam.cli run --data "$small" --config /tmp/rt_small.yaml \
