@@ -82,15 +82,15 @@ datasets:
 overrides:
   semantics: {enabled: true, head: gt, features: sim, spatial: sensor}
 configs:
-  - {name: gt mlp decoder (efc50ec), config: replica, overrides: {semantics.decoder: mlp}}
-  - {name: gt code book, config: replica}
-  - {name: gt code book scff 150, config: replica, overrides: {semantics.scff_iterations: 150}}
+  - {name: gt mlp decoder, config: replica}
+  - {name: gt code book, config: replica, overrides: {semantics.decoder: code_book}}
   - {name: gt 32-d, config: replica, overrides: {semantics.encoder: false}}
   - {name: noisy Base_S, config: replica, overrides: {semantics.head: noisy, semantics.representation: label_colors}}
   - {name: noisy 32-d, config: replica, overrides: {semantics.head: noisy, semantics.encoder: false}}
-  - {name: noisy code book, config: replica, overrides: {semantics.head: noisy}}
-  - {name: noisy mlp decoder (efc50ec), config: replica, overrides: {semantics.head: noisy, semantics.decoder: mlp}}
-  - {name: pred cells code book no features, config: replica, overrides: {semantics.head: pred, semantics.features: none}}
+  - {name: noisy mlp decoder, config: replica, overrides: {semantics.head: noisy}}
+  - {name: noisy code book, config: replica, overrides: {semantics.head: noisy, semantics.decoder: code_book}}
+  - {name: noisy code book unbalanced, config: replica, overrides: {semantics.head: noisy, semantics.decoder: code_book, semantics.balanced_classes: false}}
+  - {name: pred cells mlp no features, config: replica, overrides: {semantics.head: pred, semantics.features: none}}
   - {name: pred cells Base_S, config: replica, overrides: {semantics.head: pred, semantics.representation: label_colors}}
 EOS
   timeout 480 python -m neds_slam.cli sweep /tmp/suspects.yaml --out /tmp/suspects --workers 3 --no-progress \

@@ -317,15 +317,13 @@ class SpatialSource(enum.Enum):
 
 
 class CodeDecoderKind(enum.Enum):
-    """How a Gaussian's code becomes class logits."""
+    """How a Gaussian's code becomes class logits (docs/semantics.md, "Issue 27: findings")."""
 
-    #: `code_book` with the encoder (codes in [0, 1]), `mlp` without it (32 unbounded channels).
-    AUTO = "auto"
-    #: Fixed: class k owns a point of [0, 1]^D (spread as far apart as a grid allows), its logit is minus
+    #: Fixed (needs the encoder's codes in [0, 1]): class k owns a point of [0, 1]^D (spread as far apart as a grid allows), its logit is minus
     #: the squared distance to it. Nothing to learn, so a code means the same class from the first
     #: keyframe to the last and every class keeps its region of the code space.
     CODE_BOOK = "code_book"
-    #: A learnt MLP D -> hidden -> classes, trained with the encoder and in mapping.
+    #: A learnt MLP D -> hidden -> classes, trained with the encoder and in mapping (the default).
     MLP = "mlp"
 
 
@@ -369,8 +367,8 @@ class SemanticsConfig:
     #: Compress the 32 SCFF channels to `code_dim` by the MLP encoder (the paper); false stores all 32.
     encoder: bool = True
     code_dim: int = 3
-    #: The decoder of codes into classes (CodeDecoderKind): `auto` is the fixed code book with the encoder.
-    decoder: CodeDecoderKind = CodeDecoderKind.AUTO
+    #: The decoder of codes into classes (CodeDecoderKind): the learnt MLP, or the fixed code book.
+    decoder: CodeDecoderKind = CodeDecoderKind.MLP
     #: lambda_s of Eq. 8: weight of the semantic term in the mapping loss.
     loss_weight: float = 0.05
     #: Adam steps of the SCFF network, encoder and decoder on each keyframe's 2D features (the paper: 50).
@@ -408,13 +406,6 @@ class SemanticsConfig:
     #: The `sim` features' patch size in pixels (DINOv2's is 14): features are made per patch, as DINOv2's.
     sim_patch_px: int = 14
     noisy: NoisyHeadConfig = field(default_factory=NoisyHeadConfig)
-
-    @property
-    def decoder_kind(self) -> CodeDecoderKind:
-        """The decoder `decoder` resolves to: the code book with the encoder, the MLP without it."""
-        if self.decoder is CodeDecoderKind.AUTO:
-            return CodeDecoderKind.CODE_BOOK if self.encoder else CodeDecoderKind.MLP
-        return self.decoder
 
     @property
     def gaussian_dim(self) -> int:

@@ -89,7 +89,7 @@ class SemanticNetworks(torch.nn.Module):
         super().__init__()
         self.scff = ScffNetwork(semantic_channels, spatial)
         self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
-        self.decoder = make_decoder(config.decoder_kind.value, config.gaussian_dim, num_classes, config.decoder_hidden)
+        self.decoder = make_decoder(config.decoder.value, config.gaussian_dim, num_classes, config.decoder_hidden)
 
     def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
               crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
@@ -120,9 +120,9 @@ class SemanticSystem:
     def __init__(self, config: SemanticsConfig, dataset, device: torch.device, *, seed: int = 0):
         if not config.enabled:
             raise ValueError("config: semantics.enabled is false")
-        if config.decoder_kind is CodeDecoderKind.CODE_BOOK and not config.encoder:
+        if config.decoder is CodeDecoderKind.CODE_BOOK and not config.encoder:
             raise ConfigError("semantics.decoder: the code book needs codes in [0, 1], from the encoder; "
-                              "with encoder: false use decoder: mlp (or auto)")
+                              "with encoder: false use decoder: mlp")
         self.config = config
         self.device = torch.device(device)
         self.num_classes = resolve_num_classes(config, dataset)
@@ -304,7 +304,7 @@ class SemanticSystem:
         return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
                 "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
                 "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
-                "decoder": self.config.decoder_kind.value, "decoder_hidden": self.config.decoder_hidden,
+                "decoder": self.config.decoder.value, "decoder_hidden": self.config.decoder_hidden,
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
 

@@ -178,3 +178,27 @@ def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):
         full = labelled_cross_entropy(system.networks.decoder(rendered.reshape(-1, 3)), labels.reshape(-1),
                                       balanced=True, label_smoothing=SIM.label_smoothing)
     torch.testing.assert_close(term.detach(), SIM.loss_weight * full)
+
+
+def test_code_book_decoder_end_to_end(tiny_dataset, tmp_path):
+    """With the fixed code book: SCFF trains the encoder only (the decoder has no parameters and no
+    optimiser), the mapping term's gradient reaches the codes, a code-book run refuses the 32-d codes, and
+    semantics.pt decodes as the live system does."""
+    from neds_slam.configs import ConfigError
+
+    config = replace(SIM, decoder=CodeDecoderKind.CODE_BOOK)
+    system = SemanticSystem(config, tiny_dataset, torch.device("cpu"))
+    assert system.decoder_optimizer is None and list(system.networks.decoder.parameters()) == []
+    encoder_before = [p.detach().clone() for p in system.networks.encoder.parameters()]
+    _inputs(system, tiny_dataset, 0, keyframe=True)
+    assert any(not torch.equal(a, b) for a, b in zip(encoder_before, system.networks.encoder.parameters()))
+    rendered = torch.rand(6, 8, 3, requires_grad=True)
+    system.mapping_term(rendered, torch.randint(1, 16, (6, 8))).backward()
+    system.after_mapping_step()
+    assert float(rendered.grad.abs().sum()) > 0
+    torch.save(system.file_state(), tmp_path / "semantics.pt")
+    saved = SavedSemantics.load(tmp_path / "semantics.pt")
+    codes = torch.rand(40, 3)
+    assert torch.equal(saved.decode(codes), system.decode(codes))
+    with pytest.raises(ConfigError, match="semantics.decoder"):
+        SemanticSystem(replace(config, encoder=False), tiny_dataset, torch.device("cpu"))
