@@ -13,12 +13,7 @@ import yaml
 
 from neds_slam import datasets
 from neds_slam.datasets import DatasetConfig
-from neds_slam.datasets.color_calibration import estimate_color_camera
-
-#: Below this gain (edge alignment under the estimate / with colour as is) the colour is probably
-#: registered already, or the frames have too few outlines to tell: registration is not advised.
-MIN_USEFUL_GAIN = 1.2
-
+from neds_slam.datasets.color_calibration import MIN_SIGNIFICANT_GAIN, NEAR_IDENTITY, estimate_color_camera
 
 def register(subparsers) -> None:
     """Add the `calibrate-color` sub-command."""
@@ -47,10 +42,13 @@ def run(args: argparse.Namespace) -> int:
     block = {key: value for key, value in asdict(result.camera).items() if value is not None}
     block["translation_m"] = list(block["translation_m"])
     print(f"# {args.data}: {result.frames} frames, {time.perf_counter() - start:.0f} s; outline alignment "
-          f"{result.identity_score:.3f} with colour as is, {result.score:.3f} registered ({result.gain:.2f}x)")
-    if result.gain < MIN_USEFUL_GAIN:
-        print(f"# under {MIN_USEFUL_GAIN}x: the colour looks registered already (or the frames show too few "
-              "outlines); registration is not advised")
+          f"{result.identity_score:.3f} with colour as is ({result.nominal_score:.3f} within "
+          f"{NEAR_IDENTITY.shift_px:g} px of it), {result.score:.3f} registered ({result.gain:.2f}x)")
+    if not result.significant:
+        why = (f"{result.gain:.2f}x is under {MIN_SIGNIFICANT_GAIN}x" if result.gain < MIN_SIGNIFICANT_GAIN else
+               "the best camera lies at the edge of what one RGB-D device can have (no peak)")
+        print(f"# no gain: {why}: the colour looks registered already (or the frames show too few outlines); "
+              "registration is not advised")
         return 1
     print("# camera.yaml (own-camera layout):")
     print(yaml.safe_dump({"color": block}, sort_keys=False, default_flow_style=None).rstrip())

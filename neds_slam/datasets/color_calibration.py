@@ -10,8 +10,14 @@ the depth-jump map with the colour-gradient map sampled through the registration
 
 (s_x = fx_c / fx, s_y = fy_c / fy; b = fx_c t_x, a horizontal baseline, the Kinect's, whose parallax b / z
 is what tells it from a shift of the principal point). A grid over the scale and shift, then over the
-baseline, then a coordinate search with halving steps. A rotation and a vertical or forward offset are
-not estimated (they stay 0).
+baseline, then a coordinate search with halving steps, all within the cameras one RGB-D device can have
+(`PLAUSIBLE`). A rotation and a vertical or forward offset are not estimated (they stay 0).
+
+Whether the estimate is worth using is judged against the colour as it is, given the same chance to fit:
+the best camera within `NEAR_IDENTITY` of the depth camera (a pixel or two, a percent or two). On colour
+that is registered already the score has its true peak there; a camera further away can still score
+higher on a scene with repeated outlines (walls, furniture rows: the synthetic room at 160 x 120 scored
+1.45x under a camera 14 px and 24 cm off), but not by `MIN_SIGNIFICANT_GAIN`.
 """
 
 from __future__ import annotations
@@ -38,6 +44,59 @@ BORDER_FRACTION = 0.05
 
 
 @dataclass(frozen=True)
+class SearchBox:
+    """The colour cameras a search may reach, relative to the depth camera.
+
+    Attributes:
+        scale: largest |s - 1| of s_x = fx_c / fx and s_y = fy_c / fy.
+        aspect: largest |s_x / s_y - 1| (both cameras have near-square pixels).
+        shift_fraction: largest principal-point shift, as a fraction of the image width (along x) and
+            height (along y), beyond what the scale moves it; at least `shift_px` pixels of the image
+            searched.
+        baseline_m: largest |t_x| in metres.
+    """
+
+    scale: float
+    aspect: float
+    shift_fraction: float
+    baseline_m: float
+    shift_px: float = 0.0
+
+    def contains(self, params: tuple[float, ...], K: np.ndarray, size: tuple[int, int]) -> bool:
+        """Whether (s_x, s_y, cx_c, cy_c, b) lies in the box for depth intrinsics K at (width, height)."""
+        sx, sy, cx_c, cy_c, b = params
+        if min(sx, sy) <= 0 or max(abs(sx - 1.0), abs(sy - 1.0)) > self.scale or abs(sx / sy - 1.0) > self.aspect:
+            return False
+        limit_x, limit_y = (max(self.shift_fraction * n, self.shift_px) for n in size)
+        if abs(cx_c - K[0, 2]) > limit_x or abs(cy_c - K[1, 2]) > limit_y:
+            return False
+        return abs(b / (sx * K[0, 0])) <= self.baseline_m  # b = fx_c t_x
+
+    def shrunk(self, factor: float) -> "SearchBox":
+        """The box with every limit multiplied by `factor`."""
+        return SearchBox(self.scale * factor, self.aspect * factor, self.shift_fraction * factor,
+                         self.baseline_m * factor, self.shift_px * factor)
+
+
+#: Every camera of one RGB-D device: a field up to 20 % wider or narrower than the depth camera's (a
+#: Kinect v1's colour camera is 10 % wider), square pixels to 5 %, the principal point within 5 % of the
+#: image of the depth camera's, a baseline up to 10 cm (a Kinect's is 2.5 cm). An unbounded search went
+#: to a negative focal length on the 48 x 36 synthetic room, and to a 1.5 m baseline.
+PLAUSIBLE = SearchBox(scale=0.2, aspect=0.05, shift_fraction=0.05, baseline_m=0.10)
+#: The colour as it is, given room for the pixel-level noise of the score (two pixels of the working
+#: frame, 2 % of scale, 1 cm of baseline): the nominal model the estimate is compared with.
+NEAR_IDENTITY = SearchBox(scale=0.02, aspect=0.02, shift_fraction=0.0, baseline_m=0.01, shift_px=2.0)
+#: The estimate must line the outlines up this many times better than the best camera near the identity
+#: to be worth registering (real unregistered Kinect frames: 1.9x; the ray-cast two-camera scene: 2.2x;
+#: the registered synthetic room: 1.0-1.5x, the most at 48 x 36 where its score is mostly pixel noise).
+MIN_SIGNIFICANT_GAIN = 1.5
+#: An estimate outside `PLAUSIBLE` shrunk by this factor lies at its edge: the score still rose towards
+#: a limit, so there was no peak to find (the registered synthetic room's 1.4-1.5x at 48 x 36 and 96 x 72
+#: were at 1.2x scale and a 9.9 cm baseline); real estimates lie well inside (0.9x scale, 2.3 cm).
+EDGE_FACTOR = 0.9
+
+
+@dataclass(frozen=True)
 class ColorCalibration:
     """The estimate and how much better it aligns the edges than colour used as it is.
 
@@ -45,21 +104,31 @@ class ColorCalibration:
         camera: the estimated colour camera (at the depth images' native size: same width and height).
         score: the edge correlation under it (1 = identical maps; about 0.05-0.3 on real frames).
         identity_score: the correlation with colour used as is (colour camera = depth camera).
+        nominal_score: the best correlation of a camera within `NEAR_IDENTITY` of the depth camera (the
+            colour as it is, allowed the pixel-level fit the estimate is allowed too).
         frames: how many frames were used.
+        at_edge: whether the estimate lies at the edge of `PLAUSIBLE` (see `EDGE_FACTOR`).
     """
 
     camera: ColorCameraConfig
     score: float
     identity_score: float
+    nominal_score: float
     frames: int
+    at_edge: bool = False
 
     @property
     def gain(self) -> float:
-        """score / identity_score: how many times better the outlines line up (0 when the estimate does
-        not correlate at all; infinite when only it does)."""
+        """score / nominal_score: how many times better the outlines line up under the estimate than
+        near the colour as it is (0 when the estimate does not correlate at all; infinite when only it does)."""
         if self.score <= 0:
             return 0.0
-        return self.score / self.identity_score if self.identity_score > 0 else float("inf")
+        return self.score / self.nominal_score if self.nominal_score > 0 else float("inf")
+
+    @property
+    def significant(self) -> bool:
+        """Whether registering with the estimate is worth it: `MIN_SIGNIFICANT_GAIN`, inside the box."""
+        return self.gain >= MIN_SIGNIFICANT_GAIN and not self.at_edge
 
 
 def box_blur(image: np.ndarray, sigma: float) -> np.ndarray:
@@ -202,7 +271,11 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
     K = scale_intrinsics(dataset.K, cropped_size, working_size)
     objective = _Objective(prepared, K)
     identity = (1.0, 1.0, float(K[0, 2]), float(K[1, 2]), 0.0)
+    nominal = _climb(objective, identity, [0.005, 0.005, 0.5, 0.5, 0.0025 * float(K[0, 0])],
+                     lambda p: NEAR_IDENTITY.contains(p, K, working_size))
     best = _search(objective, identity, K)
+    if objective(nominal) > objective(best):  # the estimate is never worse than the colour as it is
+        best = nominal
     sx, sy, cx_c, cy_c, b = best
     working_color_K = np.array([[sx * K[0, 0], 0.0, cx_c], [0.0, sy * K[1, 1], cy_c], [0.0, 0.0, 1.0]])
     color_K = scale_intrinsics(working_color_K, working_size, cropped_size)
@@ -211,7 +284,8 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
     camera = ColorCameraConfig(fx=round(float(color_K[0, 0]), 2), fy=round(float(color_K[1, 1]), 2),
                                cx=round(float(color_K[0, 2]), 2), cy=round(float(color_K[1, 2]), 2),
                                translation_m=(round(float(translation_x), 4), 0.0, 0.0))
-    return ColorCalibration(camera, objective(best), objective(identity), len(prepared))
+    at_edge = not PLAUSIBLE.shrunk(EDGE_FACTOR).contains(best, K, working_size)
+    return ColorCalibration(camera, objective(best), objective(identity), objective(nominal), len(prepared), at_edge)
 
 
 def _downsampled(color: np.ndarray, depth: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
@@ -254,14 +328,20 @@ def _best_shift(objective: _Objective, scale: float, cx: float, cy: float, limit
 def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[float, ...]:
     """For each scale, the best shift by cross-correlation (no baseline); then a grid over the baseline
     with the shift along x re-fitted (the two trade against each other at the typical depth); then a
-    coordinate search with halving steps."""
-    width = objective.u.shape[1]
+    coordinate search with halving steps; every candidate within `PLAUSIBLE`."""
+    height, width = objective.u.shape
     px = width / 640.0  # pixel counts below are at 640 px width
     cx, cy = float(K[0, 2]), float(K[1, 2])
+
+    def allowed(params: tuple) -> bool:
+        return PLAUSIBLE.contains(params, K, (width, height))
+
     best, best_score = identity, objective(identity)
     for scale in np.arange(0.8, 1.2001, 0.02):
         dx, dy = _best_shift(objective, float(scale), cx, cy, 32 * px)
         candidate = (float(scale), float(scale), cx + dx, cy + dy, 0.0)
+        if not allowed(candidate):
+            continue
         score = objective(candidate)
         if score > best_score:
             best, best_score = candidate, score
@@ -269,10 +349,18 @@ def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[floa
     for b in np.arange(-60.0, 60.01, 10.0) * px:
         for dx in np.arange(-32, 32.01, 2) * px:
             candidate = (base[0], base[1], base[2] + dx, base[3], float(b))
+            if not allowed(candidate):
+                continue
             score = objective(candidate)
             if score > best_score:
                 best, best_score = candidate, score
-    steps = [0.01, 0.01, 2.0 * px, 2.0 * px, 5.0 * px]
+    return _climb(objective, best, [0.01, 0.01, 2.0 * px, 2.0 * px, 5.0 * px], allowed)
+
+
+def _climb(objective: _Objective, start: tuple, steps: list[float], allowed) -> tuple[float, ...]:
+    """A coordinate search from `start` over (s_x, s_y, cx_c, cy_c, b): each parameter stepped both ways
+    while the score improves, then the steps halved, four times; only to candidates `allowed(params)`."""
+    best, best_score = tuple(start), objective(tuple(start))
     for _ in range(4):
         improved = True
         while improved:
@@ -281,8 +369,11 @@ def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[floa
                 for sign in (-1.0, 1.0):
                     candidate = list(best)
                     candidate[k] += sign * steps[k]
-                    score = objective(tuple(candidate))
+                    candidate = tuple(candidate)
+                    if not allowed(candidate):
+                        continue
+                    score = objective(candidate)
                     if score > best_score:
-                        best, best_score, improved = tuple(candidate), score, True
+                        best, best_score, improved = candidate, score, True
         steps = [s / 2 for s in steps]
     return best

@@ -194,3 +194,34 @@ def test_calibrate_color_declines_colour_that_is_registered_already(tmp_path, ca
         write_rgb(root / "rgb" / f"{i:04d}.png", np.round(truth * 255).astype(np.uint8))
     assert main(["calibrate-color", str(root), "--frames", "4"]) == 1
     assert "registered already" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("width, height", [(48, 36), (160, 120)])
+def test_calibrate_color_finds_no_gain_on_the_registered_synthetic_room(tmp_path, capsys, width, height):
+    """The issue's case: the synthetic room's colour is registered; the search used to report 1.45x / 5.01x
+    and a camera 24 cm / 1.5 m off. Now it exits 1 with one 'no gain' line and prints no camera."""
+    from neds_slam.cli import main
+
+    root = tmp_path / "room"
+    assert main(["synth", str(root), "--frames", "12", "--width", str(width), "--height", str(height)]) == 0
+    capsys.readouterr()
+    assert main(["calibrate-color", str(root)]) == 1
+    printed = capsys.readouterr().out
+    assert "# no gain: " in printed and "registered already" in printed
+    assert "color:" not in printed and "translation_m" not in printed
+
+
+def test_the_search_stays_within_the_cameras_of_one_device():
+    """Every candidate outside PLAUSIBLE is refused (a negative focal length, a 1.5 m baseline, a 20 %
+    aspect change), and the near-identity box is much smaller than the plausible one."""
+    from neds_slam.datasets.color_calibration import NEAR_IDENTITY, PLAUSIBLE
+
+    K = np.array([[80.0, 0.0, 79.5], [0.0, 80.0, 59.5], [0.0, 0.0, 1.0]])
+    size = (160, 120)
+    assert PLAUSIBLE.contains((0.9, 0.9, 79.5, 59.5, -0.025 * 72.0), K, size)
+    assert not PLAUSIBLE.contains((-0.01, 0.3, 26.0, 4.6, 5.7), K, size)
+    assert not PLAUSIBLE.contains((1.0, 1.0, 79.5, 59.5, 1.5 * 80.0), K, size)
+    assert not PLAUSIBLE.contains((1.03, 0.85, 79.5, 59.5, 0.0), K, size)
+    assert not PLAUSIBLE.contains((1.0, 1.0, 79.5 - 14.0, 59.5, 0.0), K, size)
+    assert NEAR_IDENTITY.contains((1.0, 1.0, 81.0, 58.0, 0.0), K, size)
+    assert not NEAR_IDENTITY.contains((1.0, 1.0, 82.0, 59.5, 0.0), K, size)
