@@ -7,6 +7,8 @@ catch one kind, or all of them as `UserError`.
 
 from __future__ import annotations
 
+import reprlib
+
 
 class UserError(Exception):
     """Bad input: a file, a config key, an argument, an output folder. The message names it first."""
@@ -26,3 +28,17 @@ def yaml_error_text(error: Exception) -> str:
     mark = getattr(error, "problem_mark", None)
     problem = getattr(error, "problem", None) or (str(error).splitlines() or ["unreadable"])[0]
     return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else problem
+
+
+_BRIEF = reprlib.Repr()
+_BRIEF.maxstring, _BRIEF.maxother, _BRIEF.maxlist, _BRIEF.maxdict, _BRIEF.maxlevel = 60, 60, 6, 6, 3
+
+
+def brief(value: object) -> str:
+    """`repr(value)` cut to about a line (a value pasted into an error message must not be a megabyte)."""
+    return _BRIEF.repr(value)
+
+
+class OutputError(UserError):
+    """An output a command would write conflicts with what is there: a file it did not create, one of its
+    own inputs, or a folder holding other work (see neds_slam/outputs.py)."""

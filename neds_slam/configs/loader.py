@@ -16,7 +16,9 @@ from typing import Any, TypeVar
 
 import yaml
 
-from neds_slam.errors import UserError, yaml_error_text
+from neds_slam.errors import UserError, brief, yaml_error_text
+from neds_slam.safe_yaml import load_yaml
+from neds_slam.text_files import read_text
 
 PRESET_DIR = Path(__file__).resolve().parent
 T = TypeVar("T")
@@ -52,18 +54,21 @@ def load_yaml_tree(name_or_path: str | Path, *, _chain: tuple[Path, ...] = ()) -
     path = resolve_config_path(name_or_path, relative_to=_chain[-1].parent if _chain else None).resolve()
     if path in _chain:
         raise ConfigError(f"{path}: 'base:' cycle through {' -> '.join(str(p) for p in _chain + (path,))}")
-    with open(path, encoding="utf-8") as f:
-        try:
-            data = yaml.safe_load(f) or {}
-        except yaml.YAMLError as error:
-            raise ConfigError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
+    try:
+        data = load_yaml(read_text(path))
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
+    if data is None or data == {}:
+        # Bare schema defaults are no preset's: an empty file would run a config nobody chose.
+        raise ConfigError(f"{path}: empty; a config file starts from a preset (base: replica, tum, ...) and "
+                          "sets the keys to change")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     base = data.pop("base", None)
     if base is None:
         return data
     if not isinstance(base, str):
-        raise ConfigError(f"{path}: base: expected a preset name or a path, got {base!r}")
+        raise ConfigError(f"{path}: base: expected a preset name or a path, got {brief(base)}")
     try:
         base_tree = load_yaml_tree(base, _chain=_chain + (path,))
     except ConfigError as error:
@@ -98,7 +103,7 @@ def from_tree(cls: type[T], data: Any, *, path: str = "", source: str = "") -> T
     """
     where = f"{source}: " if source else ""
     if not isinstance(data, dict):
-        raise ConfigError(f"{where}{path or '<root>'}: expected a mapping, got {type(data).__name__} {data!r}")
+        raise ConfigError(f"{where}{path or '<root>'}: expected a mapping, got {type(data).__name__} {brief(data)}")
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - names)
@@ -136,7 +141,7 @@ def _convert(annotation: Any, value: Any, path: str, source: str) -> Any:
         raise errors[0]
     if origin in (tuple, list):
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}{path}: expected a list, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected a list, got {type(value).__name__} {brief(value)}")
         args = typing.get_args(annotation)
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(args) != len(value):
@@ -154,28 +159,28 @@ def _convert(annotation: Any, value: Any, path: str, source: str) -> Any:
         for member in annotation:
             if value == member.value or (isinstance(value, str) and value.lower() == member.name.lower()):
                 return member
-        raise ConfigError(f"{where}{path}: expected one of {[m.value for m in annotation]}, got {value!r}")
+        raise ConfigError(f"{where}{path}: expected one of {[m.value for m in annotation]}, got {brief(value)}")
     if annotation is Any:
         return value
     if annotation is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{where}{path}: expected a bool, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected a bool, got {type(value).__name__} {brief(value)}")
         return value
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}{path}: expected an int, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected an int, got {type(value).__name__} {brief(value)}")
         return value
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}{path}: expected a float, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected a float, got {type(value).__name__} {brief(value)}")
         return float(value)
     if annotation is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{where}{path}: expected a string, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected a string, got {type(value).__name__} {brief(value)}")
         return value
     if isinstance(annotation, type) and issubclass(annotation, Path):
         if not isinstance(value, (str, Path)):
-            raise ConfigError(f"{where}{path}: expected a path string, got {type(value).__name__} {value!r}")
+            raise ConfigError(f"{where}{path}: expected a path string, got {type(value).__name__} {brief(value)}")
         return Path(value)
     raise ConfigError(f"{where}{path}: unsupported field type {annotation!r}")
 

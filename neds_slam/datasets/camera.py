@@ -9,8 +9,10 @@ import numpy as np
 import yaml
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
+from neds_slam.datasets.files import read_dataset_text
 from neds_slam.datasets.registration import ColorCameraConfig
 from neds_slam.errors import yaml_error_text
+from neds_slam.safe_yaml import load_yaml
 
 CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
 #: The keys of camera.yaml's optional `color:` block (a colour camera apart from the depth camera).
@@ -43,11 +45,21 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+def principal_point_problem(value: float, size: int, side: str) -> str | None:
+    """What is wrong with a principal point coordinate `value` for an image `size` pixels along `side`
+    ("width" or "height"), or None: it must lie on the image, whose pixel centres are 0 .. size - 1 (a
+    cx of 5000 for 48 px ran, every pixel's ray bent far off to one side)."""
+    if -0.5 <= value <= size - 0.5:
+        return None
+    return (f"{value:g} lies outside the image ({size} px {side}: -0.5 to {size - 0.5:g}); the principal point "
+            "is where the optical axis meets the image")
+
+
 def _camera_mapping(path: Path) -> dict:
     if not path.is_file():
         raise DatasetFileNotFoundError(path, "camera intrinsics file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(read_dataset_text(path))
     except yaml.YAMLError as error:
         raise DatasetError(path, f"not valid YAML ({yaml_error_text(error)})") from None
     if not isinstance(data, dict):
@@ -106,6 +118,10 @@ def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
     for key in ("width", "height"):
         if values[key] < 1 or not values[key].is_integer():
             raise DatasetError(path, f"{key}: must be a positive integer, got {data[key]!r}")
+    for key, size in (("cx", "width"), ("cy", "height")):
+        problem = principal_point_problem(values[key], int(values[size]), size)
+        if problem:
+            raise DatasetError(path, f"{key}: {problem}")
     return CameraIntrinsics(
         fx=values["fx"], fy=values["fy"], cx=values["cx"], cy=values["cy"],
         width=int(values["width"]), height=int(values["height"]), depth_scale=values["depth_scale"],

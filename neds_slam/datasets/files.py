@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
+from neds_slam.text_files import decode_text
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 _LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
@@ -24,6 +25,18 @@ def require_file(path: Path, what: str) -> Path:
     if not path.is_file():
         raise DatasetFileNotFoundError(path, f"file not found (expected {what})")
     return path
+
+
+def read_dataset_text(path: Path) -> str:
+    """The UTF-8 text of a dataset's text file (camera.yaml, traj.txt, rgb.txt, ...).
+
+    Raises:
+        DatasetError: it is not UTF-8 text (UTF-16, binary, Latin-1), naming the file and the line.
+    """
+    try:
+        return decode_text(Path(path).read_bytes())
+    except ValueError as error:
+        raise DatasetError(path, str(error)) from None
 
 
 def frame_number(path: Path) -> int:
@@ -68,7 +81,7 @@ def read_num_classes(path: Path) -> int | None:
     if not path.is_file():
         return None
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(read_dataset_text(path))
         ids = [int(key) for key in data]
     except (ValueError, TypeError, AttributeError):
         raise DatasetError(path, "expected a JSON object mapping integer class ids to names") from None

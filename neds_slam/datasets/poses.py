@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from neds_slam.datasets.errors import DatasetError
+from neds_slam.datasets.files import read_dataset_text
 
 # Text files store ~6-9 significant digits, so a rotation read back is orthonormal only to about 1e-6;
 # 1e-3 still rejects anything that is not a rotation (a scale or shear of 0.1 %).
@@ -140,7 +141,7 @@ def read_matrix_file(path: Path) -> np.ndarray:
         float64 [rows, cols]; non-finite values are kept (ScanNet marks lost poses with inf).
     """
     try:
-        rows = [[float(v) for v in line.split()] for line in path.read_text().splitlines() if line.strip()]
+        rows = [[float(v) for v in line.split()] for line in read_dataset_text(path).splitlines() if line.strip()]
     except (ValueError, UnicodeDecodeError) as error:
         raise DatasetError(path, f"not a numeric matrix file ({error})") from None
     if not rows or any(len(r) != len(rows[0]) for r in rows):

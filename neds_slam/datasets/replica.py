@@ -22,7 +22,7 @@ from neds_slam.datasets.base import FrameFilesDataset
 from neds_slam.datasets.camera import CameraIntrinsics, read_camera_yaml
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
-from neds_slam.datasets.files import numbered_files, read_num_classes, require_dir, require_file
+from neds_slam.datasets.files import numbered_files, read_dataset_text, read_num_classes, require_dir, require_file
 from neds_slam.datasets.image_io import image_size
 from neds_slam.datasets.poses import check_rigid
 
@@ -104,7 +104,7 @@ def read_replica_trajectory(path: Path) -> np.ndarray:
         float64 [N, 4, 4].
     """
     poses = []
-    for line_number, line in enumerate(path.read_text().splitlines(), start=1):
+    for line_number, line in enumerate(read_dataset_text(path).splitlines(), start=1):
         if not line.strip():
             continue
         try:

@@ -22,7 +22,7 @@ import numpy as np
 from neds_slam.datasets.base import FrameFilesDataset, FrameImages
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
-from neds_slam.datasets.files import numbered_files, require_dir, require_file
+from neds_slam.datasets.files import numbered_files, read_dataset_text, require_dir, require_file
 from neds_slam.datasets.image_io import image_size, read_color, read_depth_raw, read_labels, resize_area, resize_nearest
 from neds_slam.datasets.poses import check_rigid, read_matrix_file
 
@@ -48,7 +48,7 @@ def read_nyu40_map(path: Path) -> tuple[np.ndarray, dict[int, str]]:
     has none), and the NYU40 class names by id.
 
     Reads the tab-separated columns `id`, `nyu40id` and `nyu40class` by their header names."""
-    lines = [line.split("\t") for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    lines = [line.split("\t") for line in read_dataset_text(path).splitlines() if line.strip()]
     if not lines:
         raise DatasetError(path, "empty label table")
     header = [h.strip() for h in lines[0]]

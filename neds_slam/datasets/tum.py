@@ -22,7 +22,7 @@ import numpy as np
 from neds_slam.datasets.base import FrameFilesDataset
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
-from neds_slam.datasets.files import require_file
+from neds_slam.datasets.files import read_dataset_text, require_file
 from neds_slam.datasets.poses import check_rigid, quat_xyzw_from_rotation, slerp_xyzw, transform_from_translation_quat
 
 TUM_DEPTH_SCALE = 5000.0
@@ -46,7 +46,7 @@ def camera_name_from_path(root: Path) -> str | None:
 def read_tum_list(path: Path) -> tuple[np.ndarray, list[str]]:
     """Parse rgb.txt / depth.txt: (timestamps float64 [N] seconds, relative file names)."""
     timestamps, names = [], []
-    for line_number, line in enumerate(path.read_text().splitlines(), start=1):
+    for line_number, line in enumerate(read_dataset_text(path).splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -67,7 +67,7 @@ def read_tum_groundtruth(path: Path) -> tuple[np.ndarray, np.ndarray]:
     Every pose is checked: finite, unit-norm quaternion (to 1e-2, then normalised), rigid.
     """
     timestamps, poses = [], []
-    for line_number, line in enumerate(path.read_text().splitlines(), start=1):
+    for line_number, line in enumerate(read_dataset_text(path).splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue

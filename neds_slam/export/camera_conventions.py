@@ -9,12 +9,15 @@ the one place that conversion is written.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from neds_slam.errors import brief
 from neds_slam.export.errors import ExportError
+from neds_slam.text_files import read_text
 
 # p_opencv_camera = OPENCV_CAMERA_FROM_USD_CAMERA @ p_usd_camera (it is its own inverse).
 OPENCV_CAMERA_FROM_USD_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -72,13 +75,16 @@ class CameraIntrinsics:
     def from_json(cls, path: str | os.PathLike) -> "CameraIntrinsics":
         """Read a run folder's `intrinsics.json` = {"width", "height", "fx", "fy", "cx", "cy"}."""
         try:
-            with open(path, encoding="utf-8") as f:
-                data = json.load(f)
-        except (OSError, json.JSONDecodeError) as error:
-            raise ExportError(f"{path}: cannot read intrinsics: {error}") from error
-        missing = [k for k in ("width", "height", "fx", "fy", "cx", "cy") if k not in data]
+            data = json.loads(read_text(path))
+        except (OSError, ValueError) as error:  # JSONDecodeError and TextFileError are ValueErrors
+            raise ExportError(f"{path}: cannot read intrinsics: {getattr(error, 'problem', error)}") from None
+        keys = ("width", "height", "fx", "fy", "cx", "cy")
+        missing = [k for k in keys if not isinstance(data, dict) or k not in data]
         if missing:
             raise ExportError(f"{path}: intrinsics lack {', '.join(missing)}")
+        values = [data[k] for k in keys]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise ExportError(f"{path}: intrinsics must be finite numbers, got {brief(dict(zip(keys, values)))}")
         intrinsics = cls(int(data["width"]), int(data["height"]), float(data["fx"]), float(data["fy"]),
                          float(data["cx"]), float(data["cy"]))
         if intrinsics.width <= 0 or intrinsics.height <= 0 or not (intrinsics.fx > 0 and intrinsics.fy > 0):

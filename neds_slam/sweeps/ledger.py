@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from neds_slam import run_folder
+from neds_slam.errors import UserError
+from neds_slam.text_files import read_text
 
 STATE_FILE = "sweep_state.json"
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
@@ -38,8 +40,13 @@ class Ledger:
         self.path = Path(out) / STATE_FILE
         self.records: dict[str, RunRecord] = {}
         if self.path.is_file():
-            saved = json.loads(self.path.read_text(encoding="utf-8"))
-            self.records = {name: RunRecord(**record) for name, record in saved.get("runs", {}).items()}
+            try:
+                saved = json.loads(read_text(self.path))
+                self.records = {name: RunRecord(**record) for name, record in saved.get("runs", {}).items()}
+            except (ValueError, TypeError, AttributeError) as error:  # edited by hand, or another program's
+                raise UserError(f"{self.path}: not a sweep's state file ({getattr(error, 'problem', error)}); "
+                                "move it away to start the sweep's bookkeeping afresh (finished runs are "
+                                "found again from their folders)") from None
 
     def get(self, name: str) -> RunRecord:
         return self.records.get(name) or RunRecord()

@@ -9,6 +9,8 @@ from typing import Any
 import yaml
 
 from neds_slam.errors import yaml_error_text
+from neds_slam.safe_yaml import BoundedLoader, check_unique_keys
+from neds_slam.text_files import TextFileError, read_text
 
 PathKey = tuple  # a path of keys and list indices from the document's root
 
@@ -41,15 +43,25 @@ class YamlSyntaxError(ValueError):
 
 
 def load_lined(path: Path) -> LinedDocument:
-    """Parses the YAML file at `path` (safe tags only) with every key's and item's line."""
-    text = path.read_text(encoding="utf-8")
-    loader = yaml.SafeLoader(text)
+    """Parses the YAML file at `path` (safe tags only, no aliases, no duplicate keys: `BoundedLoader`)
+    with every key's and item's line.
+
+    Raises:
+        YamlSyntaxError: '<file>:<line>: not valid YAML: ...' (or '<file>: ...' for text that is not UTF-8).
+    """
+    try:
+        text = read_text(path)
+    except TextFileError as error:
+        raise YamlSyntaxError(str(error)) from None
+    loader = BoundedLoader(text)
     try:
         node = loader.get_single_node()
         document = LinedDocument(path, None)
         document.data = _build(loader, node, (), document.lines) if node is not None else None
     except yaml.YAMLError as error:
-        raise YamlSyntaxError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
+        mark = getattr(error, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        raise YamlSyntaxError(f"{where}: not valid YAML: {yaml_error_text(error)}") from None
     finally:
         loader.dispose()
     return document
@@ -57,6 +69,7 @@ def load_lined(path: Path) -> LinedDocument:
 
 def _build(loader: yaml.SafeLoader, node: yaml.Node, path: PathKey, lines: dict[PathKey, int]) -> Any:
     if isinstance(node, yaml.MappingNode):
+        check_unique_keys(loader, node)
         loader.flatten_mapping(node)  # merge keys (<<) as the safe loader resolves them
         result = {}
         for key_node, value_node in node.value:

@@ -20,6 +20,8 @@ from neds_slam.configs import ViewPruningConfig, ViewPruningMethod
 from neds_slam.export.errors import ExportError
 from neds_slam.export.splats import GaussianSplats
 from neds_slam.keyframes import View
+from neds_slam.safe_yaml import load_yaml
+from neds_slam.text_files import read_text
 from neds_slam.view_pruning import ViewConsistency
 from neds_slam.viewer.scene import (UP_VECTORS, CameraPose, camera_pose, class_colors, class_legend, depth_colors,
                                    overview_camera, splat_arrays)
@@ -88,7 +90,7 @@ def load_saved_scene(path: Path) -> SavedScene:
 def _keyframe_cameras(run_dir: Path, intrinsics_path: Path, estimated: np.ndarray):
     """The keyframes' cameras: every `keyframes.every`-th estimated pose (the run's rule), K and size."""
     try:
-        intrinsics = json.loads(intrinsics_path.read_text())
+        intrinsics = json.loads(read_text(intrinsics_path))
         K = np.array([[intrinsics["fx"], 0.0, intrinsics["cx"]], [0.0, intrinsics["fy"], intrinsics["cy"]],
                       [0.0, 0.0, 1.0]])
         width, height = int(intrinsics["width"]), int(intrinsics["height"])
@@ -103,9 +105,9 @@ def _keyframe_every(config_path: Path) -> int:
     import yaml
 
     try:
-        tree = yaml.safe_load(config_path.read_text()) if config_path.is_file() else {}
+        tree = load_yaml(read_text(config_path)) if config_path.is_file() else {}
         return max(1, int(tree.get("keyframes", {}).get("every", 5)))
-    except (yaml.YAMLError, AttributeError, TypeError, ValueError):
+    except (yaml.YAMLError, AttributeError, TypeError, ValueError):  # TextFileError is a ValueError
         return 5
 
 

@@ -77,7 +77,7 @@ def test_bad_values_name_their_line_when_the_configs_are_built(tmp_path, value, 
 
 def test_yaml_syntax_errors_name_the_line(tmp_path):
     message = _error(tmp_path, GOOD + "  - name: [unclosed\n")
-    assert message.startswith(f"{tmp_path / 'spec.yaml'}: not valid YAML") and "line 10" in message
+    assert message.startswith(f"{tmp_path / 'spec.yaml'}:10: not valid YAML")  # file:line, as every spec error
 
 
 def test_grids_expand_to_every_combination_with_stable_names(tmp_path):
