@@ -12,8 +12,10 @@ from pathlib import Path
 import yaml
 
 from neds_slam import datasets
+from neds_slam.commands.options import check_options
 from neds_slam.datasets import DatasetConfig
 from neds_slam.datasets.color_calibration import MIN_SIGNIFICANT_GAIN, NEAR_IDENTITY, estimate_color_camera
+from neds_slam.value_range import AT_LEAST_ONE
 
 def register(subparsers) -> None:
     """Add the `calibrate-color` sub-command."""
@@ -30,8 +32,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Estimate and print; returns 0, or 1 when the estimate does not improve the alignment enough."""
-    if args.frames < 1:
-        raise datasets.DatasetError(None, f"--frames: must be >= 1, got {args.frames}")
+    check_options(args, {"--frames": AT_LEAST_ONE})
     dataset = datasets.open(args.data, DatasetConfig(type=args.type))
     if dataset.color_camera is not None:
         # Estimating again (new frames, a check): from the colour as it is stored, not as registered.

@@ -6,7 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
+from neds_slam.commands.options import check_options
 from neds_slam.commands.run import port_number
+from neds_slam.value_range import AT_LEAST_ONE
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,10 +37,7 @@ def serve(path: Path, port: int, host: str = "127.0.0.1", max_splats: int | None
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam view`: serve until Ctrl-C."""
-    if args.max_splats is not None and args.max_splats < 1:
-        from neds_slam.errors import UserError
-
-        raise UserError(f"--max-splats: must be >= 1, got {args.max_splats}")
+    check_options(args, {"--max-splats": AT_LEAST_ONE})
     viewer = serve(args.path, args.port, args.host, args.max_splats)
     print("Ctrl-C to stop")
     try:

@@ -9,45 +9,11 @@ every int and float key of the schema has an entry here (the dataset section che
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
-from dataclasses import dataclass
 from typing import Any, Iterator
 
 from neds_slam.configs.loader import ConfigError
-
-
-@dataclass(frozen=True)
-class Range:
-    """An interval of allowed values; None is unbounded, `open_low` / `open_high` exclude the bound."""
-
-    low: float | None = None
-    high: float | None = None
-    open_low: bool = False
-    open_high: bool = False
-
-    def __contains__(self, value: float) -> bool:
-        if not math.isfinite(value):
-            return False
-        if self.low is not None and (value < self.low or (self.open_low and value == self.low)):
-            return False
-        return not (self.high is not None and (value > self.high or (self.open_high and value == self.high)))
-
-    def __str__(self) -> str:
-        low = "-inf" if self.low is None else f"{self.low:g}"
-        high = "inf" if self.high is None else f"{self.high:g}"
-        left = "(" if self.open_low or self.low is None else "["
-        right = ")" if self.open_high or self.high is None else "]"
-        return f"{left}{low}, {high}{right}"
-
-
-COUNT = Range(0)  # iterations, sizes that may be 0 (off)
-AT_LEAST_ONE = Range(1)
-POSITIVE = Range(0, open_low=True)
-NON_NEGATIVE = Range(0)
-UNIT = Range(0, 1)
-UNIT_POSITIVE = Range(0, 1, open_low=True)
-SEED = Range(0, 2**63 - 1)
+from neds_slam.value_range import AT_LEAST_ONE, COUNT, NON_NEGATIVE, POSITIVE, SEED, UNIT, UNIT_POSITIVE, Range, out_of_range
 
 RANGES: dict[str, Range] = {
     "map.feature_dim": COUNT,
@@ -149,6 +115,6 @@ def check_ranges(config: Any) -> None:
     for key, value in numeric_fields(config):
         if value is None or key.startswith(SELF_CHECKED):
             continue
-        allowed = RANGES.get(key)
-        if allowed is not None and value not in allowed:
-            raise ConfigError(f"{key}: {value!r} is out of range; allowed: {allowed}")
+        problem = out_of_range(key, value, RANGES[key]) if key in RANGES else None
+        if problem:
+            raise ConfigError(problem)
