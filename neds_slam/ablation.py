@@ -19,7 +19,9 @@ from typing import Any, Callable
 
 from neds_slam import run_folder
 from neds_slam.configs import SlamConfig, load_config
-from neds_slam.errors import UserError
+from neds_slam.errors import OutputError, UserError
+from neds_slam.outputs import FolderClaim
+from neds_slam.run_folder import RunFolder
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,27 @@ def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) ->
     return load_config(base, overrides=overrides)
 
 
+MARKER = ".neds-ablation.json"
+"""In an ablation's output folder: the table and the dataset its rows are of."""
+
+
+def claim_folder(out: Path, made_from: dict, *, overwrite: bool) -> FolderClaim:
+    """Check that an ablation of `made_from` (table and dataset) may write into `out`: empty, this very
+    ablation's (its rows continue), or one from before the marker (only run folders and tables in it).
+
+    Raises:
+        OutputError: `out` holds another table's or dataset's ablation, or other files, without `overwrite`.
+    """
+    claim = FolderClaim.of(out, MARKER)
+    if claim.own and claim.differences(made_from) and not overwrite:
+        raise OutputError(f"{out}: holds an ablation of other rows or data ({'; '.join(claim.differences(made_from))}); "
+                          "--overwrite runs every row again, or choose another --out")
+    legacy = all(RunFolder(out / name).is_run_folder() or re.fullmatch(r"ablation_\w+\.md", name) for name in claim.entries)
+    if not legacy:
+        claim.refuse_other("an ablation's folder", overwrite)
+    return claim
+
+
 def _run_row(data: str, config: SlamConfig, out: str, device: str, threads: int, overwrite: bool = False) -> dict:
     """One row in a worker process (its own torch and Warp thread counts): a completed row with the same
     config is reused, an unfinished one continued; with `overwrite` every row starts over."""
@@ -124,7 +147,10 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
         raise UserError(f"--workers: must be >= 1, got {workers}")
     rows = TABLES[table]
     configs = [row_config(base, row, extra) for row in rows]
+    made_from = {"table": table, "data": str(Path(data).resolve())}
+    claim = claim_folder(Path(out), made_from, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
+    claim.write_marker(made_from)
     threads = max(1, (os.cpu_count() or 1) // workers)
     jobs = [(str(data), config, str(out / row.slug), device, threads, overwrite) for row, config in zip(rows, configs)]
     if workers == 1:

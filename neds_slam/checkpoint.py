@@ -47,7 +47,15 @@ def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None
     path = Path(path)
     if not path.is_file():
         return None
-    state = torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        # weights_only=False: the state holds the random streams' states; the file is the run's own.
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as error:  # torch.load raises many kinds for a file cut short or not a checkpoint
+        raise CheckpointError(f"{path}: not a readable checkpoint ({run_folder.torch_load_problem(error)}); move it "
+                              "away to resume from frame 0, or pass --overwrite to start the run again") from None
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: not a checkpoint (it holds a {type(state).__name__}); move it away to "
+                              "resume from frame 0, or pass --overwrite to start the run again")
     if state.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(f"{path}: unsupported checkpoint format {state.get('format_version')!r}")
     differences = [] if expected_config_yaml is None else config_differences(state.get("config_yaml") or "",

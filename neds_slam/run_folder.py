@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,9 @@ import numpy as np
 import torch
 import yaml
 
-from neds_slam.errors import RunFolderError, yaml_error_text
+from neds_slam.errors import RunFolderError, brief, yaml_error_text
+from neds_slam.safe_yaml import load_yaml
+from neds_slam.text_files import TextFileError, read_text
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,21 @@ class RunFolder:
         frame (a config.yaml alone is a common file name)."""
         return self.config.is_file() and self.intrinsics.is_file()
 
+    def read_metrics(self) -> dict:
+        """The completed run's metrics.json.
+
+        Raises:
+            RunFolderError: it is not a readable JSON object (edited, or cut short by a full disk).
+        """
+        try:
+            metrics = json.loads(read_text(self.metrics))
+        except ValueError as error:  # JSONDecodeError and TextFileError alike
+            metrics = getattr(error, "problem", str(error))
+        if not isinstance(metrics, dict):
+            raise RunFolderError(f"{self.metrics}: not a readable metrics file ({brief(metrics)}); "
+                                 "--overwrite runs it again, or choose another --out")
+        return metrics
+
     def remove_previous_run(self) -> None:
         """Delete a previous run's files (`output_files`), keeping anything else in the folder."""
         for path in self.output_files():
@@ -121,14 +139,13 @@ class RunFolder:
         """
         if self.root.exists() and not self.root.is_dir():
             raise RunFolderError(f"{self.root}: exists and is not a folder; choose another --out")
-        entries = sorted(p.name for p in self.root.iterdir()) if self.root.is_dir() else []
+        entries = folder_entries(self.root)
         if not entries:
             return FolderState(checkpoint=False, complete=False)
         if not self.is_run_folder():
             if overwrite:
                 return FolderState(checkpoint=False, complete=False)
-            shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
-            raise RunFolderError(f"{self.root}: not empty and not a run folder ({len(entries)} entries: {shown}); "
+            raise RunFolderError(f"{self.root}: not empty and not a run folder ({describe_entries(entries)}); "
                                  "choose another --out, or pass --overwrite to write a run into it")
         complete = self.metrics.is_file()
         if overwrite:
@@ -138,15 +155,27 @@ class RunFolder:
             raise RunFolderError(f"{self.root}: holds {what}; --resume {'reuses' if complete else 'continues'} it, "
                                  "--overwrite replaces it, or choose another --out")
         try:
-            differences = config_differences(self.config.read_text(), config_yaml)
-        except yaml.YAMLError as error:
-            raise RunFolderError(f"{self.config}: not a readable run config ({yaml_error_text(error)}); "
+            differences = config_differences(read_text(self.config), config_yaml)
+        except (yaml.YAMLError, TextFileError) as error:
+            reason = yaml_error_text(error) if isinstance(error, yaml.YAMLError) else error.problem
+            raise RunFolderError(f"{self.config}: not a readable run config ({reason}); "
                                  "pass --overwrite to replace the run, or choose another --out") from None
         if differences:
             shown = "; ".join(differences[:4]) + ("; ..." if len(differences) > 4 else "")
             raise RunFolderError(f"{self.config}: the run here was made with a different config ({shown}); "
                                  "resume with the same --config/--frames/--downscale, or pass --overwrite to replace it")
         return FolderState(checkpoint=self.checkpoint.is_file(), complete=complete)
+
+
+def describe_entries(entries: list[str]) -> str:
+    """'3 entries: a, b, c' (the first three names of a folder listing, then '...')."""
+    shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+    return f"{len(entries)} entries: {shown}"
+
+
+def folder_entries(folder: Path) -> list[str]:
+    """The sorted names in `folder` ([] when it is missing)."""
+    return sorted(p.name for p in Path(folder).iterdir()) if Path(folder).is_dir() else []
 
 
 @dataclass(frozen=True)
@@ -174,7 +203,7 @@ def config_differences(saved_yaml: str, new_yaml: str) -> list[str]:
             out.update(flat(value, f"{prefix}.{key}" if prefix else str(key)))
         return out
 
-    saved, new = flat(yaml.safe_load(saved_yaml) or {}), flat(yaml.safe_load(new_yaml) or {})
+    saved, new = flat(load_yaml(saved_yaml) or {}), flat(load_yaml(new_yaml) or {})
     keys = sorted((set(saved) | set(new)) - set(NON_RESULT_KEYS))
     return [f"{key}: {saved.get(key)!r} -> {new.get(key)!r}" for key in keys if saved.get(key) != new.get(key)]
 
@@ -199,9 +228,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], N
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp_name, path)
-    except BaseException:
+    except BaseException as error:
         if os.path.exists(tmp_name):
             os.unlink(tmp_name)
+        if isinstance(error, OSError) and error.filename is None:
+            # A failed write (a full disk) names no file; the one-line error must say which.
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
         raise
     return path
 
@@ -229,8 +261,28 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def torch_save(path: str | os.PathLike, obj: Any) -> Path:
-    """Atomically `torch.save` `obj` to `path`."""
-    return atomic_write(path, lambda f: torch.save(obj, f))
+    """Atomically `torch.save` `obj` to `path`.
+
+    Serialised in memory first: torch.save writing to a file that hits a full disk raises a RuntimeError
+    ("file write failed") that names no file and no reason; a plain write raises OSError(ENOSPC).
+    """
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    return write_bytes(path, buffer.getbuffer())
+
+
+def torch_load_problem(error: BaseException) -> str:
+    """What torch.load's error says is wrong with the file, in a few words (its own text runs to a dozen
+    lines of advice to pass weights_only=False, which is not advice to give about a file nobody trusts)."""
+    text = str(error)
+    if "Weights only load failed" in text:
+        found = re.search(r"Unsupported global: (?:GLOBAL )?(\S+)", text)
+        return ("it holds Python objects, not only tensors: not a file neds-slam wrote"
+                + (f" (a {found.group(1)})" if found else ""))
+    if "PytorchStreamReader" in text or isinstance(error, (KeyError, EOFError)) or "pickle" in type(error).__module__:
+        return "not a torch file, or one cut short"
+    first = next((line.strip() for line in text.splitlines() if line.strip()), type(error).__name__)
+    return first.split(". ")[0][:120]
 
 
 def save_figure(path: str | os.PathLike, figure) -> Path:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from neds_slam.commands.options import check_options
 from neds_slam.commands.run import parse_frames, pick_device
+from neds_slam.value_range import AT_LEAST_ONE
 
 
 def register(subparsers) -> None:
@@ -23,12 +25,15 @@ def register(subparsers) -> None:
     parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B:S", help="frame range for every row")
     parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
     parser.add_argument("--overwrite", action="store_true",
-                        help="run every row again (default: reuse completed rows of the same config, continue others)")
+                        help="run every row again (default: reuse completed rows of the same config, continue others), "
+                             "or write into a non-empty --out that is not an ablation's")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from neds_slam.ablation import run_table
+
+    check_options(args, {"--workers": AT_LEAST_ONE})
 
     extra: dict = {"run": {"progress": False}}
     if args.frames is not None:

@@ -9,9 +9,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from neds_slam.commands.options import check_options
+from neds_slam.errors import brief
 from neds_slam.export import (CameraIntrinsics, ExportError, GaussianSplats, UsdMode, WorldUp, read_ply, write_ply,
                               write_usd)
 from neds_slam.export.usd import DEFAULT_SIGMA_K
+from neds_slam.outputs import check_distinct, check_output_file
+from neds_slam.run_folder import RunFolder, torch_load_problem
+from neds_slam.value_range import POSITIVE
 
 MAP_FILE = "map.pt"
 SEMANTICS_FILE = "semantics.pt"
@@ -37,7 +42,15 @@ def register(subparsers) -> None:
                              "else -y) or an axis, written as --world-up=-y")
     parser.add_argument("--sigma-k", type=float, default=DEFAULT_SIGMA_K,
                         help="instancer sphere radius in standard deviations (default %(default)s)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace existing --usd / --ply files (never the run's own files, nor the map read)")
     parser.set_defaults(func=run)
+
+
+def inputs_of(run_dir: Path | None, map_path: Path | None) -> list[Path]:
+    """The files an export or render must not write over: every file of the run folder and the map read."""
+    files = list(RunFolder(run_dir).output_files()) if run_dir is not None else []
+    return files + ([Path(map_path)] if map_path is not None else [])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
     if args.usd is None and args.ply is None:
         print("neds-slam: error: nothing to do; give --usd and/or --ply", file=sys.stderr)
         return 2
+    check_options(args, {"--sigma-k": POSITIVE})
+    check_distinct({"--usd": args.usd, "--ply": args.ply})
+    for flag, path in (("--ply", args.ply), ("--usd", args.usd)):
+        if path is not None:
+            check_output_file(path, flag, inputs=inputs_of(args.run_dir, args.map), overwrite=args.overwrite)
     try:
         splats = with_semantic_classes(load_splats(args.run_dir, args.map), args.run_dir)
         if args.ply is not None:
@@ -75,16 +93,24 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
         map_path = run_dir / MAP_FILE
     map_path = Path(map_path)
     if map_path.suffix.lower() == ".ply":
-        return read_ply(map_path, device=device)
+        return read_ply(map_path, device=device)  # refuses non-finite values itself
     if not map_path.is_file():
         raise ExportError(f"{map_path}: no such map file")
     from neds_slam.gaussian_map import GaussianMap
 
     try:
-        gaussian_map = GaussianMap.load(map_path, device=device)
+        state = torch.load(map_path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch.load raises many kinds; name the file either way
-        raise ExportError(f"{map_path}: cannot load the map: {error}") from error
-    return GaussianSplats.from_map(gaussian_map)
+        raise ExportError(f"{map_path}: cannot load the map: {torch_load_problem(error)}") from None
+    try:
+        splats = GaussianSplats.from_map(GaussianMap.from_state_dict(state, device))
+    except (KeyError, ValueError, TypeError, AttributeError) as error:
+        raise ExportError(f"{map_path}: not a map neds-slam wrote ({brief(error)})") from None
+    bad = splats.first_non_finite()
+    if bad is not None:  # the same refusal for export and render: a NaN Gaussian renders black, silently
+        raise ExportError(f"{map_path}: {bad[0]} is not finite at Gaussian {bad[1]} of {splats.num_gaussians}; "
+                          "the map is damaged (a diverged run?)")
+    return splats
 
 
 def load_semantics(run_dir: Path | None, device: str = "cpu"):
@@ -97,7 +123,7 @@ def load_semantics(run_dir: Path | None, device: str = "cpu"):
     try:
         return SavedSemantics.load(path, device)
     except Exception as error:  # torch.load raises many kinds; name the file either way
-        raise ExportError(f"{path}: cannot load the semantics: {error}") from error
+        raise ExportError(f"{path}: cannot load the semantics: {torch_load_problem(error)}") from None
 
 
 def with_semantic_classes(splats: GaussianSplats, run_dir: Path | None) -> GaussianSplats:

@@ -24,11 +24,16 @@ import cv2
 import numpy as np
 import torch
 
-from neds_slam.commands.export import INTRINSICS_FILE, load_semantics, load_splats, load_trajectory, resolve_world_up
+from neds_slam.commands.export import (INTRINSICS_FILE, inputs_of, load_semantics, load_splats, load_trajectory,
+                                      resolve_world_up)
+from neds_slam.commands.options import check_options
+from neds_slam.commands.render_folder import RenderFolder
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
+from neds_slam.outputs import check_distinct, check_output_file
 from neds_slam.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
+from neds_slam.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range
 
 _ALPHA_EPS = 1e-6
 _SILHOUETTE = 0.5
@@ -59,7 +64,16 @@ def register(subparsers) -> None:
                         help="up direction of the world frame, for the orbit: auto (guessed from the run's "
                              "estimated trajectory, else -y) or an axis, written as --world-up=-y")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the render in --out (or write into a non-empty folder that is not one), and "
+                             "existing --video files")
     parser.set_defaults(func=run)
+
+
+#: The range of each numeric option (an elevation of 90 degrees has no horizontal circle to orbit on).
+OPTION_RANGES = {"--width": IMAGE_SIDE, "--height": IMAGE_SIDE, "--fps": POSITIVE, "--every": AT_LEAST_ONE,
+                 "--orbit-frames": AT_LEAST_ONE, "--orbit-radius": POSITIVE,
+                 "--orbit-elevation": Range(-90, 90, open_low=True, open_high=True)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,9 +81,13 @@ def run(args: argparse.Namespace) -> int:
     if args.run_dir is None and (args.map is None or args.trajectory != "orbit"):
         print("neds-slam: error: without RUN_DIR, give --map and --trajectory orbit", file=sys.stderr)
         return 2
-    if args.every < 1:
-        print("neds-slam: error: --every: must be >= 1", file=sys.stderr)
-        return 2
+    check_options(args, OPTION_RANGES)
+    folder = RenderFolder.claim(args.out, overwrite=args.overwrite)
+    check_distinct({"--video": args.video, "--semantic-video": args.semantic_video})
+    for flag, path in (("--video", args.video), ("--semantic-video", args.semantic_video)):
+        if path is not None:
+            check_output_file(path, flag, inputs=inputs_of(args.run_dir, args.map), overwrite=args.overwrite,
+                              created=args.out)
     try:
         splats = load_splats(args.run_dir, args.map, device=args.device)
         intrinsics = load_intrinsics(args.run_dir, args.width, args.height)
@@ -85,14 +103,21 @@ def run(args: argparse.Namespace) -> int:
             if semantics is None:
                 where = f"{args.run_dir}/semantics.pt" if args.run_dir else "no RUN_DIR, so no semantics.pt"
                 raise ExportError(f"--semantic: {where} not found (run with semantics.enabled: true)")
+        folder.start({"run_dir": _text(args.run_dir), "map": _text(args.map), "trajectory": args.trajectory,
+                      "views": len(world_from_camera), "width": intrinsics.width, "height": intrinsics.height})
         written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps,
                                   semantics=semantics, semantic_video=args.semantic_video)
+        folder.finish()
     except (ExportError, FileNotFoundError) as error:
         print(f"neds-slam: error: {error}", file=sys.stderr)
         return 2
     print(f"rendered {written} views of {splats.num_gaussians} Gaussians to {args.out}"
           + (f" and {args.video}" if args.video else ""))
     return 0
+
+
+def _text(path: Path | None) -> str | None:
+    return None if path is None else str(path)
 
 
 # ---------------------------------------------------------------------------------------------- inputs

@@ -23,6 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--device", default=None, help="cpu or cuda[:N] for local workers (default: every GPU, else cpu)")
     parser.add_argument("--retry-failed", action="store_true", help="run the runs that failed before again")
     parser.add_argument("--no-progress", action="store_true", help="no bar over the sweep (the per-run lines stay)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write the sweep into a non-empty --out that is not a sweep's folder")
     parser.set_defaults(func=run)
 
 
@@ -37,15 +39,16 @@ def spec_path(text: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from neds_slam.commands.options import check_options
     from neds_slam.commands.run import pick_device
+    from neds_slam.value_range import AT_LEAST_ONE
     from neds_slam.errors import UserError
     from neds_slam.sweeps.backends import LocalBackend, RayBackend
     from neds_slam.sweeps.runner import run_sweep
 
     if args.ray is not None and args.workers != 1:
         raise UserError("--workers and --ray: choose one (Ray places the runs on its cluster itself)")
-    if args.workers < 1:
-        raise UserError(f"--workers: must be >= 1, got {args.workers}")
+    check_options(args, {"--workers": AT_LEAST_ONE})
     if args.ray is None:
         device = str(pick_device(args.device)) if args.device else None  # checked before anything runs
 
@@ -55,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         def backend():
             return RayBackend(args.ray)
     result = run_sweep(spec_path(args.spec), args.out, backend, retry_failed=args.retry_failed,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, overwrite=args.overwrite)
     done = sum(row.status == "done" for row in result.rows)
     print(f"sweep: {done}/{len(result.rows)} runs done, {len(result.failed)} failed; "
           f"summary in {', '.join(str(p) for p in result.summary_files)}")

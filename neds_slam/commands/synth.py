@@ -4,8 +4,8 @@ and the simulated semantic features' parameters)."""
 from __future__ import annotations
 
 import argparse
-import sys
 import time
+from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,23 +21,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--kinect", action="store_true",
                         help="Kinect-like artefacts: flying pixels at depth edges, holes, depth noise growing with "
                              "distance, pose jitter (a floater-prone sequence; neds_slam/datasets/sensor_noise.py)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace another scene in OUT_DIR, or write into a non-empty folder that is not one")
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Write the scene; returns the exit code."""
-    from neds_slam.datasets.sensor_noise import KinectNoise
-    from neds_slam.datasets.synthetic import write_synthetic_scene
+#: The command's names of write_synthetic_scene's arguments.
+FLAGS = {"frames": "--frames", "width": "--width", "height": "--height", "seed": "--seed",
+         "depth_noise_m": "--depth-noise", "hole_fraction": "--hole-fraction"}
 
+
+def run(args: argparse.Namespace) -> int:
+    """Write the scene (whole, or not at all); returns the exit code."""
+    from neds_slam.datasets.synthetic import check_scene_arguments
+    from neds_slam.datasets.synthetic_folder import make_scene_folder, scene_arguments
+
+    arguments = {"frames": args.frames, "width": args.width, "height": args.height, "seed": args.seed,
+                 "depth_noise_m": args.depth_noise, "hole_fraction": args.hole_fraction}
+    check_scene_arguments(FLAGS, **arguments)  # before anything is written
     start = time.perf_counter()
-    try:
-        out = write_synthetic_scene(
-            args.out_dir, frames=args.frames, width=args.width, height=args.height, seed=args.seed,
-            depth_noise_m=args.depth_noise, hole_fraction=args.hole_fraction,
-            kinect=KinectNoise() if args.kinect else None,
-        )
-    except ValueError as error:
-        print(f"neds-slam: error: {error}", file=sys.stderr)
-        return 2
+    out = Path(args.out_dir)
+    if not make_scene_folder(out, scene_arguments(**arguments, kinect=args.kinect), overwrite=args.overwrite):
+        print(f"{out}: already holds this scene ({args.frames} frames of {args.width}x{args.height}, seed "
+              f"{args.seed}); nothing to do")
+        return 0
     print(f"wrote {args.frames} frames of {args.width}x{args.height} to {out} in {time.perf_counter() - start:.1f} s")
     return 0

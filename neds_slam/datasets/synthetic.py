@@ -23,9 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from neds_slam.datasets.camera import CameraIntrinsics, write_camera_yaml
+from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
 from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
 from neds_slam.poses import world_from_camera_looking_at
+from neds_slam.value_range import AT_LEAST_ONE, IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
 
 DEPTH_SCALE = 6553.5
 CLASSES = {
@@ -495,6 +497,21 @@ def _corrupt_depth(depth: np.ndarray, rng: np.random.Generator, depth_noise_m: f
     return np.maximum(out, 0.0)
 
 
+#: The range of each numeric argument of `write_synthetic_scene` (the synth command and sweep specs name
+#: them their own way: `--depth-noise`, `synthetic.depth_noise_m`). A NaN depth noise added no noise.
+SCENE_ARGUMENT_RANGES = {"frames": AT_LEAST_ONE, "width": Range(8, IMAGE_SIDE.high), "height": Range(8, IMAGE_SIDE.high),
+                         "seed": SEED, "depth_noise_m": NON_NEGATIVE, "hole_fraction": Range(0, 1, open_high=True)}
+
+
+def check_scene_arguments(names: dict[str, str] | None = None, **values: float) -> None:
+    """Raise DatasetError for the first of `values` (keyword = argument of `write_synthetic_scene`) outside
+    `SCENE_ARGUMENT_RANGES`, naming it as `names` does (default: the argument's own name)."""
+    for name, value in values.items():
+        problem = out_of_range((names or {}).get(name, name), value, SCENE_ARGUMENT_RANGES[name])
+        if problem:
+            raise DatasetError(None, problem)
+
+
 def write_synthetic_scene(
     out_dir: str | Path,
     *,
@@ -509,7 +526,8 @@ def write_synthetic_scene(
     """Render the room along its trajectory and write it in the Replica layout (see the module docstring).
 
     Args:
-        out_dir: Folder to write (created; existing frame files are overwritten).
+        out_dir: Folder to write (created; existing frame files are overwritten: see
+            `neds_slam.datasets.synthetic_folder` for a folder written whole or not at all).
         frames: Number of frames.
         width: Image width in pixels; `height` likewise.
         seed: Seeds the trajectory wobble, texture details and depth corruption.
@@ -522,10 +540,8 @@ def write_synthetic_scene(
     Returns:
         The scene folder.
     """
-    if frames < 1 or width < 8 or height < 8:
-        raise ValueError(f"need frames >= 1 and an image of at least 8x8, got {frames} frames of {width}x{height}")
-    if depth_noise_m < 0 or not 0 <= hole_fraction < 1:
-        raise ValueError("depth_noise_m must be >= 0 and hole_fraction in [0, 1)")
+    check_scene_arguments(frames=frames, width=width, height=height, seed=seed, depth_noise_m=depth_noise_m,
+                          hole_fraction=hole_fraction)
     out = Path(out_dir)
     (out / "results").mkdir(parents=True, exist_ok=True)
     (out / "semantic").mkdir(exist_ok=True)

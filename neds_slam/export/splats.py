@@ -86,6 +86,18 @@ class GaussianSplats:
         identity = torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=self.quats.dtype, device=self.device)
         return torch.where(norm > 0, self.quats / norm.clamp_min(1e-30), identity)
 
+    def first_non_finite(self) -> tuple[str, int] | None:
+        """(quantity, Gaussian index) of the first NaN or infinite value, or None when all are finite
+        (one NaN Gaussian turns every pixel it touches NaN, and a render black)."""
+        for name in ("means", "log_scales", "quats", "opacity_logits", "colors", "features"):
+            tensor = getattr(self, name)
+            if tensor is None:
+                continue
+            bad = ~torch.isfinite(tensor.detach().reshape(len(tensor), -1)).all(dim=1)
+            if bool(bad.any()):
+                return name, int(torch.nonzero(bad)[0, 0])
+        return None
+
     def is_isotropic(self, *, rtol: float = 1e-6) -> bool:
         """Whether every Gaussian has three equal scales (then its rotation is irrelevant)."""
         if self.num_gaussians == 0:

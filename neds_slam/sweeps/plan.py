@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neds_slam.configs import ConfigError, SlamConfig, load_config
+from neds_slam.datasets.errors import DatasetError
 from neds_slam.sweeps.spec import ConfigEntry, DatasetEntry, SpecError, SweepSpec, nested, slug
 
 #: Presets used when a configuration names none, by the dataset's layout (as `neds-slam run` picks them).
@@ -25,6 +26,7 @@ class SweepRun:
         dataset: the dataset entry (its `path` resolved).
         config: the fully resolved config of the run.
         folder: its run folder, <out>/<configuration slug>/<dataset slug>.
+        config_line: the spec line of its configuration.
     """
 
     name: str
@@ -32,6 +34,7 @@ class SweepRun:
     dataset: DatasetEntry
     config: SlamConfig
     folder: Path
+    config_line: int | None = None
 
 
 def dataset_folder(entry: DatasetEntry, out: Path) -> Path:
@@ -48,7 +51,8 @@ def plan_runs(spec: SweepSpec, out: Path) -> list[SweepRun]:
             folder = out / slug(config_entry.name) / slug(dataset.name)
             located = DatasetEntry(dataset.name, dataset_folder(dataset, out), dataset.synthetic,
                                    dataset.dataset_overrides, dataset.line)
-            runs.append(SweepRun(f"{config_entry.name}/{dataset.name}", config_entry.name, located, config, folder))
+            runs.append(SweepRun(f"{config_entry.name}/{dataset.name}", config_entry.name, located, config, folder,
+                                 config_entry.line))
     return runs
 
 
@@ -73,11 +77,16 @@ def _resolve(spec: SweepSpec, entry: ConfigEntry, dataset: DatasetEntry) -> Slam
     base = entry.config or _preset_for(dataset)
     try:
         return load_config(base, overrides=overrides)
-    except ConfigError as error:
+    except (ConfigError, DatasetError) as error:  # the dataset section checks itself (DatasetConfig)
         message = str(error).removeprefix(f"{base}: ")  # the spec line is what the user edits
-        line = _line_for(message, entry) or entry.line
+        line = _line_for(message, entry) or (dataset.line if _names_dataset_key(message, dataset) else entry.line)
         raise SpecError(f"{spec.source}:{line}: configuration {entry.name!r} on dataset {dataset.name!r}: "
                         f"{message}") from None
+
+
+def _names_dataset_key(message: str, dataset: DatasetEntry) -> bool:
+    """Whether the error is about a `dataset.` key the dataset entry sets (type, frames, downscale)."""
+    return any(f"dataset.{key}" in message for key in dataset.dataset_overrides)
 
 
 def _line_for(message: str, entry: ConfigEntry) -> int | None:

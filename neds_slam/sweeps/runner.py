@@ -8,15 +8,21 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from neds_slam.sweeps.ledger import DONE, FAILED, QUEUED, RUNNING, Ledger, RunRecord
+from neds_slam.datasets.synthetic_folder import MARKER
+from neds_slam.errors import OutputError
+from neds_slam.run_folder import describe_entries, folder_entries
+from neds_slam.sweeps.changes import check_unchanged
+from neds_slam.sweeps.ledger import DONE, FAILED, QUEUED, RUNNING, STATE_FILE, Ledger, RunRecord
 from neds_slam.sweeps.plan import SweepRun, plan_runs
 from neds_slam.sweeps.progress import SweepProgress
-from neds_slam.sweeps.spec import SweepSpec, read_spec
+from neds_slam.sweeps.spec import SpecError, SweepSpec, read_spec
 from neds_slam.sweeps.summary import RunRow, write_summary
 from neds_slam.sweeps.worker import read_progress, side_files
 
 POLL_S = 1.0
 """How often the sweep looks at its running runs' progress files."""
+LEGACY_MARKER = ".complete"
+"""What a synthetic dataset of a sweep held once written, before it held its arguments (`MARKER`)."""
 
 
 @dataclass(frozen=True)
@@ -36,10 +42,15 @@ class SweepResult:
 
 
 def make_synthetic_datasets(spec: SweepSpec, runs: list[SweepRun]) -> None:
-    """Writes each synthetic dataset the runs use, once (kept across restarts: a folder with all its frames
-    is reused; a half-written one is written again)."""
-    from neds_slam.datasets.sensor_noise import KinectNoise
-    from neds_slam.datasets.synthetic import write_synthetic_scene
+    """Writes each synthetic dataset the runs use, once, whole (kept across restarts; a sweep killed while
+    writing one leaves none, and writes it again).
+
+    Raises:
+        SpecError: a dataset's folder holds the scene made with other arguments (the spec's entry changed
+            under the same name), naming the spec line.
+    """
+    from neds_slam.datasets.synthetic_folder import make_scene_folder, scene_arguments
+    from neds_slam.outputs import FolderClaim
 
     made: set[Path] = set()
     for run in runs:
@@ -47,14 +58,17 @@ def make_synthetic_datasets(spec: SweepSpec, runs: list[SweepRun]) -> None:
         if entry.synthetic is None or entry.path in made:
             continue
         made.add(entry.path)
-        marker = entry.path / ".complete"
-        if marker.is_file():
+        if (entry.path / LEGACY_MARKER).is_file():  # written before the scene recorded its arguments
             continue
-        args = dict(entry.synthetic)
-        kinect = args.pop("kinect", False)
-        print(f"sweep: writing the synthetic dataset {entry.name!r} to {entry.path}")
-        write_synthetic_scene(entry.path, kinect=KinectNoise() if kinect else None, **args)
-        marker.write_text("written by neds-slam sweep\n")
+        arguments = scene_arguments(**entry.synthetic)
+        claim = FolderClaim.of(entry.path, MARKER)
+        if claim.own and claim.differences(arguments):
+            raise SpecError(f"{spec.source}:{entry.line}: dataset {entry.name!r}: {entry.path} holds the scene made "
+                            f"with other arguments ({'; '.join(claim.differences(arguments))}); give the changed "
+                            "dataset a new name, or remove that folder")
+        if not claim.own:
+            print(f"sweep: writing the synthetic dataset {entry.name!r} to {entry.path}")
+        make_scene_folder(entry.path, arguments)
 
 
 def _scalar_metrics(metrics: dict | None) -> dict | None:
@@ -75,8 +89,17 @@ def _rows(runs: list[SweepRun], ledger: Ledger, out: Path) -> list[RunRow]:
     return rows
 
 
+def claim_folder(out: Path, overwrite: bool) -> None:
+    """Refuse a non-empty output folder that is not a sweep's (one with sweep_state.json), unless
+    `overwrite`: the sweep's run folders, datasets and summaries would mix with what is there."""
+    entries = folder_entries(out)
+    if entries and not (out / STATE_FILE).is_file() and not overwrite:
+        raise OutputError(f"{out}: not empty and not a sweep's folder ({describe_entries(entries)}); choose "
+                          "another --out, or pass --overwrite to write the sweep into it")
+
+
 def run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool = False,
-              progress: bool = True) -> SweepResult:
+              progress: bool = True, overwrite: bool = False) -> SweepResult:
     """Runs every run of the spec that is not done yet, `backend_factory()` giving the backend (made only
     once the spec has been checked, so a bad spec starts no worker and no Ray connection).
 
@@ -86,14 +109,19 @@ def run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool
     the sweep: running runs checkpoint at the end of their frame, and starting the sweep again continues.
 
     Raises:
-        SpecError: the spec cannot run (naming the spec line), before anything runs.
+        SpecError: the spec cannot run (naming the spec line), or a configuration or dataset changed under
+            the same name since its runs were made (`check_unchanged`), before anything runs.
+        OutputError: `out` is a non-empty folder that is not a sweep's, and `overwrite` is off.
     """
     spec = read_spec(spec_path)
     out = Path(out).resolve()
     runs = plan_runs(spec, out)
+    claim_folder(out, overwrite)
+    check_unchanged(spec, runs)
     out.mkdir(parents=True, exist_ok=True)
-    make_synthetic_datasets(spec, runs)
     ledger = Ledger(out)
+    ledger.save()  # at once: it marks the folder as this sweep's, before its datasets are made
+    make_synthetic_datasets(spec, runs)
     bar = SweepProgress(len(runs), enabled=progress)
     todo: list[SweepRun] = []
     for run in runs:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import re
 import typing
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from neds_slam.configs import SlamConfig
-from neds_slam.errors import UserError
+from neds_slam.errors import UserError, brief
 from neds_slam.sweeps.yaml_lines import LinedDocument, YamlSyntaxError, load_lined
 
 TOP_LEVEL_KEYS = ("description", "datasets", "configs", "overrides")
@@ -160,8 +161,9 @@ def _dataset(document: LinedDocument, index: int, entry: Any) -> DatasetEntry:
     if "frames" in entry:
         overrides.update(_frames(document, where + ("frames",), entry["frames"]))
     if "downscale" in entry:
-        if isinstance(entry["downscale"], bool) or not isinstance(entry["downscale"], (int, float)):
-            _fail(document, where + ("downscale",), f"downscale: expected a number, got {entry['downscale']!r}")
+        if isinstance(entry["downscale"], bool) or not isinstance(entry["downscale"], (int, float)) \
+                or not entry["downscale"] >= 1 or not math.isfinite(entry["downscale"]):
+            _fail(document, where + ("downscale",), f"downscale: expected a number >= 1, got {brief(entry['downscale'])}")
         overrides["downscale"] = float(entry["downscale"])
     line = document.line_of(where)
     if "path" in entry:
@@ -175,8 +177,29 @@ def _dataset(document: LinedDocument, index: int, entry: Any) -> DatasetEntry:
     if not isinstance(synthetic, dict):
         _fail(document, where + ("synthetic",), "synthetic: expected a mapping of write_synthetic_scene arguments")
     _check_keys(document, where + ("synthetic",), synthetic, SYNTHETIC_KEYS)
+    _check_synthetic(document, where + ("synthetic",), synthetic)
     name = str(entry.get("name") or f"synthetic_{synthetic.get('seed', 0)}")
     return DatasetEntry(name, None, dict(synthetic), overrides, line)
+
+
+def _check_synthetic(document: LinedDocument, where: tuple, synthetic: dict) -> None:
+    """Types and ranges of a synthetic entry's arguments, each error at its own line (they used to fail
+    when the sweep wrote the scene, as a traceback)."""
+    from neds_slam.datasets.synthetic import check_scene_arguments
+
+    for key, value in synthetic.items():
+        at = where + (key,)
+        if key == "kinect":
+            if not isinstance(value, bool):
+                _fail(document, at, f"synthetic.kinect: expected true or false, got {brief(value)}")
+            continue
+        integer = key in ("frames", "width", "height", "seed")
+        if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
+            _fail(document, at, f"synthetic.{key}: expected {'an integer' if integer else 'a number'}, got {brief(value)}")
+        try:
+            check_scene_arguments({key: f"synthetic.{key}"}, **{key: value})
+        except UserError as error:
+            _fail(document, at, str(error))
 
 
 def _frames(document: LinedDocument, where: tuple, value: Any) -> dict:

@@ -73,3 +73,26 @@ def test_unknown_table_and_bad_workers():
 
     with pytest.raises(UserError, match="--workers: must be >= 1, got 0"):
         run_table("scff", None, None, base="ci", device="cpu", workers=0)
+
+
+def test_a_folder_of_other_work_is_refused_before_any_row_runs(tmp_path):
+    """A non-empty folder that is not an ablation's, and one holding another table's, are refused (nothing
+    is written); a folder of run folders and tables from before the marker is taken as an ablation's."""
+    from neds_slam.ablation import MARKER, claim_folder
+    from neds_slam.errors import OutputError
+
+    data = tmp_path / "room"
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="not empty and not an ablation's folder"):
+        run_table("scff", data, out, base="ci", device="cpu")
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    (out / "notes.txt").unlink()
+    (out / MARKER).write_text(json.dumps({"table": "vcvp", "data": str(data.resolve())}))
+    with pytest.raises(OutputError, match=r"holds an ablation of other rows or data \(table: 'vcvp' -> 'scff'\)"):
+        run_table("scff", data, out, base="ci", device="cpu")
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (legacy / "ablation_scff.md").write_text("| row |\n")
+    assert not claim_folder(legacy, {"table": "scff", "data": "x"}, overwrite=False).own

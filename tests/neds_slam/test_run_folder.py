@@ -54,3 +54,38 @@ def test_checkpoint_of_another_sequence_is_refused(tmp_path):
     assert checkpoint.load_checkpoint(path, expected_dataset=room0)["next_position"] == 3
     with pytest.raises(checkpoint.CheckpointError, match="another sequence"):
         checkpoint.load_checkpoint(path, expected_dataset={**room0, "root": "/data/room1"})
+
+
+def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path, monkeypatch):
+    """ENOSPC at a checkpoint was a traceback: torch.save raised a RuntimeError naming neither file nor
+    reason. Serialised first, the write's OSError carries the errno and the destination."""
+    import errno
+    import os
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    path = tmp_path / "checkpoint.pt"
+    with pytest.raises(OSError) as error:
+        run_folder.torch_save(path, {"x": np.zeros(1000)})
+    assert error.value.errno == errno.ENOSPC and error.value.filename == str(path)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("content", [b"", b"garbage", b"PK\x03\x04 cut short"])
+def test_a_corrupt_checkpoint_is_a_user_error_without_torchs_advice(tmp_path, content):
+    """A checkpoint cut short or not one is a CheckpointError naming the file and what to do."""
+    path = tmp_path / "checkpoint.pt"
+    path.write_bytes(content)
+    with pytest.raises(checkpoint.CheckpointError, match="checkpoint.pt: not a readable checkpoint") as error:
+        checkpoint.load_checkpoint(path)
+    assert "weights_only" not in str(error.value) and "--overwrite" in str(error.value)
+
+
+def test_an_unreadable_metrics_file_is_a_run_folder_error(tmp_path):
+    """A completed run's metrics.json cut short is refused on resume with the way out, not a traceback."""
+    folder = run_folder.RunFolder(tmp_path)
+    folder.metrics.write_text('{"psnr": 3')
+    with pytest.raises(run_folder.RunFolderError, match="metrics.json: not a readable metrics file"):
+        folder.read_metrics()

@@ -1,0 +1,77 @@
+"""`neds-slam render` keeps what the user has: a non-empty --out (a user's frames, or a previous render) is
+refused without --overwrite, which leaves no old frame beside the new ones; every numeric option has a range."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from neds_slam.cli import main
+
+SMALL = ["--width", "16", "--height", "12", "--device", "cpu"]
+
+
+def one_line_error(capsys, *names: str) -> None:
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: "), err
+    for name in names:
+        assert name in lines[0], (name, lines[0])
+
+
+def frames(folder) -> list[str]:
+    return sorted(p.name for p in (folder / "color").iterdir())
+
+
+def test_a_users_frame_in_out_is_not_replaced(run_dir, tmp_path, capsys):
+    """The issue's case: render overwrote a user's existing color/000000.png."""
+    out = tmp_path / "mine"
+    (out / "color").mkdir(parents=True)
+    (out / "color" / "000000.png").write_bytes(b"the user's own image")
+    assert main(["render", str(run_dir), "--out", str(out), *SMALL]) == 2
+    one_line_error(capsys, str(out), "not empty", "--overwrite")
+    assert (out / "color" / "000000.png").read_bytes() == b"the user's own image"
+
+
+def test_a_second_render_is_refused_and_overwrite_leaves_no_old_frame(run_dir, tmp_path, capsys):
+    """A second render into the folder used to leave the first one's later frames mixed with the new; now
+    it is refused, and --overwrite with fewer views leaves exactly the new views."""
+    out = tmp_path / "renders"
+    assert main(["render", str(run_dir), "--out", str(out), *SMALL]) == 0
+    assert frames(out) == ["000000.png", "000001.png", "000002.png"]
+    capsys.readouterr()
+    assert main(["render", str(run_dir), "--out", str(out), *SMALL]) == 2
+    one_line_error(capsys, str(out), "holds a render (3 views", "--overwrite")
+    assert main(["render", str(run_dir), "--out", str(out), "--every", "2", "--overwrite", *SMALL]) == 0
+    assert frames(out) == ["000000.png", "000001.png"]
+    assert sorted(p.name for p in (out / "depth").iterdir()) == ["000000.png", "000001.png"]
+    assert json.loads((out / ".neds-render.json").read_text())["complete"] is True
+
+
+def test_an_existing_video_is_kept_without_overwrite(run_dir, tmp_path, capsys):
+    """--video onto an existing file is refused (before any frame is written); never onto the map."""
+    video = tmp_path / "holiday.mp4"
+    video.write_bytes(b"the user's film")
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "r"), "--video", str(video), *SMALL]) == 2
+    one_line_error(capsys, "holiday.mp4", "exists")
+    assert video.read_bytes() == b"the user's film" and not (tmp_path / "r").exists()
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "r"), "--video", str(run_dir / "map.pt"),
+                 "--overwrite", *SMALL]) == 2
+    one_line_error(capsys, "map.pt", "an input of this command")
+
+
+@pytest.mark.parametrize("option, value, allowed", [
+    ("--orbit-radius", "nan", "(0, inf)"), ("--orbit-elevation", "nan", "(-90, 90)"),
+    ("--orbit-elevation", "90", "(-90, 90)"), ("--orbit-elevation", "-90", "(-90, 90)"),
+    ("--width", "-5", "[1, 16384]"), ("--width", "0", "[1, 16384]"), ("--orbit-frames", "0", "[1, inf)"),
+    ("--fps", "0", "(0, inf)"), ("--every", "0", "[1, inf)"),
+])
+def test_numeric_options_out_of_range_are_one_line(run_dir, tmp_path, capsys, option, value, allowed):
+    """NaN orbits rendered black images with exit 0, elevation 90 was a traceback, --width -5 too; each is
+    now one line naming the option and its range, and nothing is written."""
+    out = tmp_path / "r"
+    args = ["render", str(run_dir), "--out", str(out), "--trajectory", "orbit", "--device", "cpu", option, value]
+    assert main(args) == 2
+    one_line_error(capsys, f"{option}: ", "out of range", allowed)
+    assert not out.exists()
