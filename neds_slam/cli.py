@@ -8,6 +8,7 @@ import sys
 from typing import Callable
 
 from neds_slam.errors import UserError
+from neds_slam.interrupts import Terminated, TerminateRaises
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
 COMMAND_MODULES = ("synth", "run", "export", "render", "ablate", "sweep", "view", "calibrate_color")
@@ -50,8 +51,9 @@ def main(argv: list[str] | None = None) -> int:
 
     A user error (`neds_slam.errors.UserError`: a bad file, config key, argument or output folder) and a
     failing file operation (permission, missing file, full disk) print one line,
-    `neds-slam: error: <file or key>: <what is wrong>`, and return 2; anything else is a bug and keeps its
-    traceback. `--debug`, anywhere on the line, shows the traceback of every error.
+    `neds-slam: error: <file or key>: <what is wrong>`, and return 2; Ctrl-C returns 130 and SIGTERM 143,
+    each with one line; anything else is a bug and keeps its traceback. `--debug`, anywhere on the line,
+    shows the traceback of every error.
     """
     argv, debug = split_debug_flag(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
@@ -66,17 +68,31 @@ def split_debug_flag(argv: list[str]) -> tuple[list[str], bool]:
 def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
     """Call `body` and return its exit code, reporting user errors as one line (exit 2); see `main`."""
     try:
-        return int(body() or 0)
+        with TerminateRaises():
+            return int(body() or 0)
     except (UserError, OSError) as error:
         if debug:
             raise
         print(f"neds-slam: error: {describe_error(error)}", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError as error:
+        # Every text file is read through neds_slam.text_files, which names it; this is the fallback for
+        # one read elsewhere (a library's), still the user's file rather than a bug.
+        if debug:
+            raise
+        print(f"neds-slam: error: a file is not UTF-8 text ({error.reason} at byte {error.start}); "
+              "--debug shows which", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         if debug:
             raise
         print("neds-slam: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        if debug:
+            raise
+        print("neds-slam: terminated (SIGTERM)", file=sys.stderr)
+        return 143
 
 
 def describe_error(error: BaseException) -> str:

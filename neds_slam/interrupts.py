@@ -37,3 +37,31 @@ class DeferredInterrupt:
         self.requested = True
         print("\ninterrupted: stopping after this frame and saving a checkpoint (Ctrl-C again to stop now)",
               flush=True)
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (`kill PID`, a job scheduler's time limit). A BaseException, like KeyboardInterrupt,
+    so no `except Exception` swallows it; a run stopped by it between frames checkpoints as on Ctrl-C."""
+
+
+class TerminateRaises:
+    """Context manager: within it, SIGTERM raises `Terminated` in the main thread (instead of ending the
+    process without a word), so the command can say so and clean up; elsewhere, and where SIGTERM is
+    ignored, it does nothing."""
+
+    def __init__(self) -> None:
+        self._previous = None
+
+    def __enter__(self) -> "TerminateRaises":
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            self._previous = signal.signal(signal.SIGTERM, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
+            self._previous = None
+
+    @staticmethod
+    def _handle(signum, frame) -> None:
+        raise Terminated

@@ -7,7 +7,6 @@ it with the progress bar, checkpoints and the final report.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -22,6 +21,7 @@ from neds_slam.concurrent import frame_steps
 from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.densify import initialise_map
+from neds_slam.errors import RunFolderError
 from neds_slam.gaussian_map import GaussianMap, RenderTensors
 from neds_slam.interrupts import DeferredInterrupt
 from neds_slam.keyframes import KeyframeStore, View
@@ -383,6 +383,28 @@ def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem 
 MIN_IMAGE_SIZE_PX = 16
 
 
+#: Median depths (metres) of a frame that an RGB-D camera indoors can see; outside, the depth scale is
+#: probably wrong (`depth_scale: 1` on millimetre PNGs ran with a 222 m depth error and no word).
+PLAUSIBLE_MEDIAN_DEPTH_M = (0.1, 20.0)
+
+
+def warn_on_depth_units(dataset, frames: int = 3) -> None:
+    """Print a warning when the first frame with valid depth (of the first `frames`) has a median depth
+    outside `PLAUSIBLE_MEDIAN_DEPTH_M`: the run goes on (a very large or small scene is possible)."""
+    for position in range(min(frames, len(dataset))):
+        depth = dataset[position].depth
+        valid = depth[depth > 0]
+        if valid.size == 0:
+            continue
+        median = float(np.median(valid))
+        low, high = PLAUSIBLE_MEDIAN_DEPTH_M
+        if not low <= median <= high:
+            print(f"warning: {dataset.root}: the median depth of frame {position} is {median:.4g} m at "
+                  f"{dataset.depth_scale:g} stored units per metre; check dataset.depth_scale (millimetre PNGs: "
+                  "1000, the Replica layout: 6553.5)", file=sys.stderr)
+        return
+
+
 def check_dataset(dataset, config: RunConfig) -> None:
     """What can be checked before the first frame: the image size and (with `run.check_frames`) every
     frame's files, decoded once; prints what it found.
@@ -391,6 +413,7 @@ def check_dataset(dataset, config: RunConfig) -> None:
         DatasetError: images too small for SLAM, the first bad file, or no frame with valid depth.
     """
     dataset.check_size_for_slam(MIN_IMAGE_SIZE_PX)
+    warn_on_depth_units(dataset)
     if not config.check_frames:
         return
     start = time.perf_counter()
@@ -403,6 +426,17 @@ def check_dataset(dataset, config: RunConfig) -> None:
         shown = ", ".join(str(p) for p in no_depth[:8]) + (", ..." if len(no_depth) > 8 else "")
         note = f"; {len(no_depth)} without valid depth will be skipped (frames {shown})"
     print(f"checked the files of {len(dataset)} frames in {time.perf_counter() - start:.1f} s{note}")
+
+
+def check_same_sequence(folder: run_folder.RunFolder, metrics: dict, dataset) -> None:
+    """Refuse to take a completed run's metrics for another sequence's (a resume with another --data but the
+    same config used to print the other dataset's metrics as this one's). Runs written before metrics.json
+    named their sequence pass."""
+    saved, here = metrics.get("dataset"), checkpoint.dataset_identity(dataset)
+    if isinstance(saved, dict) and saved != here:
+        raise RunFolderError(f"{folder.root}: holds a completed run of another sequence ({saved.get('root')}, "
+                             f"{saved.get('frames')} frames) than this one ({here['root']}, {here['frames']} frames); "
+                             "--overwrite replaces it, or choose another --out")
 
 
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
@@ -437,8 +471,9 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         start_position = int(state["next_position"])
         print(f"{folder.root}: resuming at frame {start_position} of {len(dataset)}")
     elif resume and found.complete:
+        metrics = folder.read_metrics()
+        check_same_sequence(folder, metrics, dataset)
         print(f"{folder.root}: run already complete; nothing to resume")
-        metrics = json.loads(folder.metrics.read_text())
         report.print_metrics(metrics)
         return metrics
     elif resume:

@@ -12,7 +12,7 @@ import torch
 from tqdm import tqdm
 
 import wsplat
-from neds_slam import plots, run_folder
+from neds_slam import checkpoint, plots, run_folder
 from neds_slam.configs import RunConfig
 from neds_slam.evaluation import image as image_metrics
 from neds_slam.evaluation import trajectory as trajectory_metrics
@@ -218,6 +218,8 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
         **frame_time_medians(timers.per_frame),
         "loop_seconds": timers.loop_s, "refine_seconds": timers.refine_s, "warmup_seconds": timers.warmup_s,
         "device": str(run.device),
+        # Which sequence this is: a resume of the completed run with another --data is refused by it.
+        "dataset": checkpoint.dataset_identity(dataset),
         "divergences": [{"frame": position, "reason": reason} for position, reason in run.divergences],
         "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in run.recoveries],
         "skipped_frames": [{"frame": position, "reason": reason} for position, reason in run.skipped],

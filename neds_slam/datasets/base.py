@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neds_slam.datasets.camera import principal_point_problem
 from neds_slam.datasets.config import DatasetConfig
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import read_color, read_depth_raw, read_labels, resize_area, resize_nearest, scale_intrinsics
@@ -127,6 +128,7 @@ class RGBDDataset(abc.ABC):
         self.color_camera_source = ("dataset.color_camera" if config.color_camera is not None
                                     else f"{self.root / 'camera.yaml'}'s color: block" if color_camera is not None else None)
         self._native_K = self._override_intrinsics(np.asarray(native_K, dtype=np.float64), config)
+        self._check_principal_point(config)
         self._size = (
             max(1, int(round(native_size[0] / config.downscale))),
             max(1, int(round(native_size[1] / config.downscale))),
@@ -256,6 +258,15 @@ class RGBDDataset(abc.ABC):
             if value is not None:
                 K[row, col] = value
         return K
+
+    def _check_principal_point(self, config: DatasetConfig) -> None:
+        """The principal point on the image, naming the config key that set it (or the folder: a layout's
+        own file, such as camera.yaml, is checked where it is read)."""
+        for key, (row, axis), side in (("cx", (0, 0), "width"), ("cy", (1, 1), "height")):
+            problem = principal_point_problem(float(self._native_K[row, 2]), self._native_size[axis], side)
+            if problem:
+                given = getattr(config, key) is not None
+                raise DatasetError(None if given else self.root, f"{'dataset.' if given else ''}{key}: {problem}")
 
     def _select_indices(self, config: DatasetConfig) -> list[int]:
         total = self._num_source_frames()

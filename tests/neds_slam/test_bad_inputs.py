@@ -104,6 +104,15 @@ def test_resume_of_a_completed_run_ignores_the_progress_display(workspace, capsy
     assert checksums(workspace["run"]) == before
 
 
+def test_resume_of_a_completed_run_with_another_dataset_is_refused(workspace, tmp_path, capsys):
+    """The same config on another --data printed the completed run's metrics as the other dataset's."""
+    other = copied_scene(workspace, tmp_path)
+    before = checksums(workspace["run"])
+    code, err = run_cli(run_args(workspace, workspace["run"], "--resume", data=other), capsys)
+    assert_one_line_error(code, err, str(workspace["run"]), "another sequence", str(workspace["scene"]), "--overwrite")
+    assert checksums(workspace["run"]) == before
+
+
 def test_resume_without_a_checkpoint_says_so_and_starts_at_frame_0(workspace, tmp_path, capsys):
     out = tmp_path / "started"
     out.mkdir()
@@ -165,6 +174,8 @@ def test_outputs_follow_the_umask(workspace, tmp_path, capsys):
     ("base: ci\ntracking:\n  iterations: many\n", ["tracking.iterations", "expected an int"]),
     ("base: no_such_preset\n", ["bad.yaml", "no_such_preset"]),
     ("tracking: [1, 2\n", ["bad.yaml", "not valid YAML"]),
+    ("", ["bad.yaml", "empty", "base:"]),
+    ("base: ci\ntracking:\n  iterations: 3\n  iterations: 4\n", ["bad.yaml", "'iterations' twice", "line 4"]),
 ])
 def test_a_bad_config_names_its_key_and_creates_nothing(workspace, tmp_path, capsys, yaml_text, names):
     config = tmp_path / "bad.yaml"

@@ -115,3 +115,37 @@ def test_empty_rgb_folder(tmp_path: Path):
     write_camera(tmp_path / "cam" / "camera.yaml", 16, 12)
     with pytest.raises(DatasetError, match="empty sequence"):
         datasets.open(tmp_path / "cam")
+
+
+@pytest.mark.parametrize("key, value", [("cx", 5000.0), ("cy", -3.0), ("cx", 15.6)])
+def test_a_principal_point_off_the_image_is_refused(tmp_path: Path, key, value):
+    """cx 5000 for a 48 px image ran; a principal point beyond the image's edge (-0.5 .. size - 0.5) is
+    refused, naming camera.yaml and the key."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12, **{key: value})
+    with pytest.raises(DatasetError, match=rf"camera.yaml: {key}: {value:g} lies outside the image"):
+        datasets.open(root)
+
+
+def test_a_principal_point_override_off_the_image_names_the_config_key(tmp_path: Path):
+    """dataset.cx set by a run config is refused naming dataset.cx; one on the edge is accepted."""
+    from neds_slam.datasets import DatasetConfig
+
+    root = make_own(tmp_path / "cam")
+    with pytest.raises(DatasetError, match=r"^dataset.cx: 500 lies outside the image \(16 px width"):
+        datasets.open(root, DatasetConfig(cx=500.0))
+    assert datasets.open(root, DatasetConfig(cx=15.5, cy=-0.5)).K[0, 2] == 15.5
+
+
+def test_depth_units_off_by_a_thousand_are_warned_about(tmp_path: Path, capsys):
+    """`depth_scale: 1` on millimetre PNGs ran with depths in kilometres and no word; the run now warns
+    (and goes on), and says nothing for plausible depths."""
+    from neds_slam.datasets import DatasetConfig
+    from neds_slam.pipeline import warn_on_depth_units
+
+    root = make_own(tmp_path / "cam")
+    warn_on_depth_units(datasets.open(root))
+    assert capsys.readouterr().err == ""
+    warn_on_depth_units(datasets.open(root, DatasetConfig(depth_scale=1.0)))
+    err = capsys.readouterr().err
+    assert err.startswith("warning: ") and "median depth of frame 0" in err and "dataset.depth_scale" in err
