@@ -147,6 +147,9 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
         raise UserError(f"--workers: must be >= 1, got {workers}")
     rows = TABLES[table]
     configs = [row_config(base, row, extra) for row in rows]
+    from neds_slam import datasets
+
+    datasets.open(data, configs[0].dataset)  # a missing or bad dataset is refused before a folder is made
     made_from = {"table": table, "data": str(Path(data).resolve())}
     claim = claim_folder(Path(out), made_from, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)

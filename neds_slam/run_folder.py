@@ -275,11 +275,10 @@ def torch_load_problem(error: BaseException) -> str:
     """What torch.load's error says is wrong with the file, in a few words (its own text runs to a dozen
     lines of advice to pass weights_only=False, which is not advice to give about a file nobody trusts)."""
     text = str(error)
-    if "Weights only load failed" in text:
-        found = re.search(r"Unsupported global: (?:GLOBAL )?(\S+)", text)
-        return ("it holds Python objects, not only tensors: not a file neds-slam wrote"
-                + (f" (a {found.group(1)})" if found else ""))
-    if "PytorchStreamReader" in text or isinstance(error, (KeyError, EOFError)) or "pickle" in type(error).__module__:
+    found = re.search(r"Unsupported global: (?:GLOBAL )?(\S+)", text)
+    if "Weights only load failed" in text and found:
+        return f"it holds Python objects, not only tensors (a {found.group(1)}): not a file neds-slam wrote"
+    if "Weights only load failed" in text or "PytorchStreamReader" in text or isinstance(error, (KeyError, EOFError)) or "pickle" in type(error).__module__:
         return "not a torch file, or one cut short"
     first = next((line.strip() for line in text.splitlines() if line.strip()), type(error).__name__)
     return first.split(". ")[0][:120]

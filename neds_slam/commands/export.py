@@ -161,6 +161,6 @@ def load_trajectory(run_dir: Path, which: str) -> tuple[np.ndarray, np.ndarray]:
         raise ExportError(f"{path}: no such trajectory file")
     try:
         timestamps, world_from_camera = read_tum(path)
-    except ValueError as error:
-        raise ExportError(f"{path}: {error}") from error
+    except ValueError as error:  # a DatasetError names the file itself
+        raise ExportError(f"{path}: {getattr(error, 'problem', error)}") from None
     return np.asarray(timestamps, np.float64), np.asarray(world_from_camera, np.float64)

@@ -75,13 +75,13 @@ def test_unknown_table_and_bad_workers():
         run_table("scff", None, None, base="ci", device="cpu", workers=0)
 
 
-def test_a_folder_of_other_work_is_refused_before_any_row_runs(tmp_path):
+def test_a_folder_of_other_work_is_refused_before_any_row_runs(tiny_room, tmp_path):
     """A non-empty folder that is not an ablation's, and one holding another table's, are refused (nothing
     is written); a folder of run folders and tables from before the marker is taken as an ablation's."""
     from neds_slam.ablation import MARKER, claim_folder
-    from neds_slam.errors import OutputError
+    from neds_slam.errors import OutputError, UserError
 
-    data = tmp_path / "room"
+    data = tiny_room
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
@@ -96,3 +96,6 @@ def test_a_folder_of_other_work_is_refused_before_any_row_runs(tmp_path):
     legacy.mkdir()
     (legacy / "ablation_scff.md").write_text("| row |\n")
     assert not claim_folder(legacy, {"table": "scff", "data": "x"}, overwrite=False).own
+    with pytest.raises(UserError, match="nowhere: dataset folder not found"):  # before any folder is made
+        run_table("scff", tmp_path / "nowhere", tmp_path / "new", base="ci", device="cpu")
+    assert not (tmp_path / "new").exists()

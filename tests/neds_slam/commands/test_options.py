@@ -1,0 +1,37 @@
+"""Every numeric option of every command has a range: a value outside it is one line naming the option and
+the range, before the command reads or writes anything."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from neds_slam.cli import main
+from neds_slam.commands.options import OptionError, check_options
+from neds_slam.value_range import POSITIVE, Range
+
+
+@pytest.mark.parametrize("args, flag, allowed", [
+    (["ablate", "scff", "--data", "D", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
+    (["sweep", "vcvp", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
+    (["calibrate-color", "D", "--frames", "0"], "--frames", "[1, inf)"),
+    (["view", "D", "--max-splats", "0"], "--max-splats", "[1, inf)"),
+    (["export", "R", "--ply", "x.ply", "--sigma-k", "-1"], "--sigma-k", "(0, inf)"),
+    (["synth", "O", "--hole-fraction", "nan"], "--hole-fraction", "[0, 1)"),
+])
+def test_each_commands_options_are_checked_first(tmp_path, monkeypatch, capsys, args, flag, allowed):
+    """The folders named do not exist: the range is what stops each command, and nothing is created."""
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"neds-slam: error: {flag}: ") and f"allowed: {allowed}" in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unset_options_pass_and_nan_and_infinity_never_do():
+    """None (an option left out) is not checked; NaN and infinity are outside every range, open or not."""
+    check_options(argparse.Namespace(orbit_radius=None), {"--orbit-radius": POSITIVE})
+    for value in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(OptionError, match="--x: .* is out of range"):
+            check_options(argparse.Namespace(x=value), {"--x": Range()})
