@@ -10,6 +10,7 @@ from pathlib import Path
 
 from neds_slam.datasets.synthetic_folder import MARKER
 from neds_slam.errors import OutputError
+from neds_slam.outputs import same_file
 from neds_slam.run_folder import describe_entries, folder_entries
 from neds_slam.sweeps.changes import check_unchanged
 from neds_slam.sweeps.ledger import DONE, FAILED, QUEUED, RUNNING, STATE_FILE, Ledger, RunRecord
@@ -89,10 +90,11 @@ def _rows(runs: list[SweepRun], ledger: Ledger, out: Path) -> list[RunRow]:
     return rows
 
 
-def claim_folder(out: Path, overwrite: bool) -> None:
+def claim_folder(out: Path, spec_path: Path, overwrite: bool) -> None:
     """Refuse a non-empty output folder that is not a sweep's (one with sweep_state.json), unless
-    `overwrite`: the sweep's run folders, datasets and summaries would mix with what is there."""
-    entries = folder_entries(out)
+    `overwrite`: the sweep's run folders, datasets and summaries would mix with what is there. The spec
+    itself may be in it."""
+    entries = [name for name in folder_entries(out) if not same_file(out / name, spec_path)]
     if entries and not (out / STATE_FILE).is_file() and not overwrite:
         raise OutputError(f"{out}: not empty and not a sweep's folder ({describe_entries(entries)}); choose "
                           "another --out, or pass --overwrite to write the sweep into it")
@@ -116,7 +118,7 @@ def run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool
     spec = read_spec(spec_path)
     out = Path(out).resolve()
     runs = plan_runs(spec, out)
-    claim_folder(out, overwrite)
+    claim_folder(out, spec.source, overwrite)
     check_unchanged(spec, runs)
     out.mkdir(parents=True, exist_ok=True)
     ledger = Ledger(out)

@@ -14,9 +14,14 @@ def test_sigterm_is_one_line_and_exit_143(capsys):
         os.kill(os.getpid(), signal.SIGTERM)
         raise AssertionError("SIGTERM did not stop the command")
 
-    assert run_guarded(killed) == 143
+    # As in a fresh process (a library started earlier in this one, Ray, may have put its own handler in).
+    previous = signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        assert run_guarded(killed) == 143
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler lives only as long as the command
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     assert capsys.readouterr().err == "neds-slam: terminated (SIGTERM)\n"
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler lives only as long as the command
 
 
 def test_ctrl_c_is_one_line_and_exit_130(capsys):

@@ -13,7 +13,7 @@ from neds_slam.configs import dump_yaml
 from neds_slam.errors import OutputError
 from neds_slam.sweeps.ledger import DONE, Ledger
 from neds_slam.sweeps.plan import plan_runs
-from neds_slam.sweeps.runner import run_sweep
+from neds_slam.sweeps.runner import claim_folder, run_sweep
 from neds_slam.sweeps.spec import SpecError, read_spec
 
 SPEC = """\
@@ -100,13 +100,17 @@ def test_a_synthetic_dataset_changed_under_its_name_is_refused_at_its_line(tmp_p
 
 
 def test_a_non_empty_folder_that_is_not_a_sweeps_is_refused(sweep):
-    """A folder of other files is refused before anything is written into it."""
+    """A folder of other files is refused before anything is written into it; the spec itself may be there."""
     spec, out = sweep
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(OutputError, match="not empty and not a sweep's folder"):
+    with pytest.raises(OutputError, match=r"not empty and not a sweep's folder \(1 entries: notes.txt\)"):
         run_sweep(spec, out, no_backend, progress=False)
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    (out / "notes.txt").unlink()
+    inside = out / "spec.yaml"  # the spec kept in the sweep's own folder is no obstacle
+    inside.write_text(spec.read_text().replace("path: room", f"path: {spec.parent / 'room'}"))
+    claim_folder(out, inside, overwrite=False)
 
 
 @pytest.mark.parametrize("entry, line, words", [
