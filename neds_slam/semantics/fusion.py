@@ -135,6 +135,7 @@ class SemanticSystem:
         self.replay: deque = deque(maxlen=config.replay_keyframes + 1)
         self._generator = torch.Generator().manual_seed(seed + 31)
         self.features = self.spatial = None
+        self.decoder_optimizer: torch.optim.Optimizer | None = None  # label colours and the code book: none
         if config.representation is SemanticRepresentation.CODES:
             self.features = make_feature_source(config, dataset, self.device)
             self.spatial = make_spatial_source(config, self.device)

@@ -69,12 +69,17 @@ def test_non_keyframes_do_not_train(tiny_dataset):
 
 
 def test_label_colors_need_no_networks(tiny_dataset, device):
-    """Base_S stores the head's palette colour per pixel and decodes by the nearest palette colour."""
+    """Base_S stores the head's palette colour per pixel and decodes by the nearest palette colour; its
+    mapping term trains the rendered colours and its mapping step has no decoder to update."""
     system = SemanticSystem(replace(SIM, representation=SemanticRepresentation.LABEL_COLORS), tiny_dataset, device)
     out = _inputs(system, tiny_dataset, 0, keyframe=True)
     assert system.networks is None and out.codes.shape == (36, 48, 3)
     labelled = out.labels > 0
     assert torch.equal(system.decode(out.codes)[labelled], out.labels[labelled])
+    rendered = torch.rand(36, 48, 3, device=device, requires_grad=True)
+    system.mapping_term(rendered, out.labels).backward()
+    system.after_mapping_step()
+    assert float(rendered.grad.abs().sum()) > 0
 
 
 def test_codes_without_any_2d_input_is_a_config_error(tiny_dataset):
