@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import typing
 import importlib
 import sys
 from typing import Callable
@@ -27,9 +28,19 @@ def _register_unavailable(subparsers, name: str, error: ImportError) -> None:
     parser.set_defaults(func=unavailable)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one line, `neds-slam: error: ...` (with the sub-command's name), as every
+    other user error: argparse prints its whole usage block first. `--help` still shows the usage."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        command = self.prog.removeprefix("neds-slam").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"neds-slam: error: {where}{message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
-    parser = argparse.ArgumentParser(prog="neds-slam", description="Dense semantic RGB-D SLAM on Gaussian splatting.",
+    parser = OneLineParser(prog="neds-slam", description="Dense semantic RGB-D SLAM on Gaussian splatting.",
                                      epilog="--debug (anywhere on the line): show the traceback of every error.")
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:

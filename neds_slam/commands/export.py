@@ -16,7 +16,7 @@ from neds_slam.export import (CameraIntrinsics, ExportError, GaussianSplats, Usd
 from neds_slam.export.usd import DEFAULT_SIGMA_K
 from neds_slam.outputs import check_distinct, check_output_file
 from neds_slam.run_folder import RunFolder, torch_load_problem
-from neds_slam.value_range import POSITIVE
+from neds_slam.value_range import Range
 
 MAP_FILE = "map.pt"
 SEMANTICS_FILE = "semantics.pt"
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.usd is None and args.ply is None:
         print("neds-slam: error: nothing to do; give --usd and/or --ply", file=sys.stderr)
         return 2
-    check_options(args, {"--sigma-k": POSITIVE})
+    check_options(args, {"--sigma-k": SIGMA_K_RANGE})
     check_distinct({"--usd": args.usd, "--ply": args.ply})
     for flag, path in (("--ply", args.ply), ("--usd", args.usd)):
         if path is not None:
@@ -84,12 +84,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+SIGMA_K_RANGE = Range(0, 100, open_low=True)
+"""Instancer radii in standard deviations: beyond a hundred the scales (float32 in USD) say nothing more,
+and at 1e308 they overflowed to inf and were written as such."""
+
+
 def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu") -> GaussianSplats:
     """The map to export or render: `map_path` (.ply read as splats, anything else as a GaussianMap
     checkpoint) when given, else RUN_DIR/map.pt."""
     if map_path is None:
         if run_dir is None:
             raise ExportError("no map: give RUN_DIR or --map")
+        if Path(run_dir).is_file():
+            raise ExportError(f"{run_dir}: is a file, not a run folder; give a run folder, or the map with --map")
         map_path = run_dir / MAP_FILE
     map_path = Path(map_path)
     if map_path.suffix.lower() == ".ply":
@@ -104,7 +111,9 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
         raise ExportError(f"{map_path}: cannot load the map: {torch_load_problem(error)}") from None
     try:
         splats = GaussianSplats.from_map(GaussianMap.from_state_dict(state, device))
-    except (KeyError, ValueError, TypeError, AttributeError) as error:
+    except AttributeError:  # not even a mapping of tensors (a list, a number): nothing to name
+        raise ExportError(f"{map_path}: not a map neds-slam wrote (expected its dict of tensors)") from None
+    except (KeyError, ValueError, TypeError) as error:
         raise ExportError(f"{map_path}: not a map neds-slam wrote ({brief(error)})") from None
     bad = splats.first_non_finite()
     if bad is not None:  # the same refusal for export and render: a NaN Gaussian renders black, silently

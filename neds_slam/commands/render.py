@@ -70,10 +70,11 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-#: The range of each numeric option (an elevation of 90 degrees has no horizontal circle to orbit on).
+#: The range of each numeric option. The orbit's height is radius x tan(elevation): at 90 degrees there is
+#: no circle, and past 80 the cameras are over 5.7 radii up (at 89.999, 57,000), looking at a speck.
 OPTION_RANGES = {"--width": IMAGE_SIDE, "--height": IMAGE_SIDE, "--fps": POSITIVE, "--every": AT_LEAST_ONE,
                  "--orbit-frames": AT_LEAST_ONE, "--orbit-radius": POSITIVE,
-                 "--orbit-elevation": Range(-90, 90, open_low=True, open_high=True)}
+                 "--orbit-elevation": Range(-80, 80)}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     if args.ray is not None and args.workers != 1:
         raise UserError("--workers and --ray: choose one (Ray places the runs on its cluster itself)")
     check_options(args, {"--workers": AT_LEAST_ONE})
+    if args.out.exists() and not args.out.is_dir():  # as render, synth and ablate say it
+        raise UserError(f"{args.out}: exists and is not a folder; choose another --out")
     if args.ray is None:
         device = str(pick_device(args.device)) if args.device else None  # checked before anything runs
 

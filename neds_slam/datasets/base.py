@@ -213,7 +213,9 @@ class RGBDDataset(abc.ABC):
         native = f"{self._native_size[0]}x{self._native_size[1]}"
         cause = (f"dataset.downscale: {self.config.downscale:g} makes the {native} frames of {self.root}"
                  if self.config.downscale > 1 else f"{self.root}: the frames are")
-        raise DatasetError(None, f"{cause} {self._size[0]}x{self._size[1]}; SLAM needs at least {minimum} px on a side")
+        hint = "; lower it (--downscale 1 keeps the frames as they are)" if self.config.downscale > 1 else ""
+        raise DatasetError(None, f"{cause} {self._size[0]}x{self._size[1]}; SLAM needs at least {minimum} px on "
+                                 f"each side{hint}")
 
     def check_frames(self) -> list[int]:
         """Read every frame's files once, as a run will (decode, channels, bit depth, sizes), so that a bad

@@ -17,7 +17,7 @@ from neds_slam.value_range import POSITIVE, Range
     (["sweep", "vcvp", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
     (["calibrate-color", "D", "--frames", "0"], "--frames", "[1, inf)"),
     (["view", "D", "--max-splats", "0"], "--max-splats", "[1, inf)"),
-    (["export", "R", "--ply", "x.ply", "--sigma-k", "-1"], "--sigma-k", "(0, inf)"),
+    (["export", "R", "--ply", "x.ply", "--sigma-k", "-1"], "--sigma-k", "(0, 100]"),
     (["synth", "O", "--hole-fraction", "nan"], "--hole-fraction", "[0, 1)"),
 ])
 def test_each_commands_options_are_checked_first(tmp_path, monkeypatch, capsys, args, flag, allowed):

@@ -51,11 +51,12 @@ def test_an_existing_file_is_replaced_only_with_overwrite(run_dir, tmp_path, cap
     assert mine.read_text().startswith("#usda")
 
 
-@pytest.mark.parametrize("value", ["nan", "-1", "0", "inf"])
+@pytest.mark.parametrize("value", ["nan", "-1", "0", "inf", "1e308"])
 def test_sigma_k_out_of_range_is_refused(run_dir, tmp_path, capsys, value):
-    """NaN, negative and zero sphere radii were written; now refused before anything is written."""
+    """NaN, negative, zero and overflowing (1e308: inf in float32) sphere radii were written; now refused
+    before anything is written."""
     assert main(["export", str(run_dir), "--usd", str(tmp_path / "x.usda"), "--sigma-k", value]) == 2
-    one_line_error(capsys, "--sigma-k", "out of range", "(0, inf)")
+    one_line_error(capsys, "--sigma-k", "out of range", "(0, 100]")
     assert not (tmp_path / "x.usda").exists()
 
 
@@ -86,3 +87,19 @@ def test_a_corrupt_map_is_one_line_without_torchs_advice(run_dir, tmp_path, caps
     assert main(["export", str(run_dir), "--ply", str(tmp_path / "x.ply")]) == 2
     line = one_line_error(capsys, "map.pt", "cannot load the map")
     assert "weights_only" not in line
+
+
+def test_a_map_file_given_as_the_run_folder_says_so(run_dir, tmp_path, capsys):
+    """RUN_DIR naming the map file itself is one line that points to --map, not 'map.pt/map.pt'."""
+    assert main(["export", str(run_dir / "map.pt"), "--ply", str(tmp_path / "x.ply")]) == 2
+    one_line_error(capsys, "is a file, not a run folder", "--map")
+
+
+def test_a_torch_file_that_is_no_map_is_one_plain_line(run_dir, tmp_path, capsys):
+    """A torch file holding a list is refused without Python's internals in the message."""
+    import torch
+
+    torch.save([1, 2, 3], tmp_path / "list.pt")
+    assert main(["export", str(run_dir), "--map", str(tmp_path / "list.pt"), "--ply", str(tmp_path / "x.ply")]) == 2
+    message = one_line_error(capsys, "not a map neds-slam wrote")
+    assert "AttributeError" not in (message or "")

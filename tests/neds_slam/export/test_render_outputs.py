@@ -62,8 +62,8 @@ def test_an_existing_video_is_kept_without_overwrite(run_dir, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("option, value, allowed", [
-    ("--orbit-radius", "nan", "(0, inf)"), ("--orbit-elevation", "nan", "(-90, 90)"),
-    ("--orbit-elevation", "90", "(-90, 90)"), ("--orbit-elevation", "-90", "(-90, 90)"),
+    ("--orbit-radius", "nan", "(0, inf)"), ("--orbit-elevation", "nan", "[-80, 80]"),
+    ("--orbit-elevation", "90", "[-80, 80]"), ("--orbit-elevation", "-89.999", "[-80, 80]"),
     ("--width", "-5", "[1, 16384]"), ("--width", "0", "[1, 16384]"), ("--orbit-frames", "0", "[1, inf)"),
     ("--fps", "0", "(0, inf)"), ("--every", "0", "[1, inf)"),
 ])

@@ -129,3 +129,17 @@ def test_spec_errors_name_the_file_and_line(sweep, entry, line, words):
         run_sweep(spec, out, no_backend, progress=False)
     assert str(error.value).startswith(f"{spec}:{line}: ") and words in str(error.value)
     assert not out.exists()
+
+
+def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
+    """`sweep --out FILE` says the folder is a file, as render, synth and ablate do (not a raw 'File exists')."""
+    from neds_slam.cli import main
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("datasets:\n  - name: room\n    synthetic: {frames: 2, width: 32, height: 24}\nconfigs:\n  - name: a\n")
+    out = tmp_path / "afile"
+    out.write_text("mine")
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "exists and is not a folder" in err[0], err
+    assert out.read_text() == "mine"
