@@ -12,34 +12,19 @@ simulated features and GT head unless the config says otherwise).
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from neds_slam import datasets  # noqa: E402
 from neds_slam.configs import load_config  # noqa: E402
 from neds_slam.semantics.fusion import SemanticSystem  # noqa: E402
+from semantics_2d import timed  # noqa: E402
 
 DEFAULT_SEMANTICS = {"enabled": True, "head": "gt", "features": "sim", "spatial": "sensor"}
-
-
-def _ms(fn, device: torch.device, repeats: int) -> float:
-    """Median device-synchronised milliseconds of fn() over `repeats` calls after one warm-up."""
-    fn()
-    times = []
-    for _ in range(repeats):
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        start = time.perf_counter()
-        fn()
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        times.append(1e3 * (time.perf_counter() - start))
-    return statistics.median(times)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -71,7 +56,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{dataset.width} x {dataset.height}, {device}, scff_iterations {config.semantics.scff_iterations}")
     print("| step | ms |\n|---|---:|")
     for name, fn in rows:
-        print(f"| {name} | {_ms(fn, device, args.repeats):.2f} |")
+        print(f"| {name} | {timed(fn, device, args.repeats, warmup=1)[0]:.2f} |")
     activities = [torch.profiler.ProfilerActivity.CPU]
     if device.type == "cuda":
         activities.append(torch.profiler.ProfilerActivity.CUDA)

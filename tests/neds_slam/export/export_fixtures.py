@@ -47,3 +47,13 @@ def small_trajectory(frames: int = 3) -> np.ndarray:
         poses[i, :3, :3] = [[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]]
         poses[i, :3, 3] = [0.1 * i, 0.0, 0.0]
     return poses
+
+
+def one_line_error(capsys, *names: str) -> str:
+    """The command's stderr as its one `neds-slam: error: ...` line, which names every one of `names`."""
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: "), err
+    for name in names:
+        assert name in lines[0], (name, lines[0])
+    return lines[0]

@@ -10,20 +10,13 @@ import torch
 
 from neds_slam.cli import main
 from neds_slam.gaussian_map import GaussianMap
-from tests.neds_slam.export.export_fixtures import make_map
+from tests.neds_slam.export.export_fixtures import make_map, one_line_error
 
 
 def digest(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def one_line_error(capsys, *names: str) -> str:
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: "), err
-    for name in names:
-        assert name in lines[0], (name, lines[0])
-    return lines[0]
 
 
 @pytest.mark.parametrize("name", ["map.pt", "config.yaml", "trajectory_est.txt", "intrinsics.json"])

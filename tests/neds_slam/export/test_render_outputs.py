@@ -8,16 +8,11 @@ import json
 import pytest
 
 from neds_slam.cli import main
+from tests.neds_slam.export.export_fixtures import one_line_error
 
 SMALL = ["--width", "16", "--height", "12", "--device", "cpu"]
 
 
-def one_line_error(capsys, *names: str) -> None:
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: "), err
-    for name in names:
-        assert name in lines[0], (name, lines[0])
 
 
 def frames(folder) -> list[str]:
