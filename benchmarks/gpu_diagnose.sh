@@ -6,8 +6,8 @@
 #         without tracking's early exit, semantics off; and sequential with semantics on (GT head);
 #   sanitize: the two-thread render test under compute-sanitizer memcheck and racecheck, and a concurrent
 #         run of a small room under memcheck;
-#   sem:  benchmarks/semantic_profile.py at 1200 x 680, then a sweep of the suspects of issue 27 (GT head,
-#         simulated features) and benchmarks/semantic_codes.py on each run.
+#   sem:  benchmarks/semantic_profile.py at 1200 x 680, then a sweep of issue 27's rows (the default code book
+#         with its L1 and per-Gaussian readout against efc50ec's MLP, 32-d and Base_S; GT, noisy and cell heads) and benchmarks/semantic_codes.py on each run.
 # Run after `source .dev/warp_on_device.sh`. Full outputs under $OUT.
 set -uo pipefail
 export PYTHONUNBUFFERED=1
@@ -82,15 +82,14 @@ datasets:
 overrides:
   semantics: {enabled: true, head: gt, features: sim, spatial: sensor}
 configs:
-  - {name: gt mlp decoder, config: replica}
-  - {name: gt code book, config: replica, overrides: {semantics.decoder: code_book}}
-  - {name: gt 32-d, config: replica, overrides: {semantics.encoder: false}}
+  - {name: gt default (code book l1), config: replica}
+  - {name: gt mlp ce as efc50ec, config: replica, overrides: {semantics.decoder: mlp, semantics.mapping_loss: cross_entropy, semantics.readout: rendered_code}}
+  - {name: gt 32-d, config: replica, overrides: {semantics.encoder: false, semantics.decoder: mlp, semantics.mapping_loss: cross_entropy}}
   - {name: noisy Base_S, config: replica, overrides: {semantics.head: noisy, semantics.representation: label_colors}}
-  - {name: noisy 32-d, config: replica, overrides: {semantics.head: noisy, semantics.encoder: false}}
-  - {name: noisy mlp decoder, config: replica, overrides: {semantics.head: noisy}}
-  - {name: noisy code book, config: replica, overrides: {semantics.head: noisy, semantics.decoder: code_book}}
-  - {name: noisy code book unbalanced, config: replica, overrides: {semantics.head: noisy, semantics.decoder: code_book, semantics.balanced_classes: false}}
-  - {name: pred cells mlp no features, config: replica, overrides: {semantics.head: pred, semantics.features: none}}
+  - {name: noisy 32-d, config: replica, overrides: {semantics.head: noisy, semantics.encoder: false, semantics.decoder: mlp, semantics.mapping_loss: cross_entropy}}
+  - {name: noisy default 3-d, config: replica, overrides: {semantics.head: noisy}}
+  - {name: noisy mlp ce as efc50ec, config: replica, overrides: {semantics.head: noisy, semantics.decoder: mlp, semantics.mapping_loss: cross_entropy, semantics.readout: rendered_code}}
+  - {name: pred cells default no features, config: replica, overrides: {semantics.head: pred, semantics.features: none}}
   - {name: pred cells Base_S, config: replica, overrides: {semantics.head: pred, semantics.representation: label_colors}}
 EOS
   timeout 480 python -m neds_slam.cli sweep /tmp/suspects.yaml --out /tmp/suspects --workers 3 --no-progress \

@@ -76,7 +76,8 @@ def trajectory_summary(estimated: np.ndarray, gt: np.ndarray | None, *, same_wor
 
 
 @torch.no_grad()
-def render_final_map(gmap: GaussianMap, camera_from_world: torch.Tensor, K: torch.Tensor, width: int, height: int):
+def render_final_map(gmap: GaussianMap, camera_from_world: torch.Tensor, K: torch.Tensor, width: int, height: int,
+                     features: torch.Tensor | None = None):
     """The map rendered at one pose, without gradients (color [H, W, 3], depth [H, W] un-normalised,
     features [H, W, D] when the map has them).
 
@@ -85,10 +86,11 @@ def render_final_map(gmap: GaussianMap, camera_from_world: torch.Tensor, K: torc
         camera_from_world: [4, 4] the camera's pose.
         K: [3, 3] intrinsics in pixels.
         width, height: the image size in pixels.
+        features: [N, K] per-Gaussian channels to composite instead of the map's own (a semantic readout).
     """
     g = gmap.render_tensors()
     return wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K, width, height, radii=g.radii,
-                         features=g.features)
+                         features=g.features if features is None else features)
 
 
 def render_summary(run: RunResult, dataset, config: RunConfig) -> tuple[dict, dict]:
@@ -110,17 +112,19 @@ def render_summary(run: RunResult, dataset, config: RunConfig) -> tuple[dict, di
     grid: dict[str, list] = {"frames": [], "measured_colors": [], "rendered_colors": [], "measured_depths": [],
                              "rendered_depths": [], "semantic_rows": {}}
     semantics = None
+    readout_channels = readout_present = None
     if run.semantics is not None:
         semantics = SemanticEvaluation(run.semantics, has_ground_truth=dataset.has_semantics)
+        readout_channels, readout_present = run.semantics.readout_channels(run.gmap.render_tensors().features)
     for position in sorted(set(positions) | grid_positions):
         frame = dataset[position]
         color = torch.from_numpy(frame.color).to(run.device)
         depth = torch.from_numpy(frame.depth).to(run.device)
-        out = render_final_map(run.gmap, pose_at[position], run.K, dataset.width, dataset.height)
+        out = render_final_map(run.gmap, pose_at[position], run.K, dataset.width, dataset.height, readout_channels)
         rendered = out.color.clamp(0.0, 1.0)
         decoded = head = None
         if semantics is not None:  # the head once per frame: the noisy one is a simulation per call
-            decoded, head = semantics.decode(out.features), run.semantics.head.labels(frame)
+            decoded, head = semantics.decode(out.features, readout_present), run.semantics.head.labels(frame)
         if semantics is not None and position in positions:
             predicted = run.semantics.predicted_labels(frame, color, depth)
             semantics.add(frame, decoded, head, None if predicted is None else predicted.cpu().numpy())

@@ -16,11 +16,13 @@ configs:
   - name: "+SCFF w/o SFE (32-d)"
     config: replica
     overrides:
-      semantics: {enabled: true, head: noisy, features: sim, representation: codes, encoder: false, spatial: none}
+      semantics: {enabled: true, head: noisy, features: sim, representation: codes, encoder: false, decoder: mlp,
+                  mapping_loss: cross_entropy, spatial: none}
   - name: "+SCFF w/ SFE (32-d)"
     config: replica
     overrides:
-      semantics: {enabled: true, head: noisy, features: sim, representation: codes, encoder: false, spatial: sensor}
+      semantics: {enabled: true, head: noisy, features: sim, representation: codes, encoder: false, decoder: mlp,
+                  mapping_loss: cross_entropy, spatial: sensor}
   - name: "+SCFF w/ SFE + encoder (3-d)"
     config: replica
     overrides:

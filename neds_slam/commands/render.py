@@ -248,10 +248,15 @@ def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intri
     decoding = semantics is not None and splats.features is not None
     if semantics is not None and not decoding:
         raise ExportError("--semantic: the map has no semantic codes to decode")
-    if decoding and splats.labels is not None:  # render the codes themselves, not a one-hot of the labels
+    if decoding:
+        # The run's readout: composite each Gaussian's class (its labels, decoded from its code when the map
+        # was loaded), or the codes themselves, decoded per pixel.
         from dataclasses import replace
 
-        splats = replace(splats, labels=None)
+        from neds_slam.configs import LabelReadout
+
+        per_gaussian = semantics.readout is LabelReadout.GAUSSIAN_CLASSES
+        splats = replace(splats, labels=semantics.decode(splats.features).to(torch.int64) if per_gaussian else None)
     for sub in ("color", "depth") + (("semantic",) if splats.labels is not None or decoding else ()) + (
             ("features",) if splats.labels is None and splats.features is not None and not decoding else ()):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
@@ -265,11 +270,11 @@ def render_sequence(splats: GaussianSplats, world_from_camera: np.ndarray, intri
             _write_png(out_dir / "color" / f"{index:06d}.png", rgb[..., ::-1])
             depth_mm = np.clip(view.depth.cpu().numpy() * 1000.0 + 0.5, 0, 65535).astype(np.uint16)
             _write_png(out_dir / "depth" / f"{index:06d}.png", depth_mm)
-            if view.labels is not None:
+            if view.labels is not None and not decoding:
                 _write_png(out_dir / "semantic" / f"{index:06d}.png",
                            label_palette(view.labels.cpu().numpy())[..., ::-1])
             if decoding:
-                classes = semantics.decode(view.features).cpu().numpy()
+                classes = (view.labels if view.labels is not None else semantics.decode(view.features)).cpu().numpy()
                 classes[(view.alpha < _SILHOUETTE).cpu().numpy()] = 0
                 bgr = (label_colors(classes, semantics.num_classes) * 255.0 + 0.5).astype(np.uint8)[..., ::-1]
                 _write_png(out_dir / "semantic" / f"{index:06d}.png", bgr)

@@ -319,12 +319,37 @@ class SpatialSource(enum.Enum):
 class CodeDecoderKind(enum.Enum):
     """How a Gaussian's code becomes class logits (docs/semantics.md, "Issue 27: findings")."""
 
-    #: Fixed (needs the encoder's codes in [0, 1]): class k owns a point of [0, 1]^D (spread as far apart as a grid allows), its logit is minus
-    #: the squared distance to it. Nothing to learn, so a code means the same class from the first
+    #: Fixed (needs the encoder's codes in [0, 1]): class k owns a point of [0, 1]^D (unlabeled the centre,
+    #: the labelled classes spread on a sphere about it), its logit is minus the squared distance to it. Nothing to learn, so a code means the same class from the first
     #: keyframe to the last and every class keeps its region of the code space.
     CODE_BOOK = "code_book"
-    #: A learnt MLP D -> hidden -> classes, trained with the encoder and in mapping (the default).
+    #: A learnt MLP D -> hidden -> classes, trained with the encoder and in mapping (the only decoder
+    #: of the 32-d features, `encoder: false`).
     MLP = "mlp"
+
+
+class SemanticMappingLoss(enum.Enum):
+    """The semantic term of the mapping loss on a rendered view (docs/semantics.md, "Fusing noisy labels")."""
+
+    #: Eq. 8: cross-entropy of decoder(rendered code) against the head's labels. Under views that
+    #: disagree, a Gaussian's code settles where the softmax matches the views' shares of each class,
+    #: which for a sharp decoder is just beside the boundary between the two classes.
+    CROSS_ENTROPY = "cross_entropy"
+    #: L1 distance between the rendered code and the code-book point of the head's label (needs
+    #: `decoder: code_book`): its optimum is the per-channel median of the views, so the class most views
+    #: give wins outright and the code sits on that class's point.
+    CODE_BOOK_L1 = "code_book_l1"
+
+
+class LabelReadout(enum.Enum):
+    """How a rendered view becomes a class per pixel (metrics, render grids, `neds-slam render --semantic`)."""
+
+    #: Decode the composited code of each pixel (the paper's Eq. 4, then the decoder). A blend of two
+    #: codes at a boundary can decode as a third class.
+    RENDERED_CODE = "rendered_code"
+    #: Decode each Gaussian's code to its class, composite one-hot classes with the same weights, take the
+    #: class of largest weight: a pixel is always one of the classes its Gaussians hold.
+    GAUSSIAN_CLASSES = "gaussian_classes"
 
 
 class SemanticRepresentation(enum.Enum):
@@ -367,8 +392,13 @@ class SemanticsConfig:
     #: Compress the 32 SCFF channels to `code_dim` by the MLP encoder (the paper); false stores all 32.
     encoder: bool = True
     code_dim: int = 3
-    #: The decoder of codes into classes (CodeDecoderKind): the learnt MLP, or the fixed code book.
-    decoder: CodeDecoderKind = CodeDecoderKind.MLP
+    #: The decoder of codes into classes (CodeDecoderKind): the fixed code book (needs the encoder; with
+    #: `encoder: false` set `decoder: mlp` and `mapping_loss: cross_entropy`), or the learnt MLP.
+    decoder: CodeDecoderKind = CodeDecoderKind.CODE_BOOK
+    #: The semantic term of the mapping loss (SemanticMappingLoss); label colours always use their L1.
+    mapping_loss: SemanticMappingLoss = SemanticMappingLoss.CODE_BOOK_L1
+    #: How rendered views are read as classes (LabelReadout), for every representation.
+    readout: LabelReadout = LabelReadout.GAUSSIAN_CLASSES
     #: lambda_s of Eq. 8: weight of the semantic term in the mapping loss.
     loss_weight: float = 0.05
     #: Adam steps of the SCFF network, encoder and decoder on each keyframe's 2D features (the paper: 50).

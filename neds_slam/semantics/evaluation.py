@@ -34,9 +34,10 @@ class SemanticEvaluation:
         self.predicted = MiouAccumulator(system.num_classes)
         self.head_per_frame: list[float] = []
 
-    def decode(self, rendered_features: torch.Tensor) -> np.ndarray:
-        """int64 [H, W] classes of one rendered view's features [H, W, D]."""
-        return self.system.decode(rendered_features).cpu().numpy()
+    def decode(self, rendered: torch.Tensor, present: torch.Tensor | None = None) -> np.ndarray:
+        """int64 [H, W] classes of one rendered view's channels [H, W, K], those of the system's
+        `readout_channels` (whose `present` it takes)."""
+        return self.system.readout_labels(rendered, present).cpu().numpy()
 
     def add(self, frame, decoded: np.ndarray, head: np.ndarray, predicted: np.ndarray | None = None) -> None:
         """Count one evaluated frame: its decoded render, the head's labels and the 2D networks' prediction

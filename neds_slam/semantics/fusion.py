@@ -21,18 +21,21 @@ from pathlib import Path
 
 import torch
 
-from neds_slam.configs import CodeDecoderKind, ConfigError, SemanticRepresentation, SemanticsConfig, to_tree
+from neds_slam.configs import (CodeDecoderKind, ConfigError, LabelReadout, SemanticMappingLoss, SemanticRepresentation,
+                               SemanticsConfig, to_tree)
 from neds_slam.datasets.base import Frame
 from neds_slam.semantics.codec import CodeEncoder, make_decoder
 from neds_slam.semantics.features import make_feature_source, make_spatial_source
 from neds_slam.semantics.heads import make_head
-from neds_slam.semantics.loss import label_color_l1, labelled_cross_entropy
+from neds_slam.semantics.loss import code_book_l1, label_color_l1, labelled_cross_entropy
 from neds_slam.semantics.palette import nearest_label, palette
+from neds_slam.semantics.readout import classes_of_weights, one_hot_present
 from neds_slam.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
-SEMANTICS_FILE_VERSION = 2
-"""2: the decoder's kind (`decoder`: code_book or mlp); 1 (an MLP decoder) is still read."""
+SEMANTICS_FILE_VERSION = 3
+"""3: the readout (`readout`: rendered_code or gaussian_classes); 2: the decoder's kind (`decoder`: code_book
+or mlp); 1 (an MLP decoder) and 2 are still read, as rendered_code readouts."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,11 @@ class SemanticSystem:
             raise ValueError("config: semantics.enabled is false")
         if config.decoder is CodeDecoderKind.CODE_BOOK and not config.encoder:
             raise ConfigError("semantics.decoder: the code book needs codes in [0, 1], from the encoder; "
-                              "with encoder: false use decoder: mlp")
+                              "with encoder: false use decoder: mlp and mapping_loss: cross_entropy")
+        if (config.mapping_loss is SemanticMappingLoss.CODE_BOOK_L1 and config.representation is SemanticRepresentation.CODES
+                and config.decoder is not CodeDecoderKind.CODE_BOOK):
+            raise ConfigError("semantics.mapping_loss: code_book_l1 needs decoder: code_book (its points are the "
+                              "targets); with decoder: mlp use mapping_loss: cross_entropy")
         self.config = config
         self.device = torch.device(device)
         self.num_classes = resolve_num_classes(config, dataset)
@@ -233,7 +240,8 @@ class SemanticSystem:
     def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W].
 
-        With codes, the value is the cross-entropy with the full softmax, and so is the codes' gradient
+        With `mapping_loss: code_book_l1`, the L1 to the code-book points of the labels (`code_book_l1`).
+        With codes and the cross-entropy, the value is the cross-entropy with the full softmax, and so is the codes' gradient
         (through a detached copy of the decoder: a code is pushed out of every wrong class's region); the
         decoder's gradient (when it learns in mapping, `decoder_lr` > 0) comes from a softmax over the
         classes the view holds, on detached codes, added with zero value, so that it does not forget the
@@ -242,6 +250,8 @@ class SemanticSystem:
             return self.config.loss_weight * label_color_l1(rendered, self._palette[labels], labels)
         decoder = self.networks.decoder
         flat, target = rendered.reshape(-1, rendered.shape[-1]), labels.reshape(-1)
+        if self.config.mapping_loss is SemanticMappingLoss.CODE_BOOK_L1:
+            return self.config.loss_weight * code_book_l1(flat, decoder.points, target)
         options = {"balanced": self.config.balanced_classes, "label_smoothing": self.config.label_smoothing}
         if self.decoder_optimizer is None:  # a fixed decoder: the term trains the codes alone
             return self.config.loss_weight * labelled_cross_entropy(decoder(flat), target, **options)
@@ -279,6 +289,26 @@ class SemanticSystem:
             return nearest_label(rendered, self.num_classes)
         return self.networks.decoder.classes(rendered)
 
+    @torch.no_grad()
+    def readout_channels(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """What to composite, per Gaussian, to read a view's classes (`readout_labels`): the codes
+        themselves for `readout: rendered_code`, a one-hot of each Gaussian's decoded class otherwise.
+
+        Args:
+            features: [N, D] the map's per-Gaussian codes (or label colours).
+
+        Returns:
+            (channels [N, K], present [K] class ids of the one-hot columns, or None for codes).
+        """
+        if self.config.readout is LabelReadout.RENDERED_CODE:
+            return features, None
+        return one_hot_present(self.decode(features))
+
+    @torch.no_grad()
+    def readout_labels(self, composited: torch.Tensor, present: torch.Tensor | None) -> torch.Tensor:
+        """Class ids [H, W] of a view whose channels came from `readout_channels` ([H, W, K] composited)."""
+        return self.decode(composited) if present is None else classes_of_weights(composited, present)
+
     # -------------------------------------------------------------------------------- state and files
     def state_dict(self) -> dict:
         """Networks, optimisers, replay buffer (CPU) and timers, for checkpoints."""
@@ -305,7 +335,7 @@ class SemanticSystem:
         return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
                 "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
                 "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
-                "decoder": self.config.decoder.value, "decoder_hidden": self.config.decoder_hidden,
+                "decoder": self.config.decoder.value, "readout": self.config.readout.value, "decoder_hidden": self.config.decoder_hidden,
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
 
@@ -318,11 +348,13 @@ class SavedSemantics:
     class_names: dict[int, str]
     gaussian_dim: int
     decoder: torch.nn.Module | None = field(default=None)
+    #: How the run read its views as classes: `neds-slam render --semantic` reads them the same way.
+    readout: LabelReadout = LabelReadout.RENDERED_CODE
 
     @classmethod
     def load(cls, path: str | Path, device: torch.device | str = "cpu") -> "SavedSemantics":
         state = torch.load(path, map_location="cpu", weights_only=True)
-        if state.get("format_version") not in (1, SEMANTICS_FILE_VERSION):
+        if state.get("format_version") not in range(1, SEMANTICS_FILE_VERSION + 1):
             raise ValueError(f"{path}: unsupported semantics file version {state.get('format_version')!r}")
         representation = SemanticRepresentation(state["representation"])
         decoder = None
@@ -333,7 +365,7 @@ class SavedSemantics:
             decoder.load_state_dict({k[len(prefix):]: v for k, v in state["networks"].items() if k.startswith(prefix)})
             decoder = decoder.to(device).eval()
         return cls(representation, int(state["num_classes"]), {int(k): v for k, v in state["class_names"].items()},
-                   int(state["gaussian_dim"]), decoder)
+                   int(state["gaussian_dim"]), decoder, LabelReadout(state.get("readout", "rendered_code")))
 
     @torch.no_grad()
     def decode(self, codes: torch.Tensor) -> torch.Tensor:

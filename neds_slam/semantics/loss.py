@@ -49,3 +49,17 @@ def label_color_l1(rendered: torch.Tensor, target: torch.Tensor, labels: torch.T
     labelled pixels (SGS-SLAM's semantic term; the Base_S row)."""
     weights = (labels != UNLABELED).to(rendered.dtype)[..., None]  # no mask indexing: no host read on a GPU
     return ((rendered - target).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)
+
+
+def code_book_l1(rendered: torch.Tensor, points: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Mean L1 between rendered codes [P, D] and the code-book points [num_classes, D] of the head's labels
+    [P] over labelled pixels.
+
+    Why not the cross-entropy: a Gaussian seen by views that disagree settles, under the cross-entropy of
+    a sharp decoder, just beside the boundary of the two classes (where the softmax matches the views'
+    shares), so a blend or one more wrong view flips it. The L1's optimum is the per-channel median of
+    the views' points: on the point of the class most views give. No class weights: each view's
+    pixel is one vote (class balancing weighs a view's rare, often wrong, regions up).
+    """
+    weights = (labels != UNLABELED).to(rendered.dtype)[:, None]  # no mask indexing: no host read on a GPU
+    return ((rendered - points[labels]).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)

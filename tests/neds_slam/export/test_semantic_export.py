@@ -91,3 +91,45 @@ def test_render_semantic_without_semantics_file_is_an_error(semantic_run, tmp_pa
     (root / "semantics.pt").unlink()
     assert _cli(["render", str(root), "--out", str(tmp_path / "r"), "--semantic", "--device", "cpu"]) == 2
     assert "semantics.pt not found" in capsys.readouterr().err
+
+
+def test_render_semantic_reads_views_as_the_run_did(semantic_run, tmp_path):
+    """With `readout: gaussian_classes` in semantics.pt, render --semantic composites each Gaussian's decoded
+    class (a one-hot, wsplat called here directly) and takes the class of largest weight; without it
+    (files of version 2), the rendered codes are decoded per pixel."""
+    import wsplat
+    from neds_slam.semantics.palette import palette
+    from neds_slam.semantics.codec import CodeBookDecoder
+    from neds_slam.semantics.readout import classes_of_weights, one_hot_present
+
+    table = np.round(palette(5) * 255.0).astype(int)
+    root, codes, _ = semantic_run
+    # The fixed code book over the 5 classes: the random codes fall in several classes and blends of them
+    # decode as others, so the two readouts differ.
+    state = torch.load(root / "semantics.pt", weights_only=True)
+    state = {**state, "decoder": "code_book", "networks": {}}
+    classes = CodeBookDecoder(3, 5).classes(codes)
+    written = {}
+    for readout in ("gaussian_classes", "rendered_code"):
+        run_folder.torch_save(root / "semantics.pt", {**state, "readout": readout})
+        out = tmp_path / readout
+        assert _cli(["render", str(root), "--out", str(out), "--semantic", "--device", "cpu"]) == 0
+        rgb = cv2.imread(str(sorted((out / "semantic").glob("*.png"))[0]))[..., ::-1].astype(int)
+        written[readout] = np.abs(rgb[:, :, None, :] - table[None, None]).sum(-1).argmin(-1)
+
+    g = GaussianMap.load(root / "map.pt").render_tensors()
+    world_from_camera = small_trajectory(2)[0]
+    camera_from_world = torch.linalg.inv(torch.as_tensor(world_from_camera, dtype=torch.float64)).float()
+    K = torch.tensor([[INTRINSICS["fx"], 0, INTRINSICS["cx"]], [0, INTRINSICS["fy"], INTRINSICS["cy"]], [0, 0, 1.0]])
+    channels, present = one_hot_present(classes)
+    view = wsplat.render(g.means, g.opacities, g.colors.clamp(0, 1), camera_from_world, K, INTRINSICS["width"],
+                         INTRINSICS["height"], radii=g.radii, features=channels)
+    expected = classes_of_weights(view.features, present).numpy()
+    seen = view.alpha.numpy() >= 0.5
+    assert seen.any() and np.array_equal(written["gaussian_classes"][seen], expected[seen])
+    assert (written["gaussian_classes"][~seen] == 0).all()
+    decoded = CodeBookDecoder(3, 5).classes(wsplat.render(
+        g.means, g.opacities, g.colors.clamp(0, 1), camera_from_world, K, INTRINSICS["width"], INTRINSICS["height"],
+        radii=g.radii, features=g.features).features).numpy()
+    assert np.array_equal(written["rendered_code"][seen], decoded[seen])
+    assert (written["rendered_code"][seen] != expected[seen]).any()

@@ -7,12 +7,15 @@ import pytest
 import torch
 
 import wsplat
-from neds_slam.configs import CodeDecoderKind, SemanticRepresentation, SemanticsConfig, SpatialSource, FeatureSource
+from neds_slam.configs import (CodeDecoderKind, FeatureSource, SemanticMappingLoss, SemanticRepresentation, SemanticsConfig,
+                               SpatialSource)
 from neds_slam.semantics.fusion import SavedSemantics, SemanticSystem
 from tests.wsplat.test_gradients import smooth_scene
 
 SIM = SemanticsConfig(enabled=True, features=FeatureSource.SIM, spatial=SpatialSource.SENSOR, scff_iterations=6,
                       sim_patch_px=6)
+# The learnt decoder and Eq. 8's cross-entropy (the 32-d features' only decoder; efc50ec's default).
+MLP_CE = {"decoder": CodeDecoderKind.MLP, "mapping_loss": SemanticMappingLoss.CROSS_ENTROPY}
 
 
 def _inputs(system, dataset, index, keyframe):
@@ -25,7 +28,7 @@ def _inputs(system, dataset, index, keyframe):
 def test_frame_inputs_shapes_and_ranges(tiny_dataset, encoder, dim, device):
     """Labels [H, W] and codes [H, W, D] on the run's device: 3-d encoder codes in [0, 1], or the 32 fused
     channels."""
-    system = SemanticSystem(replace(SIM, encoder=encoder), tiny_dataset, device)
+    system = SemanticSystem(replace(SIM, encoder=encoder, **({} if encoder else MLP_CE)), tiny_dataset, device)
     out = _inputs(system, tiny_dataset, 0, keyframe=True)
     assert out.labels.device.type == out.codes.device.type == device.type
     assert out.labels.shape == (36, 48) and out.labels.dtype == torch.int64
@@ -90,10 +93,12 @@ def test_codes_without_any_2d_input_is_a_config_error(tiny_dataset):
         SemanticSystem(replace(SIM, features=FeatureSource.NONE, spatial=SpatialSource.NONE), tiny_dataset, "cpu")
 
 
-def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, device):
-    """d(lambda_s CE(decoder(render(codes))))/d codes matches central finite differences, and pixels
-    left unlabeled contribute nothing (all-unlabeled labels give a zero gradient)."""
-    system = SemanticSystem(replace(SIM, loss_weight=1.0), tiny_dataset, device)
+@pytest.mark.parametrize("loss", list(SemanticMappingLoss))
+def test_mapping_term_gradient_reaches_codes_through_the_render(tiny_dataset, device, loss):
+    """d(lambda_s term(render(codes)))/d codes, for the code book's cross-entropy and its L1, matches central
+    finite differences, and pixels left unlabeled contribute nothing (all-unlabeled labels give a zero
+    gradient)."""
+    system = SemanticSystem(replace(SIM, loss_weight=1.0, mapping_loss=loss), tiny_dataset, device)
     scene = smooth_scene(True).to(device)
     gen = torch.Generator().manual_seed(2)
     codes = torch.rand(scene.means.shape[0], 3, generator=gen).to(device)
@@ -106,7 +111,8 @@ def test_cross_entropy_gradient_reaches_codes_through_the_render(tiny_dataset, d
     leaf = codes.clone().requires_grad_(True)
     term(leaf).backward()
     direction = torch.randn(codes.shape, generator=gen).to(device)
-    step = 1e-2
+    # The L1 has kinks where a rendered code meets its target: a short step crosses fewer of them.
+    step = 1e-2 if loss is SemanticMappingLoss.CROSS_ENTROPY else 1e-3
     with torch.no_grad():
         numeric = (float(term(codes + step * direction).double()) - float(term(codes - step * direction).double())) / (2 * step)
     analytic = float((leaf.grad * direction).sum())
@@ -121,7 +127,7 @@ def test_decoder_in_mapping_steps_learns_only_when_asked(tiny_dataset):
     """With an MLP decoder and decoder_lr > 0 after_mapping_step applies the decoder's gradient and clears
     it; at 0 the decoder is frozen in mapping and gets no gradient at all, while the codes still do."""
     labels = torch.randint(1, 16, (6, 8))
-    mlp = replace(SIM, decoder=CodeDecoderKind.MLP)
+    mlp = replace(SIM, **MLP_CE)
     system = SemanticSystem(replace(mlp, decoder_lr=0.01), tiny_dataset, torch.device("cpu"))
     weight = system.networks.decoder.net[0].weight.detach().clone()
     system.mapping_term(torch.rand(6, 8, 3), labels).backward()
@@ -171,7 +177,7 @@ def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):
     is the full-softmax cross-entropy."""
     from neds_slam.semantics.loss import labelled_cross_entropy
 
-    system = SemanticSystem(replace(SIM, decoder=CodeDecoderKind.MLP), tiny_dataset, torch.device("cpu"))
+    system = SemanticSystem(replace(SIM, **MLP_CE), tiny_dataset, torch.device("cpu"))
     rendered = torch.rand(6, 8, 3)
     labels = torch.where(torch.rand(6, 8) < 0.5, 1, 2)
     term = system.mapping_term(rendered, labels)
@@ -207,3 +213,28 @@ def test_code_book_decoder_end_to_end(tiny_dataset, tmp_path):
     assert torch.equal(saved.decode(codes), system.decode(codes))
     with pytest.raises(ConfigError, match="semantics.decoder"):
         SemanticSystem(replace(config, encoder=False), tiny_dataset, torch.device("cpu"))
+
+
+def test_code_book_l1_mapping_term_and_gaussian_class_readout(tiny_dataset, tmp_path):
+    """mapping_loss code_book_l1: the term is lambda_s x the L1 to the labels' code-book points, refused
+    with the MLP decoder; readout gaussian_classes: one-hot channels of each Gaussian's decoded class over
+    the classes present, read back as those classes, and kept in semantics.pt."""
+    from neds_slam.configs import ConfigError, LabelReadout, SemanticMappingLoss
+    from neds_slam.semantics.loss import code_book_l1
+
+    config = replace(SIM, decoder=CodeDecoderKind.CODE_BOOK, mapping_loss=SemanticMappingLoss.CODE_BOOK_L1,
+                     readout=LabelReadout.GAUSSIAN_CLASSES)
+    system = SemanticSystem(config, tiny_dataset, torch.device("cpu"))
+    rendered, labels = torch.rand(6, 8, 3), torch.randint(0, 16, (6, 8))
+    expected = code_book_l1(rendered.reshape(-1, 3), system.networks.decoder.points, labels.reshape(-1))
+    torch.testing.assert_close(system.mapping_term(rendered, labels), SIM.loss_weight * expected)
+    codes = torch.rand(50, 3)
+    channels, present = system.readout_channels(codes)
+    assert channels.shape == (50, len(present)) and torch.equal(present[channels.argmax(1)], system.decode(codes))
+    assert torch.equal(system.readout_labels(channels[None], present)[0], system.decode(codes))
+    torch.save(system.file_state(), tmp_path / "semantics.pt")
+    assert SavedSemantics.load(tmp_path / "semantics.pt").readout is LabelReadout.GAUSSIAN_CLASSES
+    plain = SemanticSystem(replace(config, readout=LabelReadout.RENDERED_CODE), tiny_dataset, torch.device("cpu"))
+    assert plain.readout_channels(codes) == (codes, None)
+    with pytest.raises(ConfigError, match="semantics.mapping_loss"):
+        SemanticSystem(replace(config, decoder=CodeDecoderKind.MLP), tiny_dataset, torch.device("cpu"))

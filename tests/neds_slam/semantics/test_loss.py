@@ -5,7 +5,8 @@ import math
 import torch
 import torch.nn.functional as F
 
-from neds_slam.semantics.loss import label_color_l1, labelled_cross_entropy
+from neds_slam.semantics.codec import CodeBookDecoder
+from neds_slam.semantics.loss import code_book_l1, label_color_l1, labelled_cross_entropy
 
 
 def test_unlabeled_pixels_carry_no_gradient():
@@ -60,3 +61,48 @@ def test_present_classes_only_spares_absent_classes():
     single = labelled_cross_entropy(torch.randn(3, 5), torch.tensor([2, 2, 2]), present_classes_only=True,
                                     label_smoothing=0.1)
     assert abs(float(single)) < 1e-6
+
+
+def test_code_book_l1_by_hand():
+    """Mean |code - point of its label| over labelled pixels and channels; unlabeled rows get no gradient."""
+    points = torch.tensor([[0.5, 0.5], [0.1, 0.9], [0.9, 0.1]])
+    codes = torch.tensor([[0.2, 0.7], [0.0, 0.0], [0.9, 0.4]], requires_grad=True)
+    labels = torch.tensor([1, 0, 2])
+    loss = code_book_l1(codes, points, labels)
+    assert math.isclose(float(loss.detach()), (0.1 + 0.2 + 0.0 + 0.3) / 4, rel_tol=1e-6)
+    loss.backward()
+    assert torch.equal(codes.grad[1], torch.zeros(2))
+
+
+def _fuse_one_code(loss_of, labels: torch.Tensor, decoder: CodeBookDecoder, steps: int = 600) -> torch.Tensor:
+    """One Gaussian's code seen by views whose labels disagree, optimised as the map's Adam does (lr 0.0025,
+    kept in [0, 1]) from the centre of the code cube, one view per step in a fixed shuffled order."""
+    code = torch.full((1, decoder.code_dim), 0.5, requires_grad=True)
+    optimiser = torch.optim.Adam([code], lr=0.0025)
+    for step in range(steps):
+        label = labels[step % len(labels)][None]
+        optimiser.zero_grad()
+        loss_of(code, label).backward()
+        optimiser.step()
+        with torch.no_grad():
+            code.clamp_(0.0, 1.0)
+    return code.detach()[0]
+
+
+def test_code_book_l1_settles_on_the_majority_class_point():
+    """Seven views say class 2, three say class 5 (a view-inconsistent head): under the L1 the code ends on
+    class 2's point (its median), well inside class 2's region; under the cross-entropy (label smoothing
+    0.1, as in mapping) it ends a fifth or more of the way to the other class's point (about 0.3 here), near
+    the boundary, where one more wrong view or a blend flips it."""
+    decoder = CodeBookDecoder(3, 8)
+    labels = torch.tensor([2, 5, 2, 2, 5, 2, 2, 5, 2, 2])
+    start = decoder.points[0]
+    by_l1 = _fuse_one_code(lambda c, y: code_book_l1(c, decoder.points, y), labels, decoder)
+    by_ce = _fuse_one_code(lambda c, y: labelled_cross_entropy(decoder(c), y, label_smoothing=0.1), labels, decoder)
+    a, b = decoder.points[2], decoder.points[5]
+    assert float((by_l1 - a).norm()) < 0.1 * decoder.spacing
+    assert int(decoder.classes(by_l1[None])[0]) == 2
+    # How far along a -> b each code lies (0 at a's point, 0.5 at the boundary's middle).
+    along = lambda code: float(((code - a) @ (b - a)) / (b - a).square().sum())
+    assert along(by_l1) < 0.05 and along(by_ce) > 0.2
+    assert float((start - a).norm()) > 0.1  # the codes did move from the centre
