@@ -23,10 +23,11 @@ from neds_slam.view_pruning import OpacityFade, ViewConsistency
 
 
 class SemanticTerm(Protocol):
-    """The semantic part of the mapping loss (Eq. 8's lambda_s L_CE; neds_slam.semantics.SemanticSystem)."""
+    """The semantic part of the mapping loss (Eq. 8's lambda_s L_s; neds_slam.semantics.SemanticSystem)."""
 
-    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        """The weighted term for one view: rendered features [H, W, D], head labels [H, W] int64."""
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor, alpha: torch.Tensor | None = None) -> torch.Tensor:
+        """The weighted term for one view: rendered features [H, W, D], head labels [H, W] int64, the
+        render's alpha [H, W]."""
         ...
 
     def after_mapping_step(self) -> None:
@@ -104,7 +105,7 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         loss = loss_fn(out.color, rendered_depth, view.color, target_depth, color_weight=config.color_weight,
                        depth_weight=config.depth_weight, ssim_lambda=config.ssim_lambda)
         if semantics is not None and view.semantics is not None and out.features is not None:
-            loss = loss + semantics.mapping_term(out.features, view.semantics)
+            loss = loss + semantics.mapping_term(out.features, view.semantics, out.alpha)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
         if fade is not None:

@@ -67,7 +67,7 @@ class _ZeroSemanticTerm:
     """A semantic term of weight zero: the rendered codes get a (zero) gradient, so the renderer's feature
     backward is compiled as in the run, without the run's networks."""
 
-    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor, alpha: torch.Tensor | None = None) -> torch.Tensor:
         return (rendered * 0.0).sum()
 
     def after_mapping_step(self) -> None:

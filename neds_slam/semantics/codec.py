@@ -2,7 +2,7 @@
 
 All work on channels-last rows [P, channels]. The encoder's sigmoid keeps codes in [0, 1] (the paper's
 F3_scff), which the map's optimiser keeps them in too. The decoder is either the fixed code book (the
-default with the encoder: docs/semantics.md, "Why a fixed code book") or a learnt MLP.
+default: docs/semantics.md, "Issue 27: findings") or a learnt MLP (the 32-d features' only decoder).
 """
 
 from __future__ import annotations

@@ -237,8 +237,9 @@ class SemanticSystem:
         return top, left, rows, cols
 
     # -------------------------------------------------------------------------------------- mapping
-    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W].
+    def mapping_term(self, rendered: torch.Tensor, labels: torch.Tensor, alpha: torch.Tensor | None = None) -> torch.Tensor:
+        """lambda_s x the semantic term for one rendered view: rendered [H, W, D], labels [H, W], and the
+        render's alpha [H, W] (used by the code book's L1; None: taken as 1).
 
         With `mapping_loss: code_book_l1`, the L1 to the code-book points of the labels (`code_book_l1`).
         With codes and the cross-entropy, the value is the cross-entropy with the full softmax, and so is the codes' gradient
@@ -251,7 +252,8 @@ class SemanticSystem:
         decoder = self.networks.decoder
         flat, target = rendered.reshape(-1, rendered.shape[-1]), labels.reshape(-1)
         if self.config.mapping_loss is SemanticMappingLoss.CODE_BOOK_L1:
-            return self.config.loss_weight * code_book_l1(flat, decoder.points, target)
+            return self.config.loss_weight * code_book_l1(flat, decoder.points, target,
+                                                          None if alpha is None else alpha.reshape(-1))
         options = {"balanced": self.config.balanced_classes, "label_smoothing": self.config.label_smoothing}
         if self.decoder_optimizer is None:  # a fixed decoder: the term trains the codes alone
             return self.config.loss_weight * labelled_cross_entropy(decoder(flat), target, **options)

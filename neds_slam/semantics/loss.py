@@ -51,9 +51,16 @@ def label_color_l1(rendered: torch.Tensor, target: torch.Tensor, labels: torch.T
     return ((rendered - target).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)
 
 
-def code_book_l1(rendered: torch.Tensor, points: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+def code_book_l1(rendered: torch.Tensor, points: torch.Tensor, labels: torch.Tensor,
+                 alpha: torch.Tensor | None = None) -> torch.Tensor:
     """Mean L1 between rendered codes [P, D] and the code-book points [num_classes, D] of the head's labels
-    [P] over labelled pixels.
+    [P] over labelled pixels; with the render's alpha [P], against alpha x the point.
+
+    Why alpha: a composited code is sum_i w_i c_i with sum_i w_i = alpha, so where alpha < 1 (thin objects,
+    edges) Gaussians that all hold p render alpha p, and an L1 to p alone pushes their codes out to p /
+    alpha, towards another class's point (the room's vase drifted to the bin's). Against alpha p, the
+    residual is sum_i w_i (c_i - p): zero when every Gaussian holds p. Alpha is taken as given (detached):
+    the semantic term does not move opacities to fit codes.
 
     Why not the cross-entropy: a Gaussian seen by views that disagree settles, under the cross-entropy of
     a sharp decoder, just beside the boundary of the two classes (where the softmax matches the views'
@@ -62,4 +69,5 @@ def code_book_l1(rendered: torch.Tensor, points: torch.Tensor, labels: torch.Ten
     pixel is one vote (class balancing weighs a view's rare, often wrong, regions up).
     """
     weights = (labels != UNLABELED).to(rendered.dtype)[:, None]  # no mask indexing: no host read on a GPU
-    return ((rendered - points[labels]).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)
+    target = points[labels] if alpha is None else alpha.detach()[:, None] * points[labels]
+    return ((rendered - target).abs() * weights).sum() / (rendered.shape[-1] * weights.sum()).clamp_min(1.0)

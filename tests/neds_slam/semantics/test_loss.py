@@ -106,3 +106,18 @@ def test_code_book_l1_settles_on_the_majority_class_point():
     along = lambda code: float(((code - a) @ (b - a)) / (b - a).square().sum())
     assert along(by_l1) < 0.05 and along(by_ce) > 0.2
     assert float((start - a).norm()) > 0.1  # the codes did move from the centre
+
+
+def test_code_book_l1_against_alpha_times_the_point():
+    """With the render's alpha, the target is alpha x the point: a half-transparent pixel whose Gaussians
+    all hold their class's point (rendered 0.5 p) costs nothing, where against p alone it would pull the
+    codes out to p / 0.5. Alpha gets no gradient from the term."""
+    points = torch.tensor([[0.5, 0.5], [0.2, 0.8]])
+    labels = torch.tensor([1, 1])
+    alpha = torch.tensor([0.5, 1.0], requires_grad=True)
+    rendered = alpha.detach()[:, None] * points[1]
+    assert float(code_book_l1(rendered, points, labels, alpha).detach()) == 0.0
+    assert float(code_book_l1(rendered, points, labels)) > 0.1
+    shifted = (rendered + 0.1).requires_grad_(True)
+    code_book_l1(shifted, points, labels, alpha).backward()
+    assert alpha.grad is None and float(shifted.grad.abs().sum()) > 0
