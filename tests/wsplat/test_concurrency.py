@@ -54,6 +54,32 @@ def _in_threads(work, count: int) -> list:
     return results
 
 
+def assert_equal_up_to_atomic_order(want: torch.Tensor, got: torch.Tensor) -> None:
+    """CUDA's gradient atomics add a Gaussian's per-pixel terms in any order, so a gradient is the same only
+    up to the last bits of a float32 sum of many terms: on an H100 (2026-12-22), with the two-thread test
+    below, a gradient of -6.2309 came back as -6.2308, 1.6e-5 relative, failing the rtol 1e-5 this test had
+    (at efc50ec as well; every other CUDA concurrency test passed after the stream fix). The bound is
+    1e-4 of the tensor's largest magnitude; what a race does (a lost update, a pixel composited with
+    another thread's buffers) moves values by the order of the values."""
+    assert want.shape == got.shape and want.dtype == got.dtype
+    if want.dtype in (torch.bool, torch.int32, torch.int64):
+        assert torch.equal(want, got)
+        return
+    scale = float(want.abs().max()) if want.numel() else 0.0
+    assert torch.allclose(want, got, rtol=1e-4, atol=1e-4 * max(scale, 1e-6)), float((want - got).abs().max())
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_cuda_renders_alone_differ_only_by_atomic_order(wsplat_settings):
+    """The tolerance above holds between two renders of one scene in one thread, one after the other: what
+    it allows is the atomics' order, not something the threads bring."""
+    wsplat_settings(composite="simple")
+    scene = make_scene(n=220, width=64, height=48, feature_dim=3, cameras=2, seed=0).to(torch.device("cuda"))
+    first, second = _render_and_grad(scene), _render_and_grad(scene)
+    for want, got in zip(first, second):
+        assert_equal_up_to_atomic_order(want, got)
+
+
 @pytest.mark.parametrize("variant", COMPOSITE_VARIANTS)
 def test_two_threads_rendering_at_once_get_each_render_alone(device, wsplat_settings, variant):
     wsplat_settings(composite=variant, cpu_threads=2)  # on the CPU each render also splits over the pool
@@ -66,8 +92,8 @@ def test_two_threads_rendering_at_once_get_each_render_alone(device, wsplat_sett
             for want, got in zip(alone[index], result):
                 if device.type == "cpu":
                     assert torch.equal(want, got)  # each pixel by one thread, each sum in a fixed order
-                else:  # CUDA's gradient atomics add in any order
-                    assert torch.allclose(want, got, rtol=1e-5, atol=1e-6)
+                else:
+                    assert_equal_up_to_atomic_order(want, got)
     assert float(alone[0][0].sub(alone[1][0]).abs().max()) > 0.01  # the two scenes do differ
 
 
