@@ -7,7 +7,7 @@ from pathlib import Path
 from neds_slam.configs.loader import ConfigError, dump_yaml, from_tree, load_yaml_tree, merge_trees, preset_names, to_tree
 from neds_slam.configs.schema import (DensifyConfig, DepthErrorMode, KeyframeConfig, LearningRates, MapConfig,
                                       MappingConfig, PruningConfig, RunConfig, SlamConfig, TrackingConfig,
-                                      CodeDecoderKind, FeatureSource, LabelReadout, NoisyHeadConfig, SemanticHead,
+                                      CodeBookLayout, CodeDecoderKind, FeatureSource, LabelReadout, NoisyHeadConfig, SemanticHead,
                                       SemanticMappingLoss, SemanticRepresentation,
                                       SemanticsConfig, SpatialSource, ViewPruningConfig, ViewPruningMethod,
                                       VirtualViews)
@@ -31,7 +31,7 @@ def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None 
     return from_tree(SlamConfig, tree, source=str(name_or_path))
 
 
-__all__ = ["CodeDecoderKind", "LabelReadout", "SemanticMappingLoss", "ViewPruningConfig", "ViewPruningMethod", "VirtualViews", "FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
+__all__ = ["CodeBookLayout", "CodeDecoderKind", "LabelReadout", "SemanticMappingLoss", "ViewPruningConfig", "ViewPruningMethod", "VirtualViews", "FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
            "SpatialSource", "ConfigError", "DensifyConfig", "DepthErrorMode", "KeyframeConfig", "LearningRates", "MapConfig",
            "MappingConfig", "PruningConfig", "RunConfig", "SlamConfig", "TrackingConfig", "dump_yaml", "from_tree",
            "load_config", "preset_names", "to_tree"]

@@ -319,13 +319,26 @@ class SpatialSource(enum.Enum):
 class CodeDecoderKind(enum.Enum):
     """How a Gaussian's code becomes class logits (docs/semantics.md, "Issue 27: findings")."""
 
-    #: Fixed (needs the encoder's codes in [0, 1]): class k owns a point of [0, 1]^D (unlabeled the centre,
-    #: the labelled classes spread on a sphere about it), its logit is minus the squared distance to it. Nothing to learn, so a code means the same class from the first
+    #: Fixed (needs the encoder's codes in [0, 1]): class k owns a point of [0, 1]^D (where: CodeBookLayout),
+    #: its logit is minus the squared distance to it. Nothing to learn, so a code means the same class from the first
     #: keyframe to the last and every class keeps its region of the code space.
     CODE_BOOK = "code_book"
     #: A learnt MLP D -> hidden -> classes, trained with the encoder and in mapping (the only decoder
     #: of the 32-d features, `encoder: false`).
     MLP = "mlp"
+
+
+class CodeBookLayout(enum.Enum):
+    """Where the code book puts each class's point in [0, 1]^D (docs/semantics.md, "Fusing noisy labels":
+    with a noisy head the layout moved the room's Table 6 3-d row by 11 mIoU points; the L1 fusion of
+    views that disagree settles on the per-channel median of their points, which depends on the layout)."""
+
+    #: The label colours of neds_slam.semantics.palette (class 0 black; Base_S's targets): 3-d codes
+    #: only; a rendered code image is the label-colour image.
+    PALETTE = "palette"
+    #: Unlabeled at the centre of the cube, the labelled classes spread evenly on a sphere of radius 0.4
+    #: about it: any code_dim.
+    SPHERE = "sphere"
 
 
 class SemanticMappingLoss(enum.Enum):
@@ -395,6 +408,8 @@ class SemanticsConfig:
     #: The decoder of codes into classes (CodeDecoderKind): the fixed code book (needs the encoder; with
     #: `encoder: false` set `decoder: mlp` and `mapping_loss: cross_entropy`), or the learnt MLP.
     decoder: CodeDecoderKind = CodeDecoderKind.CODE_BOOK
+    #: Where the code book's points lie (CodeBookLayout); `palette` needs `code_dim: 3`.
+    code_book: CodeBookLayout = CodeBookLayout.PALETTE
     #: The semantic term of the mapping loss (SemanticMappingLoss); label colours always use their L1.
     mapping_loss: SemanticMappingLoss = SemanticMappingLoss.CODE_BOOK_L1
     #: How rendered views are read as classes (LabelReadout), for every representation.

@@ -12,7 +12,11 @@ import functools
 import torch
 from torch import nn
 
+from neds_slam.semantics.palette import palette
 from neds_slam.semantics.scff import FUSED_CHANNELS
+
+CODE_BOOK_LAYOUTS = ("palette", "sphere")
+"""The code book's layouts (CodeBookLayout's values): the label colours (3-d only), or a sphere."""
 
 
 class CodeEncoder(nn.Module):
@@ -89,7 +93,30 @@ def _sphere_points(code_dim: int, count: int) -> torch.Tensor:
     return points
 
 
-def code_book_points(code_dim: int, num_classes: int) -> tuple[torch.Tensor, float]:
+def code_book_points(code_dim: int, num_classes: int, layout: str = "sphere") -> tuple[torch.Tensor, float]:
+    """The code book of num_classes classes in [0, 1]^code_dim and its spacing (the smallest distance
+    between two points). `layout` "sphere": `sphere_points`; "palette": the label colours of
+    neds_slam.semantics.palette (class 0 black), for code_dim 3 only. Deterministic: a saved map decodes the
+    same everywhere.
+
+    Returns:
+        (points [num_classes, code_dim] float32, spacing).
+    """
+    if layout == "sphere":
+        return sphere_points(code_dim, num_classes)
+    if layout != "palette":
+        raise ValueError(f"unknown code book layout {layout!r} (one of {', '.join(CODE_BOOK_LAYOUTS)})")
+    if code_dim != 3:
+        raise ValueError(f"the palette code book is 3-d (RGB), not {code_dim}-d: use the sphere layout")
+    points = torch.from_numpy(palette(num_classes)).double()
+    distances = torch.cdist(points, points) + torch.eye(num_classes, dtype=torch.float64)
+    spacing = float(distances.min())
+    if spacing <= 0.0:
+        raise ValueError(f"the palette has two equal colours for {num_classes} classes: use the sphere layout")
+    return points.float(), spacing
+
+
+def sphere_points(code_dim: int, num_classes: int) -> tuple[torch.Tensor, float]:
     """The code book of num_classes classes in [0, 1]^code_dim: unlabeled (class 0) at the centre, the
     labelled classes spread evenly on the sphere of radius CODE_BOOK_RADIUS about it; and the spacing
     (the smallest distance between two points). The centre is where an untrained encoder's codes (sigmoid
@@ -117,12 +144,12 @@ class CodeBookDecoder(nn.Module):
     keyframe means the same class at the last, and no class can lose its region of the code space to
     classes seen more often (as a learnt 3-d decoder let happen)."""
 
-    def __init__(self, code_dim: int, num_classes: int):
+    def __init__(self, code_dim: int, num_classes: int, layout: str = "sphere"):
         super().__init__()
         if num_classes < 2:
             raise ValueError(f"num_classes: need the unlabeled class 0 and at least one more, got {num_classes}")
-        self.code_dim, self.num_classes = int(code_dim), int(num_classes)
-        points, spacing = code_book_points(self.code_dim, self.num_classes)
+        self.code_dim, self.num_classes, self.layout = int(code_dim), int(num_classes), layout
+        points, spacing = code_book_points(self.code_dim, self.num_classes, layout)
         self.register_buffer("points", points, persistent=False)
         self.spacing = spacing
         self.inverse_two_sigma_sq = 0.5 * (CODE_BOOK_SHARPNESS / spacing) ** 2
@@ -141,10 +168,11 @@ class CodeBookDecoder(nn.Module):
         return (logits[:, 1:].argmax(dim=1) + 1).reshape(codes.shape[:-1])
 
 
-def make_decoder(kind: str, code_dim: int, num_classes: int, hidden: int) -> nn.Module:
-    """The decoder of `kind` ('code_book' or 'mlp', CodeDecoderKind's values)."""
+def make_decoder(kind: str, code_dim: int, num_classes: int, hidden: int, code_book: str = "sphere") -> nn.Module:
+    """The decoder of `kind` ('code_book' or 'mlp', CodeDecoderKind's values); `code_book` is the code
+    book's layout (`code_book_points`)."""
     if kind == "code_book":
-        return CodeBookDecoder(code_dim, num_classes)
+        return CodeBookDecoder(code_dim, num_classes, code_book)
     if kind == "mlp":
         return CodeDecoder(code_dim, num_classes, hidden)
     raise ValueError(f"unknown decoder kind {kind!r} (code_book or mlp)")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from neds_slam.configs import (CodeDecoderKind, ConfigError, LabelReadout, SemanticMappingLoss, SemanticRepresentation,
+from neds_slam.configs import (CodeBookLayout, CodeDecoderKind, ConfigError, LabelReadout, SemanticMappingLoss, SemanticRepresentation,
                                SemanticsConfig, to_tree)
 from neds_slam.datasets.base import Frame
 from neds_slam.semantics.codec import CodeEncoder, make_decoder
@@ -33,7 +33,7 @@ from neds_slam.semantics.readout import classes_of_weights, one_hot_present
 from neds_slam.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
-SEMANTICS_FILE_VERSION = 3
+SEMANTICS_FILE_VERSION = 4
 """3: the readout (`readout`: rendered_code or gaussian_classes); 2: the decoder's kind (`decoder`: code_book
 or mlp); 1 (an MLP decoder) and 2 are still read, as rendered_code readouts."""
 
@@ -92,7 +92,8 @@ class SemanticNetworks(torch.nn.Module):
         super().__init__()
         self.scff = ScffNetwork(semantic_channels, spatial)
         self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
-        self.decoder = make_decoder(config.decoder.value, config.gaussian_dim, num_classes, config.decoder_hidden)
+        self.decoder = make_decoder(config.decoder.value, config.gaussian_dim, num_classes, config.decoder_hidden,
+                                    config.code_book.value)
 
     def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
               crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
@@ -130,6 +131,10 @@ class SemanticSystem:
                 and config.decoder is not CodeDecoderKind.CODE_BOOK):
             raise ConfigError("semantics.mapping_loss: code_book_l1 needs decoder: code_book (its points are the "
                               "targets); with decoder: mlp use mapping_loss: cross_entropy")
+        if (config.representation is SemanticRepresentation.CODES and config.decoder is CodeDecoderKind.CODE_BOOK
+                and config.code_book is CodeBookLayout.PALETTE and config.code_dim != 3):
+            raise ConfigError(f"semantics.code_book: palette places 3-d codes (the label colours), not "
+                              f"{config.code_dim}-d ones; with code_dim: {config.code_dim} use code_book: sphere")
         self.config = config
         self.device = torch.device(device)
         self.num_classes = resolve_num_classes(config, dataset)
@@ -337,7 +342,8 @@ class SemanticSystem:
         return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
                 "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
                 "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
-                "decoder": self.config.decoder.value, "readout": self.config.readout.value, "decoder_hidden": self.config.decoder_hidden,
+                "decoder": self.config.decoder.value, "code_book": self.config.code_book.value,
+                "readout": self.config.readout.value, "decoder_hidden": self.config.decoder_hidden,
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
 
@@ -361,8 +367,9 @@ class SavedSemantics:
         representation = SemanticRepresentation(state["representation"])
         decoder = None
         if representation is SemanticRepresentation.CODES:
+            # Files before version 4 hold no layout: their code books were spheres.
             decoder = make_decoder(state.get("decoder", "mlp"), int(state["gaussian_dim"]), int(state["num_classes"]),
-                                   int(state["decoder_hidden"]))
+                                   int(state["decoder_hidden"]), state.get("code_book", "sphere"))
             prefix = "decoder."
             decoder.load_state_dict({k[len(prefix):]: v for k, v in state["networks"].items() if k.startswith(prefix)})
             decoder = decoder.to(device).eval()

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import wsplat
-from neds_slam.configs import (CodeDecoderKind, FeatureSource, SemanticMappingLoss, SemanticRepresentation, SemanticsConfig,
+from neds_slam.configs import (CodeBookLayout, CodeDecoderKind, FeatureSource, SemanticMappingLoss, SemanticRepresentation, SemanticsConfig,
                                SpatialSource)
 from neds_slam.semantics.fusion import SavedSemantics, SemanticSystem
 from tests.wsplat.test_gradients import smooth_scene
@@ -170,6 +170,34 @@ def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
     assert saved.class_names[5] == "table" and saved.num_classes == 16
     with pytest.raises(ValueError, match="expected 3 channels"):
         saved.decode(torch.zeros(4, 2, device=device))
+
+
+def test_saved_semantics_keep_the_code_book_layout(tiny_dataset, tmp_path):
+    """semantics.pt names its code book's layout; a file written before the layout existed (no key)
+    decodes with the sphere it was made with, so an old map keeps its classes."""
+    from neds_slam import run_folder
+
+    for layout in CodeBookLayout:
+        system = SemanticSystem(replace(SIM, code_book=layout), tiny_dataset, "cpu")
+        run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
+        saved = SavedSemantics.load(tmp_path / "semantics.pt")
+        assert saved.decoder.layout == layout.value
+        assert torch.equal(saved.decoder.points, system.networks.decoder.points)
+    state = torch.load(tmp_path / "semantics.pt", weights_only=True)
+    del state["code_book"]
+    state["format_version"] = 3
+    run_folder.torch_save(tmp_path / "old.pt", state)
+    assert SavedSemantics.load(tmp_path / "old.pt").decoder.layout == "sphere"
+
+
+def test_palette_code_book_with_other_code_dims_is_a_config_error(tiny_dataset):
+    """The palette holds 3-d points: code_dim 4 with it is refused, naming the key and the way out."""
+    from neds_slam.configs import ConfigError
+
+    with pytest.raises(ConfigError, match="semantics.code_book: palette .* use code_book: sphere"):
+        SemanticSystem(replace(SIM, code_dim=4), tiny_dataset, "cpu")
+    system = SemanticSystem(replace(SIM, code_dim=4, code_book=CodeBookLayout.SPHERE), tiny_dataset, "cpu")
+    assert system.gaussian_dim == 4
 
 
 def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):

@@ -81,13 +81,14 @@ def test_code_book_points_are_spread_inside_the_sigmoids_range(code_dim, num_cla
         assert spacing >= 0.5 * min(even, CODE_BOOK_RADIUS)
 
 
-def test_code_book_is_deterministic_and_decodes_each_point_to_its_class():
+@pytest.mark.parametrize("layout", ["sphere", "palette"])
+def test_code_book_is_deterministic_and_decodes_each_point_to_its_class(layout):
     """The same points on every call (a saved map decodes the same later); each labelled point decodes
     to its own class with near-certain softmax, and the logits' gradient reaches the codes."""
     from neds_slam.semantics.codec import CodeBookDecoder, code_book_points
 
-    first, _ = code_book_points(3, 16)
-    decoder = CodeBookDecoder(3, 16)
+    first, _ = code_book_points(3, 16, layout)
+    decoder = CodeBookDecoder(3, 16, layout)
     assert torch.equal(decoder.points, first) and list(decoder.parameters()) == []
     assert torch.equal(decoder.classes(first[1:]), torch.arange(1, 16))
     probabilities = torch.softmax(decoder(first), dim=1)
@@ -106,3 +107,18 @@ def test_code_book_decoder_matches_squared_distances():
     codes = torch.rand(50, 3)
     direct = -decoder.inverse_two_sigma_sq * (codes[:, None] - decoder.points[None]).square().sum(-1)
     torch.testing.assert_close(decoder(codes), direct, atol=1e-3, rtol=1e-5)
+
+
+def test_palette_code_book_is_the_label_colours_and_3d_only():
+    """The palette layout's points are Base_S's label colours (class 0 black), its spacing their smallest
+    distance; other dimensions and unknown layouts are refused with the way out named."""
+    from neds_slam.semantics.codec import code_book_points
+
+    points, spacing = code_book_points(3, 41, "palette")
+    assert torch.equal(points, torch.from_numpy(palette(41)))
+    distances = torch.cdist(points.double(), points.double()) + 10 * torch.eye(41)
+    assert spacing == pytest.approx(float(distances.min()), abs=1e-6) and spacing > 0.03
+    with pytest.raises(ValueError, match="sphere layout"):
+        code_book_points(4, 16, "palette")
+    with pytest.raises(ValueError, match="unknown code book layout 'cube'"):
+        code_book_points(3, 16, "cube")
