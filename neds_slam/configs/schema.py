@@ -333,6 +333,10 @@ class CodeBookLayout(enum.Enum):
     with a noisy head the layout moved the room's Table 6 3-d row by 11 mIoU points; the L1 fusion of
     views that disagree settles on the per-channel median of their points, which depends on the layout)."""
 
+    #: `palette` where its two closest colours are at least half as far apart as the sphere's two closest
+    #: points for the same classes (3-d codes, up to 20 classes: the palette's hues crowd beyond), else
+    #: `sphere`. semantics.pt and metrics.json record the layout used.
+    AUTO = "auto"
     #: The label colours of neds_slam.semantics.palette (class 0 black; Base_S's targets): 3-d codes
     #: only; a rendered code image is the label-colour image.
     PALETTE = "palette"
@@ -409,7 +413,7 @@ class SemanticsConfig:
     #: `encoder: false` set `decoder: mlp` and `mapping_loss: cross_entropy`), or the learnt MLP.
     decoder: CodeDecoderKind = CodeDecoderKind.CODE_BOOK
     #: Where the code book's points lie (CodeBookLayout); `palette` needs `code_dim: 3`.
-    code_book: CodeBookLayout = CodeBookLayout.PALETTE
+    code_book: CodeBookLayout = CodeBookLayout.AUTO
     #: The semantic term of the mapping loss (SemanticMappingLoss); label colours always use their L1.
     mapping_loss: SemanticMappingLoss = SemanticMappingLoss.CODE_BOOK_L1
     #: How rendered views are read as classes (LabelReadout), for every representation.

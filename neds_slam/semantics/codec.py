@@ -15,8 +15,9 @@ from torch import nn
 from neds_slam.semantics.palette import palette
 from neds_slam.semantics.scff import FUSED_CHANNELS
 
-CODE_BOOK_LAYOUTS = ("palette", "sphere")
-"""The code book's layouts (CodeBookLayout's values): the label colours (3-d only), or a sphere."""
+PALETTE_MIN_SPACING_SHARE = 0.5
+"""`resolve_layout`'s "auto" takes the palette while its closest two colours are at least this share of the
+sphere's spacing for the same classes (16 classes: 0.27 against 0.33; 24: 0.06 against 0.28)."""
 
 
 class CodeEncoder(nn.Module):
@@ -93,7 +94,20 @@ def _sphere_points(code_dim: int, count: int) -> torch.Tensor:
     return points
 
 
-def code_book_points(code_dim: int, num_classes: int, layout: str = "sphere") -> tuple[torch.Tensor, float]:
+def resolve_layout(layout: str, code_dim: int, num_classes: int) -> str:
+    """The code book layout to build for a configured one (CodeBookLayout's values): "auto" becomes
+    "palette" for 3-d codes whose palette stays spread (PALETTE_MIN_SPACING_SHARE), else "sphere"; the
+    others are returned as given."""
+    if layout != "auto":
+        return layout
+    if code_dim != 3:
+        return "sphere"
+    _, palette_spacing = code_book_points(3, num_classes, layout="palette")
+    _, sphere_spacing = code_book_points(3, num_classes, layout="sphere")
+    return "palette" if palette_spacing >= PALETTE_MIN_SPACING_SHARE * sphere_spacing else "sphere"
+
+
+def code_book_points(code_dim: int, num_classes: int, *, layout: str) -> tuple[torch.Tensor, float]:
     """The code book of num_classes classes in [0, 1]^code_dim and its spacing (the smallest distance
     between two points). `layout` "sphere": `sphere_points`; "palette": the label colours of
     neds_slam.semantics.palette (class 0 black), for code_dim 3 only. Deterministic: a saved map decodes the
@@ -105,7 +119,7 @@ def code_book_points(code_dim: int, num_classes: int, layout: str = "sphere") ->
     if layout == "sphere":
         return sphere_points(code_dim, num_classes)
     if layout != "palette":
-        raise ValueError(f"unknown code book layout {layout!r} (one of {', '.join(CODE_BOOK_LAYOUTS)})")
+        raise ValueError(f"unknown code book layout {layout!r} (palette or sphere; resolve_layout turns auto into one)")
     if code_dim != 3:
         raise ValueError(f"the palette code book is 3-d (RGB), not {code_dim}-d: use the sphere layout")
     points = torch.from_numpy(palette(num_classes)).double()
@@ -144,12 +158,12 @@ class CodeBookDecoder(nn.Module):
     keyframe means the same class at the last, and no class can lose its region of the code space to
     classes seen more often (as a learnt 3-d decoder let happen)."""
 
-    def __init__(self, code_dim: int, num_classes: int, layout: str = "sphere"):
+    def __init__(self, code_dim: int, num_classes: int, *, layout: str):
         super().__init__()
         if num_classes < 2:
             raise ValueError(f"num_classes: need the unlabeled class 0 and at least one more, got {num_classes}")
         self.code_dim, self.num_classes, self.layout = int(code_dim), int(num_classes), layout
-        points, spacing = code_book_points(self.code_dim, self.num_classes, layout)
+        points, spacing = code_book_points(self.code_dim, self.num_classes, layout=layout)
         self.register_buffer("points", points, persistent=False)
         self.spacing = spacing
         self.inverse_two_sigma_sq = 0.5 * (CODE_BOOK_SHARPNESS / spacing) ** 2
@@ -168,11 +182,11 @@ class CodeBookDecoder(nn.Module):
         return (logits[:, 1:].argmax(dim=1) + 1).reshape(codes.shape[:-1])
 
 
-def make_decoder(kind: str, code_dim: int, num_classes: int, hidden: int, code_book: str = "sphere") -> nn.Module:
+def make_decoder(kind: str, code_dim: int, num_classes: int, hidden: int, *, code_book: str) -> nn.Module:
     """The decoder of `kind` ('code_book' or 'mlp', CodeDecoderKind's values); `code_book` is the code
-    book's layout (`code_book_points`)."""
+    book's layout, resolved ("palette" or "sphere", `resolve_layout`; unused by the MLP)."""
     if kind == "code_book":
-        return CodeBookDecoder(code_dim, num_classes, code_book)
+        return CodeBookDecoder(code_dim, num_classes, layout=code_book)
     if kind == "mlp":
         return CodeDecoder(code_dim, num_classes, hidden)
     raise ValueError(f"unknown decoder kind {kind!r} (code_book or mlp)")

@@ -57,7 +57,8 @@ class SemanticEvaluation:
         config = self.system.config
         source = {"head": config.head.value, "features": config.features.value, "spatial": config.spatial.value,
                   "representation": config.representation.value, "encoder": config.encoder,
-                  "gaussian_dim": self.system.gaussian_dim, "simulated": self.system.simulated_inputs}
+                  "gaussian_dim": self.system.gaussian_dim, "code_book": self.system.code_book_layout,
+                  "simulated": self.system.simulated_inputs}
         out = {"miou": None, "miou_per_class": None, "miou_confusions": None, "miou_head": None, "miou_head_per_frame": None,
                "miou_2d": None, "miou_2d_per_class": None, "semantic_source": source}
         if not self.has_ground_truth:

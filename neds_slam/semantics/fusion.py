@@ -24,7 +24,7 @@ import torch
 from neds_slam.configs import (CodeBookLayout, CodeDecoderKind, ConfigError, LabelReadout, SemanticMappingLoss, SemanticRepresentation,
                                SemanticsConfig, to_tree)
 from neds_slam.datasets.base import Frame
-from neds_slam.semantics.codec import CodeEncoder, make_decoder
+from neds_slam.semantics.codec import CodeBookDecoder, CodeEncoder, make_decoder, resolve_layout
 from neds_slam.semantics.features import make_feature_source, make_spatial_source
 from neds_slam.semantics.heads import make_head
 from neds_slam.semantics.loss import code_book_l1, label_color_l1, labelled_cross_entropy
@@ -34,8 +34,9 @@ from neds_slam.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
 SEMANTICS_FILE_VERSION = 4
-"""3: the readout (`readout`: rendered_code or gaussian_classes); 2: the decoder's kind (`decoder`: code_book
-or mlp); 1 (an MLP decoder) and 2 are still read, as rendered_code readouts."""
+"""4: the code book's layout as built (`code_book`: palette or sphere); 3: the readout (`readout`:
+rendered_code or gaussian_classes); 2: the decoder's kind (`decoder`: code_book or mlp); 1 (an MLP decoder)
+and 2 are still read, as rendered_code readouts, and 1-3 as sphere code books."""
 
 
 @dataclass(frozen=True)
@@ -92,8 +93,9 @@ class SemanticNetworks(torch.nn.Module):
         super().__init__()
         self.scff = ScffNetwork(semantic_channels, spatial)
         self.encoder = CodeEncoder(config.code_dim) if config.encoder else None
+        layout = resolve_layout(config.code_book.value, config.gaussian_dim, num_classes)
         self.decoder = make_decoder(config.decoder.value, config.gaussian_dim, num_classes, config.decoder_hidden,
-                                    config.code_book.value)
+                                    code_book=layout)
 
     def codes(self, semantic: torch.Tensor | None, spatial: torch.Tensor | None, size: tuple[int, int],
               crop: tuple[int, int, int, int] | None = None) -> torch.Tensor:
@@ -173,6 +175,13 @@ class SemanticSystem:
     @property
     def gaussian_dim(self) -> int:
         return self.config.gaussian_dim
+
+    @property
+    def code_book_layout(self) -> str | None:
+        """The code book's layout as built ("palette" or "sphere"), None without a code book."""
+        if self.networks is None or not isinstance(self.networks.decoder, CodeBookDecoder):
+            return None
+        return self.networks.decoder.layout
 
     @property
     def feature_range(self) -> tuple[float, float] | None:
@@ -342,7 +351,7 @@ class SemanticSystem:
         return {"format_version": SEMANTICS_FILE_VERSION, "config": to_tree(self.config),
                 "representation": self.config.representation.value, "gaussian_dim": self.gaussian_dim,
                 "num_classes": self.num_classes, "class_names": {str(k): v for k, v in self.class_names.items()},
-                "decoder": self.config.decoder.value, "code_book": self.config.code_book.value,
+                "decoder": self.config.decoder.value, "code_book": self.code_book_layout,
                 "readout": self.config.readout.value, "decoder_hidden": self.config.decoder_hidden,
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
@@ -367,9 +376,11 @@ class SavedSemantics:
         representation = SemanticRepresentation(state["representation"])
         decoder = None
         if representation is SemanticRepresentation.CODES:
+            if state["format_version"] >= 4 and state.get("decoder") == "code_book" and not state.get("code_book"):
+                raise ValueError(f"{path}: a version {state['format_version']} semantics file without its code book layout")
             # Files before version 4 hold no layout: their code books were spheres.
             decoder = make_decoder(state.get("decoder", "mlp"), int(state["gaussian_dim"]), int(state["num_classes"]),
-                                   int(state["decoder_hidden"]), state.get("code_book", "sphere"))
+                                   int(state["decoder_hidden"]), code_book=state.get("code_book", "sphere"))
             prefix = "decoder."
             decoder.load_state_dict({k[len(prefix):]: v for k, v in state["networks"].items() if k.startswith(prefix)})
             decoder = decoder.to(device).eval()

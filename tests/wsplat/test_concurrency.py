@@ -69,12 +69,14 @@ def assert_equal_up_to_atomic_order(want: torch.Tensor, got: torch.Tensor) -> No
     assert torch.allclose(want, got, rtol=1e-4, atol=1e-4 * max(scale, 1e-6)), float((want - got).abs().max())
 
 
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
-def test_cuda_renders_alone_differ_only_by_atomic_order(wsplat_settings):
+@pytest.mark.parametrize("variant", COMPOSITE_VARIANTS)
+def test_cuda_renders_alone_differ_only_by_atomic_order(device, wsplat_settings, variant):
     """The tolerance above holds between two renders of one scene in one thread, one after the other: what
-    it allows is the atomics' order, not something the threads bring."""
-    wsplat_settings(composite="simple")
-    scene = make_scene(n=220, width=64, height=48, feature_dim=3, cameras=2, seed=0).to(torch.device("cuda"))
+    it allows is the atomics' order, not something the threads bring (a check of the bound, which the
+    two-thread tests rely on)."""
+    _cuda_only(device)
+    wsplat_settings(composite=variant)
+    scene = make_scene(n=220, width=64, height=48, feature_dim=3, cameras=2, seed=0).to(device)
     first, second = _render_and_grad(scene), _render_and_grad(scene)
     for want, got in zip(first, second):
         assert_equal_up_to_atomic_order(want, got)
@@ -117,7 +119,10 @@ def test_two_threads_tracking_and_visibility_at_once(device):
         assert torch.equal(seen, seen_alone)
     for result in renders:
         for want, got in zip(render_alone, result):
-            assert torch.allclose(want, got, rtol=1e-5, atol=1e-6)
+            if device.type == "cpu":
+                assert torch.allclose(want, got, rtol=1e-5, atol=1e-6)
+            else:
+                assert_equal_up_to_atomic_order(want, got)
 
 
 def _cuda_only(device) -> None:

@@ -107,8 +107,8 @@ def test_render_semantic_reads_views_as_the_run_did(semantic_run, tmp_path):
     # The fixed code book over the 5 classes: the random codes fall in several classes and blends of them
     # decode as others, so the two readouts differ.
     state = torch.load(root / "semantics.pt", weights_only=True)
-    state = {**state, "decoder": "code_book", "networks": {}}
-    classes = CodeBookDecoder(3, 5).classes(codes)
+    state = {**state, "decoder": "code_book", "code_book": "sphere", "networks": {}}
+    classes = CodeBookDecoder(3, 5, layout="sphere").classes(codes)
     written = {}
     for readout in ("gaussian_classes", "rendered_code"):
         run_folder.torch_save(root / "semantics.pt", {**state, "readout": readout})
@@ -128,7 +128,7 @@ def test_render_semantic_reads_views_as_the_run_did(semantic_run, tmp_path):
     seen = view.alpha.numpy() >= 0.5
     assert seen.any() and np.array_equal(written["gaussian_classes"][seen], expected[seen])
     assert (written["gaussian_classes"][~seen] == 0).all()
-    decoded = CodeBookDecoder(3, 5).classes(wsplat.render(
+    decoded = CodeBookDecoder(3, 5, layout="sphere").classes(wsplat.render(
         g.means, g.opacities, g.colors.clamp(0, 1), camera_from_world, K, INTRINSICS["width"], INTRINSICS["height"],
         radii=g.radii, features=g.features).features).numpy()
     assert np.array_equal(written["rendered_code"][seen], decoded[seen])

@@ -177,27 +177,33 @@ def test_saved_semantics_keep_the_code_book_layout(tiny_dataset, tmp_path):
     decodes with the sphere it was made with, so an old map keeps its classes."""
     from neds_slam import run_folder
 
-    for layout in CodeBookLayout:
+    built = {CodeBookLayout.AUTO: "palette", CodeBookLayout.PALETTE: "palette", CodeBookLayout.SPHERE: "sphere"}
+    for layout, want in built.items():  # auto: the palette for the tiny dataset's 16 classes
         system = SemanticSystem(replace(SIM, code_book=layout), tiny_dataset, "cpu")
+        assert system.code_book_layout == want
         run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
         saved = SavedSemantics.load(tmp_path / "semantics.pt")
-        assert saved.decoder.layout == layout.value
+        assert saved.decoder.layout == want
         assert torch.equal(saved.decoder.points, system.networks.decoder.points)
     state = torch.load(tmp_path / "semantics.pt", weights_only=True)
     del state["code_book"]
+    run_folder.torch_save(tmp_path / "broken.pt", state)
+    with pytest.raises(ValueError, match="broken.pt: a version 4 semantics file without its code book layout"):
+        SavedSemantics.load(tmp_path / "broken.pt")
     state["format_version"] = 3
     run_folder.torch_save(tmp_path / "old.pt", state)
     assert SavedSemantics.load(tmp_path / "old.pt").decoder.layout == "sphere"
 
 
 def test_palette_code_book_with_other_code_dims_is_a_config_error(tiny_dataset):
-    """The palette holds 3-d points: code_dim 4 with it is refused, naming the key and the way out."""
+    """The palette holds 3-d points: code_dim 4 with it is refused, naming the key and the way out; the
+    default (auto) builds a sphere there."""
     from neds_slam.configs import ConfigError
 
     with pytest.raises(ConfigError, match="semantics.code_book: palette .* use code_book: sphere"):
-        SemanticSystem(replace(SIM, code_dim=4), tiny_dataset, "cpu")
-    system = SemanticSystem(replace(SIM, code_dim=4, code_book=CodeBookLayout.SPHERE), tiny_dataset, "cpu")
-    assert system.gaussian_dim == 4
+        SemanticSystem(replace(SIM, code_dim=4, code_book=CodeBookLayout.PALETTE), tiny_dataset, "cpu")
+    system = SemanticSystem(replace(SIM, code_dim=4), tiny_dataset, "cpu")  # auto: the sphere
+    assert system.gaussian_dim == 4 and system.code_book_layout == "sphere"
 
 
 def test_mapping_term_spares_absent_classes_in_the_decoder(tiny_dataset):

@@ -94,7 +94,7 @@ def test_code_book_l1_settles_on_the_majority_class_point():
     class 2's point (its median), well inside class 2's region; under the cross-entropy (label smoothing
     0.1, as in mapping) it ends a fifth or more of the way to the other class's point (about 0.3 here), near
     the boundary, where one more wrong view or a blend flips it."""
-    decoder = CodeBookDecoder(3, 8)
+    decoder = CodeBookDecoder(3, 8, layout="sphere")
     labels = torch.tensor([2, 5, 2, 2, 5, 2, 2, 5, 2, 2])
     start = decoder.points[0]
     by_l1 = _fuse_one_code(lambda c, y: code_book_l1(c, decoder.points, y), labels, decoder)

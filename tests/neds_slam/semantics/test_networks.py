@@ -68,7 +68,7 @@ def test_code_book_points_are_spread_inside_the_sigmoids_range(code_dim, num_cla
     no two closer than the stated spacing, which is at least half what evenly spread points would get."""
     from neds_slam.semantics.codec import CODE_BOOK_RADIUS, code_book_points
 
-    points, spacing = code_book_points(code_dim, num_classes)
+    points, spacing = code_book_points(code_dim, num_classes, layout="sphere")
     assert points.shape == (num_classes, code_dim)
     torch.testing.assert_close(points[0], torch.full((code_dim,), 0.5))
     radii = (points[1:] - 0.5).norm(dim=1)
@@ -87,8 +87,8 @@ def test_code_book_is_deterministic_and_decodes_each_point_to_its_class(layout):
     to its own class with near-certain softmax, and the logits' gradient reaches the codes."""
     from neds_slam.semantics.codec import CodeBookDecoder, code_book_points
 
-    first, _ = code_book_points(3, 16, layout)
-    decoder = CodeBookDecoder(3, 16, layout)
+    first, _ = code_book_points(3, 16, layout=layout)
+    decoder = CodeBookDecoder(3, 16, layout=layout)
     assert torch.equal(decoder.points, first) and list(decoder.parameters()) == []
     assert torch.equal(decoder.classes(first[1:]), torch.arange(1, 16))
     probabilities = torch.softmax(decoder(first), dim=1)
@@ -103,7 +103,7 @@ def test_code_book_decoder_matches_squared_distances():
     against the direct one)."""
     from neds_slam.semantics.codec import CodeBookDecoder
 
-    decoder = CodeBookDecoder(3, 13)
+    decoder = CodeBookDecoder(3, 13, layout="sphere")
     codes = torch.rand(50, 3)
     direct = -decoder.inverse_two_sigma_sq * (codes[:, None] - decoder.points[None]).square().sum(-1)
     torch.testing.assert_close(decoder(codes), direct, atol=1e-3, rtol=1e-5)
@@ -114,11 +114,26 @@ def test_palette_code_book_is_the_label_colours_and_3d_only():
     distance; other dimensions and unknown layouts are refused with the way out named."""
     from neds_slam.semantics.codec import code_book_points
 
-    points, spacing = code_book_points(3, 41, "palette")
+    points, spacing = code_book_points(3, 41, layout="palette")
     assert torch.equal(points, torch.from_numpy(palette(41)))
     distances = torch.cdist(points.double(), points.double()) + 10 * torch.eye(41)
     assert spacing == pytest.approx(float(distances.min()), abs=1e-6) and spacing > 0.03
     with pytest.raises(ValueError, match="sphere layout"):
-        code_book_points(4, 16, "palette")
+        code_book_points(4, 16, layout="palette")
     with pytest.raises(ValueError, match="unknown code book layout 'cube'"):
-        code_book_points(3, 16, "cube")
+        code_book_points(3, 16, layout="cube")
+
+
+@pytest.mark.parametrize("code_dim, num_classes, want", [(3, 16, "palette"), (3, 20, "palette"), (3, 24, "sphere"),
+                                                         (3, 41, "sphere"), (4, 16, "sphere"), (2, 6, "sphere")])
+def test_auto_layout_takes_the_palette_only_while_its_colours_stay_spread(code_dim, num_classes, want):
+    """auto: the palette for 3-d codes while its closest colours are at least half the sphere's spacing (the
+    room's 16 classes), the sphere beyond (ScanNet's 41, where the palette's closest colours are 0.04
+    apart) and for other dimensions; explicit layouts are kept as given."""
+    from neds_slam.semantics.codec import PALETTE_MIN_SPACING_SHARE, code_book_points, resolve_layout
+
+    assert resolve_layout("auto", code_dim, num_classes) == want
+    if code_dim == 3:
+        share = code_book_points(3, num_classes, layout="palette")[1] / code_book_points(3, num_classes, layout="sphere")[1]
+        assert (share >= PALETTE_MIN_SPACING_SHARE) == (want == "palette")
+    assert resolve_layout("sphere", 3, 16) == "sphere" and resolve_layout("palette", 3, 41) == "palette"

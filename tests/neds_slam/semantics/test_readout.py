@@ -42,7 +42,7 @@ def test_gaussian_classes_readout_never_invents_a_class_at_a_boundary(device):
     middle of the image. Decoding the composited code there gives a class neither holds (so does the
     fading edge, where the code is scaled by alpha < 1); compositing their one-hot classes gives one of the
     two wherever they are seen."""
-    decoder = CodeBookDecoder(3, 12).to(device)
+    decoder = CodeBookDecoder(3, 12, layout="sphere").to(device)
     a, b, c = _blend_that_decodes_as_a_third_class(decoder)
     means = torch.tensor([[-0.05, 0.0, 1.0], [0.05, 0.0, 1.0]], device=device)
     opacities = torch.full((2,), 0.99, device=device)
