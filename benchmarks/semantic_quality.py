@@ -29,6 +29,7 @@ from neds_slam.configs import load_config  # noqa: E402
 from neds_slam.configs.loader import merge_trees  # noqa: E402
 from neds_slam.datasets.synthetic import write_synthetic_scene  # noqa: E402
 from neds_slam.semantics.simulated_predictions import CellNoise, write_cell_noise_predictions  # noqa: E402
+from neds_slam.sweeps.spec import nested  # noqa: E402
 
 FRAMES = 24
 QUICK = {"tracking": {"iterations": 15}, "mapping": {"iterations": 15, "final_iterations": 60},
@@ -49,15 +50,7 @@ def dotted_overrides(items: list[str]) -> dict:
     """['a.b=1', ...] -> {'a': {'b': 1}} (values parsed as YAML)."""
     import yaml
 
-    tree: dict = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        *parents, leaf = key.split(".")
-        node = tree
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = yaml.safe_load(value)
-    return tree
+    return nested({key: yaml.safe_load(value) for key, _, value in (item.partition("=") for item in items)})
 
 
 def verdict(check: str, metrics: dict) -> str:

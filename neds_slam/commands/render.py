@@ -33,6 +33,7 @@ from neds_slam.export.atomic import write_bytes_atomic
 from neds_slam.outputs import check_distinct, check_output_file
 from neds_slam.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
+from neds_slam.semantics.readout import classes_of_weights, one_hot_present
 from neds_slam.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range
 
 _ALPHA_EPS = 1e-6
@@ -214,8 +215,7 @@ def render_splats_view(splats: GaussianSplats, camera_from_world: torch.Tensor, 
     if splats.labels is not None:
         # One-hot over the labels present, not over the largest id (ScanNet ids reach ~1400: a one-hot of
         # that width over a million Gaussians would not fit in memory).
-        present, dense = torch.unique(splats.labels.clamp_min(0), return_inverse=True)
-        features = torch.nn.functional.one_hot(dense, max(len(present), 1)).float()
+        features, present = one_hot_present(splats.labels.clamp_min(0))
     elif splats.features is not None:
         features = splats.features
     with torch.no_grad():
@@ -226,8 +226,7 @@ def render_splats_view(splats: GaussianSplats, camera_from_world: torch.Tensor, 
     depth = torch.where(seen, out.depth / out.alpha.clamp_min(_ALPHA_EPS), torch.zeros_like(out.depth))
     labels = None
     if splats.labels is not None:
-        none = torch.full_like(seen, -1, dtype=torch.int64)
-        labels = torch.where(seen, present[out.features.argmax(dim=-1)], none) if len(present) else none
+        labels = torch.where(seen, classes_of_weights(out.features, present), torch.full_like(seen, -1, dtype=torch.int64))
     return MapView(out.color.clamp(0.0, 1.0), depth, out.alpha, labels,
                    out.features if splats.labels is None else None)
 
