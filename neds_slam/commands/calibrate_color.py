@@ -1,4 +1,4 @@
-"""`neds-slam calibrate-color DATA [--frames N]`: estimate a colour camera apart from the depth camera (a raw
+"""`neds-slam calibrate-color DATA [--frames A:B:S] [--count N] [--free-aspect]`: estimate a colour camera apart from the depth camera (a raw
 Kinect v1 recording without calibration, such as 7-Scenes) from the frames, and print it as camera.yaml's
 `color:` block and as a run config's `dataset.color_camera`."""
 
@@ -13,6 +13,7 @@ import yaml
 
 from neds_slam import datasets
 from neds_slam.commands.options import check_options
+from neds_slam.commands.run import parse_frames
 from neds_slam.datasets import DatasetConfig
 from neds_slam.datasets.color_calibration import MIN_SIGNIFICANT_GAIN, NEAR_IDENTITY, estimate_color_camera
 from neds_slam.value_range import AT_LEAST_ONE
@@ -25,21 +26,37 @@ def register(subparsers) -> None:
                     "Kinect v1, 7-Scenes) from where the colour edges meet the depth outlines, and print it as "
                     "camera.yaml's `color:` block. See docs/datasets.md, 'Colour from a second camera'.")
     parser.add_argument("data", type=Path, help="the dataset folder (any layout)")
-    parser.add_argument("--frames", type=int, default=12, help="frames to use, spread over the sequence (default 12)")
+    parser.add_argument("--frames", type=parse_range, default=None, metavar="A:B:S",
+                        help="the part of the sequence to estimate from, start:stop:stride as in `run` (default all)")
+    parser.add_argument("--count", type=int, default=40,
+                        help="how many of those frames to use, spread evenly (default 40; each adds about 2 s; "
+                             "docs/datasets.md says how well estimates from different frames agree)")
+    parser.add_argument("--free-aspect", action="store_true",
+                        help="estimate fy apart from fx (default: the colour pixels have the depth camera's aspect)")
     parser.add_argument("--type", default="auto", help="dataset layout (default auto)")
     parser.set_defaults(func=run)
 
 
+def parse_range(text: str) -> tuple[int | None, int | None, int | None]:
+    """--frames: 'A:B:S' as `run` takes it; a bare number is refused, since it once meant the count."""
+    if ":" not in text:
+        raise argparse.ArgumentTypeError(f"expected a range A:B:S (as in `neds-slam run`), got {text!r}; "
+                                         "how many frames to use is --count N")
+    return parse_frames(text)
+
+
 def run(args: argparse.Namespace) -> int:
     """Estimate and print; returns 0, or 1 when the estimate does not improve the alignment enough."""
-    check_options(args, {"--frames": AT_LEAST_ONE})
-    dataset = datasets.open(args.data, DatasetConfig(type=args.type))
+    check_options(args, {"--count": AT_LEAST_ONE})
+    start, stop, stride = args.frames if args.frames is not None else (None, None, None)
+    chosen = {key: value for key, value in (("start", start), ("stop", stop), ("stride", stride)) if value is not None}
+    dataset = datasets.open(args.data, DatasetConfig(type=args.type, **chosen))
     if dataset.color_camera is not None:
         # Estimating again (new frames, a check): from the colour as it is stored, not as registered.
         print(f"# ignoring {dataset.color_camera_source}: estimating from the colour as it is stored")
         dataset.color_camera = dataset.color_camera_source = None
     start = time.perf_counter()
-    result = estimate_color_camera(dataset, frames=args.frames)
+    result = estimate_color_camera(dataset, frames=args.count, free_aspect=args.free_aspect)
     block = {key: value for key, value in asdict(result.camera).items() if value is not None}
     block["translation_m"] = list(block["translation_m"])
     print(f"# {args.data}: {result.frames} frames, {time.perf_counter() - start:.0f} s; outline alignment "

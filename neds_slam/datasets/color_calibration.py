@@ -13,6 +13,15 @@ is what tells it from a shift of the principal point). A grid over the scale and
 baseline, then a coordinate search with halving steps, all within the cameras one RGB-D device can have
 (`PLAUSIBLE`). A rotation and a vertical or forward offset are not estimated (they stay 0).
 
+Two choices make the estimate repeat better from one part of a recording to another (docs/datasets.md has the
+measurements on 7-Scenes):
+- The colour pixels have the depth camera's aspect ratio (s_x = s_y) unless `free_aspect`: the vertical
+  scale is fixed by horizontal outlines alone, which a kitchen's counters give in one band of the image,
+  and a free s_y wandered by 10 px of fy between the two halves of 250 frames while fx held to 0.7 px.
+- The search steps the shift at the outlines' typical depth, u0 = cx_c + b / z (z the outlines' harmonic
+  mean depth), instead of cx_c: the score is a narrow ridge along which cx_c and b trade (b / z is a shift
+  at any one depth), and a search stepping cx_c and b apart stalls on it wherever it meets it.
+
 Whether the estimate is worth using is judged against the colour as it is, given the same chance to fit:
 the best camera within `NEAR_IDENTITY` of the depth camera (a pixel or two, a percent or two). On colour
 that is registered already the score has its true peak there; a camera further away can still score
@@ -206,6 +215,10 @@ class _Objective:
         margin = int(round(BORDER_FRACTION * min(height, width)))
         self.inner = (slice(margin, height - margin), slice(margin, width - margin))
         self.jumps = [self._normalised(f.jumps[self.inner]) for f in frames]
+        # The outlines' mean inverse depth: the baseline b shifts them by b * this on average.
+        weights = sum(float(f.jumps[self.inner].sum()) for f in frames)
+        self.inverse_depth = (sum(float((f.jumps[self.inner] / f.depth[self.inner]).sum()) for f in frames)
+                              / max(weights, 1e-12))
 
     @staticmethod
     def _normalised(a: np.ndarray) -> np.ndarray:
@@ -228,7 +241,7 @@ class _Objective:
 WORKING_WIDTH = 320
 
 
-def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCalibration:
+def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 40, free_aspect: bool = False) -> ColorCalibration:
     """Estimate the colour camera of `dataset` from up to `frames` of its frames, spread over the sequence.
 
     The dataset must use its colour as is (no `color_camera` set) and be at its native size (no
@@ -239,7 +252,10 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
 
     Args:
         dataset: an opened dataset (`neds_slam.datasets.open`).
-        frames: how many frames to use (each adds about 5 ms to an evaluation; there are about 600).
+        frames: how many frames to use (each adds about 5 ms to an evaluation; there are about 600). On
+            7-Scenes two interleaved sets of 40 agree within 0.6 px and 0.1 cm; the two halves of 250 frames,
+            which see different parts of the room, within 3.4 px (fx) and 0.6 cm (docs/datasets.md).
+        free_aspect: estimate fy apart from fx (otherwise the colour pixels have the depth camera's aspect).
 
     Returns:
         The estimate and its scores.
@@ -271,9 +287,10 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 12) -> ColorCal
     K = scale_intrinsics(dataset.K, cropped_size, working_size)
     objective = _Objective(prepared, K)
     identity = (1.0, 1.0, float(K[0, 2]), float(K[1, 2]), 0.0)
-    nominal = _climb(objective, identity, [0.005, 0.005, 0.5, 0.5, 0.0025 * float(K[0, 0])],
-                     lambda p: NEAR_IDENTITY.contains(p, K, working_size))
-    best = _search(objective, identity, K)
+    space = _SearchSpace(objective.inverse_depth, free_aspect)
+    nominal = _climb(objective, identity, [0.005, 0.5, 0.5, 0.0025 * float(K[0, 0])],
+                     lambda p: NEAR_IDENTITY.contains(p, K, working_size), space)
+    best = _search(objective, identity, K, space)
     if objective(nominal) > objective(best):  # the estimate is never worse than the colour as it is
         best = nominal
     sx, sy, cx_c, cy_c, b = best
@@ -325,7 +342,33 @@ def _best_shift(objective: _Objective, scale: float, cx: float, cy: float, limit
     return scale * float(dxs[column]), scale * float(dys[row])
 
 
-def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[float, ...]:
+@dataclass(frozen=True)
+class _SearchSpace:
+    """The coordinates the coordinate search steps: (s, u0, cy_c, b) with s_x = s_y = s, or with
+    `free_aspect` (s_x, s_y, u0, cy_c, b); u0 = cx_c + b * inverse_depth (the shift at the outlines' depth)."""
+
+    inverse_depth: float
+    free_aspect: bool
+
+    def coordinates(self, params: tuple[float, ...]) -> list[float]:
+        sx, sy, cx_c, cy_c, b = params
+        shift = cx_c + b * self.inverse_depth
+        return [sx, sy, shift, cy_c, b] if self.free_aspect else [sx, shift, cy_c, b]
+
+    def params(self, coordinates: list[float]) -> tuple[float, ...]:
+        if self.free_aspect:
+            sx, sy, shift, cy_c, b = coordinates
+        else:
+            sx, shift, cy_c, b = coordinates
+            sy = sx
+        return (sx, sy, shift - b * self.inverse_depth, cy_c, b)
+
+    def steps(self, scale: float, shift: float, baseline: float) -> list[float]:
+        """Initial steps: `scale` for each scale, `shift` pixels for u0 and cy_c, `baseline` for b."""
+        return [scale, scale, shift, shift, baseline] if self.free_aspect else [scale, shift, shift, baseline]
+
+
+def _search(objective: _Objective, identity: tuple, K: np.ndarray, space: _SearchSpace) -> tuple[float, ...]:
     """For each scale, the best shift by cross-correlation (no baseline); then a grid over the baseline
     with the shift along x re-fitted (the two trade against each other at the typical depth); then a
     coordinate search with halving steps; every candidate within `PLAUSIBLE`."""
@@ -354,26 +397,83 @@ def _search(objective: _Objective, identity: tuple, K: np.ndarray) -> tuple[floa
             score = objective(candidate)
             if score > best_score:
                 best, best_score = candidate, score
-    return _climb(objective, best, [0.01, 0.01, 2.0 * px, 2.0 * px, 5.0 * px], allowed)
+    climbed = _climb(objective, best, [0.01, 2.0 * px, 2.0 * px, 5.0 * px], allowed, space)
+    return _refine(objective, climbed, [0.01, 2.0 * px, 2.0 * px, 5.0 * px], allowed, space)
 
 
-def _climb(objective: _Objective, start: tuple, steps: list[float], allowed) -> tuple[float, ...]:
-    """A coordinate search from `start` over (s_x, s_y, cx_c, cy_c, b): each parameter stepped both ways
-    while the score improves, then the steps halved, four times; only to candidates `allowed(params)`."""
-    best, best_score = tuple(start), objective(tuple(start))
-    for _ in range(4):
+def _refine(objective: _Objective, start: tuple, steps: list[float], allowed, space: _SearchSpace,
+            rounds: int = 2) -> tuple[float, ...]:
+    """The peak of a quadratic fitted to the score on a 3^d grid about `start` (steps as `_climb`'s), twice,
+    the grid halved the second time. The score's peak is broad and bumpy at the sub-pixel scale: a climb
+    stops on whichever bump it meets first, which moved fx by 3 px between the two halves of a recording,
+    while the fitted quadratic's centre averages the bumps of the whole neighbourhood."""
+    scale, shift_x, shift_y, baseline = steps
+    h = np.array(space.steps(scale, shift_x, baseline), dtype=np.float64)
+    h[-2] = shift_y
+    centre = np.array(space.coordinates(tuple(start)), dtype=np.float64)
+    best = tuple(start)
+    d = len(centre)
+    offsets = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * d, indexing="ij")).reshape(d, -1).T
+    for _ in range(rounds):
+        points, scores = [], []
+        for offset in offsets:
+            params = space.params(list(centre + offset * h))
+            if allowed(params):
+                points.append(offset)
+                scores.append(objective(params))
+        peak = _quadratic_peak(np.array(points), np.array(scores))
+        if peak is not None:
+            # Taken even where its own score is a little under the climb's: that bump is the noise.
+            candidate = space.params(list(centre + peak * h))
+            if allowed(candidate):
+                best = candidate
+                centre = np.array(space.coordinates(candidate))
+        h = h / 2
+    return best
+
+
+def _quadratic_peak(points: np.ndarray, scores: np.ndarray) -> np.ndarray | None:
+    """The maximum, within the unit box, of the least-squares quadratic through scores at points [P, d]
+    (offsets in grid steps); None when the fit has no maximum (not negative definite) or too few points."""
+    d = points.shape[1]
+    pairs = [(i, j) for i in range(d) for j in range(i, d)]
+    design = np.column_stack([np.ones(len(points)), points] + [points[:, i] * points[:, j] for i, j in pairs])
+    if len(points) < design.shape[1]:
+        return None
+    coefficients = np.linalg.lstsq(design, scores, rcond=None)[0]
+    gradient = coefficients[1:d + 1]
+    hessian = np.zeros((d, d))
+    for (i, j), c in zip(pairs, coefficients[d + 1:]):
+        hessian[i, j] += c if i != j else 2.0 * c
+        hessian[j, i] = hessian[i, j]
+    if np.linalg.eigvalsh(hessian).max() >= 0:
+        return None
+    peak = np.linalg.solve(hessian, -gradient)
+    return np.clip(peak, -1.0, 1.0)
+
+
+def _climb(objective: _Objective, start: tuple, steps: list[float], allowed, space: _SearchSpace) -> tuple[float, ...]:
+    """A coordinate search from `start` (s_x, s_y, cx_c, cy_c, b) over `space`'s coordinates: each stepped
+    both ways while the score improves, then the steps halved, five times; only to candidates
+    `allowed(params)`. `steps` are (scale, u0 in pixels, cy_c in pixels, b)."""
+    scale, shift_x, shift_y, baseline = steps
+    steps = space.steps(scale, shift_x, baseline)
+    steps[-2] = shift_y
+    best = space.coordinates(tuple(start))
+    best_score = objective(space.params(best))
+    for _ in range(5):
         improved = True
         while improved:
             improved = False
-            for k in range(5):
+            for k in range(len(best)):
                 for sign in (-1.0, 1.0):
                     candidate = list(best)
                     candidate[k] += sign * steps[k]
-                    candidate = tuple(candidate)
-                    if not allowed(candidate):
+                    params = space.params(candidate)
+                    if not allowed(params):
                         continue
-                    score = objective(candidate)
+                    score = objective(params)
                     if score > best_score:
                         best, best_score, improved = candidate, score, True
         steps = [s / 2 for s in steps]
-    return best
+    return space.params(best)

@@ -15,7 +15,7 @@ from neds_slam.value_range import POSITIVE, Range
 @pytest.mark.parametrize("args, flag, allowed", [
     (["ablate", "scff", "--data", "D", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
     (["sweep", "vcvp", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
-    (["calibrate-color", "D", "--frames", "0"], "--frames", "[1, inf)"),
+    (["calibrate-color", "D", "--count", "0"], "--count", "[1, inf)"),
     (["view", "D", "--max-splats", "0"], "--max-splats", "[1, inf)"),
     (["export", "R", "--ply", "x.ply", "--sigma-k", "-1"], "--sigma-k", "(0, 100]"),
     (["synth", "O", "--hole-fraction", "nan"], "--hole-fraction", "[0, 1)"),

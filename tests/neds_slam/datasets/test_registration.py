@@ -128,7 +128,9 @@ def test_the_estimate_at_a_working_size_below_the_native_converts_back(tmp_path,
     camera = estimate_color_camera(ds, frames=6).camera
     assert camera.fx == pytest.approx(COLOR_CAMERA.fx, rel=0.02) and camera.fy == pytest.approx(COLOR_CAMERA.fy, rel=0.02)
     assert camera.cx == pytest.approx(COLOR_CAMERA.cx, abs=1.5) and camera.cy == pytest.approx(COLOR_CAMERA.cy, abs=1.5)
-    assert camera.translation_m[0] == pytest.approx(COLOR_CAMERA.translation_m[0], abs=0.01)
+    # At 80 x 60 the 2.5 cm baseline's parallax is 0.6 px: the score ranks a camera at -1.3 cm 0.1 % above
+    # the true one, so only its sign and size are determined here (at the native size: within 1 cm, above).
+    assert camera.translation_m[0] == pytest.approx(COLOR_CAMERA.translation_m[0], abs=0.015)
 
 
 def test_estimating_needs_the_native_size_and_unregistered_colour(tmp_path):
@@ -160,7 +162,7 @@ def test_calibrate_color_command_prints_a_block_that_loads(tmp_path, capsys):
     from neds_slam.cli import main
 
     root = _write_two_camera_folder(tmp_path / "cam", frames=6)
-    assert main(["calibrate-color", str(root), "--frames", "6"]) == 0
+    assert main(["calibrate-color", str(root), "--count", "6"]) == 0
     printed = capsys.readouterr().out
     camera_yaml = yaml.safe_load(printed.split("# camera.yaml (own-camera layout):")[1].split("# or,")[0])
     config = yaml.safe_load(printed.split("in a run config:")[1])
@@ -177,7 +179,7 @@ def test_calibrate_color_estimates_afresh_over_a_color_block(tmp_path, capsys):
 
     wrong = {"fx": 150.0, "fy": 150.0, "cx": 79.5, "cy": 59.5}
     root = _write_two_camera_folder(tmp_path / "cam", frames=6, color_block=wrong)
-    assert main(["calibrate-color", str(root), "--frames", "6"]) == 0
+    assert main(["calibrate-color", str(root), "--count", "6"]) == 0
     printed = capsys.readouterr().out
     assert "ignoring" in printed and "camera.yaml's color: block" in printed
     block = yaml.safe_load(printed.split("# camera.yaml (own-camera layout):")[1].split("# or,")[0])["color"]
@@ -192,7 +194,7 @@ def test_calibrate_color_declines_colour_that_is_registered_already(tmp_path, ca
     for i in range(4):  # replace the colour with what the depth camera sees: registered already
         _, _, truth = frame_pair(i)
         write_rgb(root / "rgb" / f"{i:04d}.png", np.round(truth * 255).astype(np.uint8))
-    assert main(["calibrate-color", str(root), "--frames", "4"]) == 1
+    assert main(["calibrate-color", str(root), "--count", "4"]) == 1
     assert "registered already" in capsys.readouterr().out
 
 
@@ -225,3 +227,27 @@ def test_the_search_stays_within_the_cameras_of_one_device():
     assert not PLAUSIBLE.contains((1.0, 1.0, 79.5 - 14.0, 59.5, 0.0), K, size)
     assert NEAR_IDENTITY.contains((1.0, 1.0, 81.0, 58.0, 0.0), K, size)
     assert not NEAR_IDENTITY.contains((1.0, 1.0, 82.0, 59.5, 0.0), K, size)
+
+
+def test_calibrate_color_frames_is_a_range_and_a_bare_number_is_refused(tmp_path, capsys):
+    """--frames A:B:S picks the part of the sequence (as `run` does) and --count how many of it are used; a
+    bare number, which once meant the count, is one line naming both options, not a silent start frame."""
+    from neds_slam.cli import main
+
+    root = _write_two_camera_folder(tmp_path / "cam", frames=6)
+    assert main(["calibrate-color", str(root), "--frames", "2:6:1", "--count", "3"]) == 0
+    assert "3 frames" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["calibrate-color", str(root), "--frames", "6"])
+    error = capsys.readouterr().err
+    assert "--frames" in error and "--count N" in error
+
+
+def test_the_colour_pixels_keep_the_depth_cameras_aspect_unless_freed(tmp_path):
+    """By default fx_c / fy_c is the depth camera's fx / fy (one scale estimated); with free_aspect the two
+    are searched apart and still land near the true camera."""
+    ds = datasets.open(_write_two_camera_folder(tmp_path / "cam", frames=6))
+    square = estimate_color_camera(ds, frames=6).camera
+    assert square.fx / square.fy == pytest.approx(float(DEPTH_K[0, 0] / DEPTH_K[1, 1]), rel=1e-3)
+    free = estimate_color_camera(ds, frames=6, free_aspect=True).camera
+    assert free.fx == pytest.approx(COLOR_CAMERA.fx, rel=0.02) and free.fy == pytest.approx(COLOR_CAMERA.fy, rel=0.02)
