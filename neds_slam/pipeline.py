@@ -149,7 +149,8 @@ class Slam:
         self.positions.append(position)
         self.timestamps.append(float(frame.timestamp))
         self.timers.per_frame.append({"position": position, "tracking_s": 0.0, "tracking_iterations": 0,
-                                      "tracking_coarse_iterations": 0, "mapping_s": 0.0, "mapping_iterations": 0, "semantic_s": 0.0,
+                                      "tracking_coarse_iterations": 0, "icp_inlier_fraction": None,
+                                      "icp_accepted": None, "mapping_s": 0.0, "mapping_iterations": 0, "semantic_s": 0.0,
                                       "num_gaussians": self.gmap.num_gaussians})
         self.timers.frames += 1
         return FrameReport(position, float("nan"), self.gmap.num_gaussians, skipped=reason)
@@ -218,7 +219,9 @@ class Slam:
         mapped = result is None or not result.diverged
         timing = {"position": tracked.position, "tracking_s": tracked.tracking_s,
                   "tracking_iterations": 0 if result is None else result.iterations,
-                  "tracking_coarse_iterations": 0 if result is None else result.coarse_iterations, "mapping_s": 0.0,
+                  "tracking_coarse_iterations": 0 if result is None else result.coarse_iterations,
+                  "icp_inlier_fraction": None if result is None else result.icp_inlier_fraction,
+                  "icp_accepted": None if result is None else result.icp_accepted, "mapping_s": 0.0,
                   "mapping_iterations": 0, "semantic_s": 0.0}
         # A keyframe is always mapped, also between `mapping.every` frames: a keyframe from a frame that was
         # never mapped would put images the map was never fitted or densified on into every later window.

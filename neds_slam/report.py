@@ -284,13 +284,17 @@ def frame_time_medians(per_frame: list[dict]) -> dict:
 
 
 def timings_csv(per_frame: list[dict]) -> str:
-    """timings.csv: one row per frame with its tracking and mapping ms per iteration, iterations and map size."""
-    lines = ["frame,tracking_iterations,tracking_ms_per_iter,mapping_iterations,mapping_ms_per_iter,num_gaussians"]
+    """timings.csv: one row per frame with its tracking and mapping ms per iteration, iterations and map size,
+    and geometric tracking's matched fraction and whether its pose was used (empty when ICP is off)."""
+    lines = ["frame,tracking_iterations,tracking_ms_per_iter,mapping_iterations,mapping_ms_per_iter,num_gaussians,"
+             "icp_inlier_fraction,icp_accepted"]
     for row in per_frame:
         ms = {stage: _ms_per_iteration(row, stage) for stage in ("tracking", "mapping")}
         cells = {stage: "" if value is None else f"{value:.3f}" for stage, value in ms.items()}
+        fraction, accepted = row.get("icp_inlier_fraction"), row.get("icp_accepted")
+        icp = f"{'' if fraction is None else f'{fraction:.3f}'},{'' if accepted is None else int(accepted)}"
         lines.append(f"{row['position']},{row['tracking_iterations']},{cells['tracking']},"
-                     f"{row['mapping_iterations']},{cells['mapping']},{row['num_gaussians']}")
+                     f"{row['mapping_iterations']},{cells['mapping']},{row['num_gaussians']},{icp}")
     return "\n".join(lines) + "\n"
 
 

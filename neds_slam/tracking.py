@@ -15,6 +15,7 @@ import wsplat
 from neds_slam.configs import TrackingConfig
 from neds_slam.gaussian_map import RenderTensors
 from neds_slam.fused import fused_tracking_loss, keep_best_pose, pose_matrix
+from neds_slam.icp import DepthLevel, depth_pyramid, icp_pose, rendered_depth
 from neds_slam.losses import depth_noise_weights
 from neds_slam.poses import (camera_distance_m, pose_from_quat_translation, quat_translation_from_pose,
                              rotation_angle_deg)
@@ -33,6 +34,10 @@ class TrackingResult:
         reason: why it was rejected, or None.
         loss_history: losses read back every `log_every` iterations (empty when log_every == 0).
         recovered_from: why the first attempt was rejected when the recovery's pose was accepted, else None.
+        coarse_iterations: how many of `iterations` ran on the coarse frame.
+        icp_accepted: whether geometric tracking's pose started the accepted attempt's photometric
+            refinement (None when ICP is off).
+        icp_inlier_fraction: the fraction of the frame's pixels ICP matched in that attempt (None when off).
     """
 
     camera_from_world: torch.Tensor
@@ -43,6 +48,17 @@ class TrackingResult:
     loss_history: tuple[float, ...] = ()
     recovered_from: str | None = None
     coarse_iterations: int = 0
+    icp_accepted: bool | None = None
+    icp_inlier_fraction: float | None = None
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """The depth pyramids ICP aligns: the frame's, and the map's rendered at `reference_camera_from_world`."""
+
+    source: list[DepthLevel]
+    reference: list[DepthLevel]
+    reference_camera_from_world: torch.Tensor
 
 
 def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
@@ -65,16 +81,20 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
 
     Returns:
         The accepted pose and diagnostics; divergence (non-finite loss, or a pose further from its attempt's
-        start than the config allows) that the recovery does not fix falls back to the initial guess.
+        start than the config allows) that the recovery does not fix falls back to the initial guess. With
+        `config.icp.levels > 0` each attempt starts its photometric iterations from ICP's pose when ICP
+        accepts it (`neds_slam.icp`), and is judged against its own start all the same.
     """
     _check_frame(color, depth, K, initial_camera_from_world)
     coarse = coarse_frame(color, depth, K, config.coarse_factor) if config.coarse_iterations > 0 else None
     initial = initial_camera_from_world.detach()
-    first = _attempt(gaussians, color, depth, K, coarse, initial, config, config.iterations, limit_scale)
+    geometry = _geometry(gaussians, depth, K, initial, config) if config.icp.levels > 0 else None
+    first = _attempt(gaussians, color, depth, K, coarse, initial, config, config.iterations, limit_scale, geometry)
     if not first.diverged or recovery_camera_from_world is None or config.recovery_iterations == 0:
         return first
     restart = recovery_camera_from_world.detach()
-    second = _attempt(gaussians, color, depth, K, coarse, restart, config, config.recovery_iterations, limit_scale)
+    second = _attempt(gaussians, color, depth, K, coarse, restart, config, config.recovery_iterations, limit_scale,
+                      geometry)
     iterations = first.iterations + second.iterations
     coarse_iterations = first.coarse_iterations + second.coarse_iterations
     if second.diverged:
@@ -83,13 +103,37 @@ def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
     return replace(second, iterations=iterations, coarse_iterations=coarse_iterations, recovered_from=first.reason)
 
 
+def _geometry(gaussians: RenderTensors, depth: torch.Tensor, K: torch.Tensor, reference_camera_from_world: torch.Tensor,
+              config: TrackingConfig) -> _Geometry:
+    """The frame's depth pyramid and the map's, rendered once at the reference pose (the tracking's start)."""
+    height, width = depth.shape
+    settings = config.icp
+    reference_depth = rendered_depth(gaussians, reference_camera_from_world, K, width, height, settings.alpha_threshold)
+    return _Geometry(depth_pyramid(depth, K, settings.levels, settings.edge_fraction),
+                     depth_pyramid(reference_depth, K, settings.levels, settings.edge_fraction),
+                     reference_camera_from_world)
+
+
 def _attempt(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
              coarse: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None, initial: torch.Tensor,
-             config: TrackingConfig, iterations: int, limit_scale: float) -> TrackingResult:
-    """One tracking attempt from `initial`: coarse_iterations on the coarse frame (when `coarse` is given),
-    then `iterations` at full resolution from the coarse level's best pose, judged against `initial`."""
+             config: TrackingConfig, iterations: int, limit_scale: float,
+             geometry: _Geometry | None = None) -> TrackingResult:
+    """One tracking attempt from `initial`: ICP from it (when `geometry` is given, its pose kept when
+    accepted), then coarse_iterations on the coarse frame (when `coarse` is given), then `iterations` at full
+    resolution from the coarse level's best pose, judged against `initial`."""
     start, coarse_loss, coarse_taken = initial, float("inf"), 0
     history: tuple[float, ...] = ()
+    icp_accepted = icp_fraction = None
+    if geometry is not None:
+        found = icp_pose(geometry.source, geometry.reference, geometry.reference_camera_from_world, initial, config.icp)
+        icp_accepted, icp_fraction = found.accepted, found.inlier_fraction
+        if found.accepted:
+            # ICP can slide along surfaces the geometry leaves free (a wall, a floor) where the image
+            # does not: its pose stands only where the photometric loss agrees it is the better start.
+            icp_accepted = _start_loss(gaussians, color, depth, K, found.camera_from_world, config) < \
+                _start_loss(gaussians, color, depth, K, initial, config)
+        if icp_accepted:
+            start = found.camera_from_world
     if coarse is not None:
         # A fresh optimiser at the full resolution: the coarse loss sums 1 / factor^2 as many pixels, and
         # Adam's moments of that loss would size the first full-resolution steps wrongly.
@@ -99,8 +143,30 @@ def _attempt(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor,
     if taken == 0 and coarse_taken > 0:
         # No full-resolution iteration ran: the coarse pose stands, with the loss at its own level.
         pose, loss = start, coarse_loss
-    result = _accept(pose, initial, loss, config, history + fine_history, coarse_taken + taken, limit_scale)
-    return replace(result, coarse_iterations=coarse_taken)
+    if taken == 0 and coarse_taken == 0 and icp_accepted:
+        pose = start  # ICP alone: its pose is the result (the loss stays unknown, NaN)
+    result = _accept(pose, initial, loss, config, history + fine_history, coarse_taken + taken, limit_scale,
+                     geometric=bool(icp_accepted))
+    return replace(result, coarse_iterations=coarse_taken, icp_accepted=icp_accepted, icp_inlier_fraction=icp_fraction)
+
+
+def _start_loss(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
+                camera_from_world: torch.Tensor, config: TrackingConfig) -> float:
+    """The tracking loss at camera_from_world [4, 4] per pixel of its mask (comparable between poses
+    that see different amounts of the map), without gradient; inf when no pixel is in the mask."""
+    height, width = depth.shape
+    with torch.no_grad():
+        out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
+                            radii=gaussians.radii)
+        weights = depth_noise_weights(depth) if config.depth_noise_weighting else None
+        rendered_depth = out.depth if weights is None else out.depth * weights
+        target_depth = depth if weights is None else depth * weights
+        loss = fused_tracking_loss(out.color, rendered_depth, out.alpha, color, target_depth,
+                                   silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
+                                   depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
+        mask = (depth > 0) & (out.alpha > config.silhouette_threshold)
+        loss, pixels = torch.stack([loss, mask.sum(dtype=torch.float32)]).tolist()  # the one host read
+    return loss / pixels if pixels > 0 else float("inf")
 
 
 def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
@@ -203,12 +269,17 @@ def masked_pixels(rendered_alpha: torch.Tensor, depth: torch.Tensor, silhouette_
 
 
 def _accept(pose: torch.Tensor, initial: torch.Tensor, loss: float, config: TrackingConfig,
-            history: tuple[float, ...], iterations: int, limit_scale: float) -> TrackingResult:
-    """Reject a non-finite or implausibly far pose, falling back to the initial guess."""
-    if iterations == 0:
+            history: tuple[float, ...], iterations: int, limit_scale: float, *, geometric: bool = False) -> TrackingResult:
+    """Reject a non-finite or implausibly far pose, falling back to the initial guess. `geometric`: the pose
+    came from an accepted ICP, so with no photometric iteration it stands (judged by the same limits)."""
+    if iterations == 0 and not geometric:
         return TrackingResult(initial.clone(), loss if loss != float("inf") else float("nan"), 0, loss_history=history)
-    if not (loss < float("inf")) or not bool(torch.isfinite(pose).all()):
+    if iterations == 0:
+        loss = float("nan")  # ICP's pose alone: no photometric loss was evaluated
+    elif not loss < float("inf"):
         return TrackingResult(initial.clone(), float("nan"), iterations, True, "non-finite tracking loss", history)
+    if not bool(torch.isfinite(pose).all()):
+        return TrackingResult(initial.clone(), float("nan"), iterations, True, "non-finite pose", history)
     jump_m = float(camera_distance_m(pose, initial))
     turn_deg = float(rotation_angle_deg(pose, initial))
     limit_m = config.divergence_translation_m * limit_scale

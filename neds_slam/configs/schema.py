@@ -44,6 +44,34 @@ class MapConfig:
 
 
 @dataclass(frozen=True)
+class IcpConfig:
+    """Geometric tracking before the photometric refinement (`neds_slam.icp`): projective point-to-plane
+    ICP of the frame's depth against the map's rendered depth, coarse to fine. An accepted ICP pose
+    starts the photometric iterations only where its tracking loss is below the motion model's."""
+
+    #: Pyramid levels (factors 1, 2, 4, ...); 0 turns ICP off.
+    levels: int = 0
+    #: Gauss-Newton steps per level (fixed: no host read between them).
+    iterations: int = 6
+    #: A match further than this from the frame's point is none (metres at the finest level; doubled per
+    #: coarser level, whose start is further off).
+    max_distance_m: float = 0.1
+    #: ... or whose normal differs from the point's by more than this (degrees).
+    max_normal_angle_deg: float = 30.0
+    #: Residuals beyond this get Huber's weight huber_m / |r| (metres; a Kinect's noise at 2 m is ~1-2 cm).
+    huber_m: float = 0.01
+    #: Neighbouring depths further apart than this fraction of the depth are not one surface (no normal there).
+    edge_fraction: float = 0.05
+    #: The map's rendered depth counts where its silhouette exceeds this.
+    alpha_threshold: float = 0.95
+    #: Levenberg damping, a fraction of the normal matrix's mean diagonal.
+    damping: float = 1.0e-4
+    #: The ICP pose is used only when at least this fraction of the frame's pixels with a normal matched;
+    #: otherwise the photometric refinement starts from the motion model's guess.
+    min_inlier_fraction: float = 0.3
+
+
+@dataclass(frozen=True)
 class TrackingConfig:
     """Per-frame pose optimisation against the fixed map."""
 
@@ -105,6 +133,8 @@ class TrackingConfig:
     coarse_iterations: int = 0
     #: The coarse level's integer downsampling factor (>= 2).
     coarse_factor: int = 2
+    #: Geometric tracking first (off unless icp.levels > 0).
+    icp: IcpConfig = field(default_factory=IcpConfig)
     #: Read the loss back to the host every this many iterations into TrackingResult.loss_history, a
     #: diagnostic for code that calls tracking.track_frame (a run does not show it; 0 = none).
     log_every: int = 0

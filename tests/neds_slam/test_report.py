@@ -49,5 +49,7 @@ def test_frame_time_medians_skip_frames_without_the_stage():
 def test_timings_csv_has_a_row_per_frame_and_blanks_for_missing_stages():
     lines = timings_csv([_frame(0, 0.0, 0, 0.050, 10, 100), _frame(1, 0.012, 4, 0.0, 0, 120)]).splitlines()
     assert lines[0].split(",")[0] == "frame" and len(lines) == 3
-    assert lines[1] == "0,0,,10,5.000,100"
-    assert lines[2] == "1,4,3.000,0,,120"
+    assert lines[1] == "0,0,,10,5.000,100,,"
+    assert lines[2] == "1,4,3.000,0,,120,,"
+    with_icp = timings_csv([{**_frame(1, 0.012, 4, 0.0, 0, 120), "icp_inlier_fraction": 0.61234, "icp_accepted": True}])
+    assert with_icp.splitlines()[1] == "1,4,3.000,0,,120,0.612,1"
