@@ -1,0 +1,45 @@
+"""benchmarks/trajectory_errors.py: the similarity alignment and relative errors against hand-made trajectories."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "trajectory_errors.py"
+_spec = importlib.util.spec_from_file_location("trajectory_errors", _SCRIPT)
+trajectory_errors = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(trajectory_errors)
+
+
+def _poses(centres: np.ndarray) -> np.ndarray:
+    poses = np.tile(np.eye(4), (len(centres), 1, 1))
+    poses[:, :3, 3] = centres
+    return poses
+
+
+def _turn_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_a_shrunk_turned_moved_copy_aligns_exactly_with_its_scale():
+    """A trajectory 3 % smaller, turned 30 degrees and moved: the similarity alignment finds scale 1.03
+    and leaves no error, the rigid one leaves the size difference."""
+    rng = np.random.default_rng(0)
+    gt = rng.normal(size=(40, 3))
+    est = (gt @ _turn_z(np.radians(30)).T) / 1.03 + np.array([1.0, -2.0, 0.5])
+    scale, errors = trajectory_errors.aligned_errors(_poses(est), _poses(gt), with_scale=True)
+    assert abs(scale - 1.03) < 1e-9 and np.abs(errors).max() < 1e-9
+    _, rigid = trajectory_errors.aligned_errors(_poses(est), _poses(gt), with_scale=False)
+    assert np.linalg.norm(rigid, axis=1).max() > 0.01
+
+
+def test_relative_error_of_a_constant_offset_is_zero_and_of_a_drift_its_rate():
+    """A constant offset has no relative error; a drift of 1 cm per frame along x has 1 cm over one frame
+    and 5 cm over five."""
+    gt = np.stack([np.arange(20.0), np.zeros(20), np.zeros(20)], axis=1) * 0.1
+    offset = gt + np.array([0.3, 0.0, 0.0])
+    assert trajectory_errors.relative_translation_rmse(_poses(offset), _poses(gt), 1) < 1e-12
+    drift = gt + np.stack([np.arange(20.0) * 0.01, np.zeros(20), np.zeros(20)], axis=1)
+    assert abs(trajectory_errors.relative_translation_rmse(_poses(drift), _poses(gt), 1) - 0.01) < 1e-12
+    assert abs(trajectory_errors.relative_translation_rmse(_poses(drift), _poses(gt), 5) - 0.05) < 1e-12
