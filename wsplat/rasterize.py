@@ -39,12 +39,15 @@ MAX_INTERSECTIONS = 2**31 - 1
 class Rasterization:
     """One render: runs the forward launches, records the backward on a wp.Tape, and runs it on demand."""
 
-    def __init__(self, scene: Scene, *, visibility_only: bool = False):
+    def __init__(self, scene: Scene, *, visibility_only: bool = False, for_backward: bool = True):
         self.scene = scene
         #: Only the per-Gaussian visibility and radii (forward_visibility): no records, no images, no tape.
         self.visibility_only = visibility_only
+        #: Whether a backward may follow: without one (no input needs a gradient) forward() records nothing
+        #: for it, and backward() refuses.
+        self.for_backward = for_backward and not visibility_only
         self.device = scene.means.device
-        self.tape = wp.Tape()
+        self.tape = wp.Tape() if self.for_backward else None
         self.arena = BufferArena(self.device)
         self.settings = settings.current()
         cuda = self.device.type == "cuda"
@@ -81,9 +84,10 @@ class Rasterization:
         # The forward-only buffers (sort keys, scan scratch, per-Gaussian records) go with this call's
         # locals: only what the backward reads stays alive while it is pending.
         self.arena.end_forward()
-        # The tape replays in reverse: projection first here, so its backward runs after compositing's.
-        self.tape.record_func(self._backward_projection, [])
-        self.tape.record_func(self._backward_composite, [])
+        if self.for_backward:
+            # The tape replays in reverse: projection first here, so its backward runs after compositing's.
+            self.tape.record_func(self._backward_projection, [])
+            self.tape.record_func(self._backward_composite, [])
         return images
 
     def forward_visibility(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -330,6 +334,8 @@ class Rasterization:
         appearance=False (only the geometry or the camera needs gradients, as in tracking) the opacity and
         channel gradients, which saves the compositing backward a third of its reductions.
         """
+        if not self.for_backward:
+            raise RuntimeError("this render was made without a backward (for_backward=False)")
         self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
         self.need_geometry = geometry
         self.need_camera = camera

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import torch
 
 from .launcher import stream_key
-from .torch_bridge import RenderFunction
+from .torch_bridge import RenderFunction, render_without_grad
 from .types import RenderOutput
 from .validation import check_batched, check_image_size, check_intrinsics, check_same_device, check_tensor
 
@@ -168,11 +168,15 @@ def render(
     def contiguous(t):
         return None if t is None else t.contiguous()
 
-    flat_channels, depth, alpha, visibility, radii_px = RenderFunction.apply(
-        means.contiguous(), contiguous(radii), contiguous(scales), contiguous(quats), opacities.contiguous(),
-        channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
-        width, height, float(near), float(far),
-    )
+    arguments = (means.contiguous(), contiguous(radii), contiguous(scales), contiguous(quats), opacities.contiguous(),
+                 channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
+                 width, height, float(near), float(far))
+    differentiable = torch.is_grad_enabled() and any(
+        t is not None and t.requires_grad for t in (means, radii, scales, quats, opacities, channels, camera_from_world))
+    # A render no gradient can be asked of (a viewer, an evaluation, `torch.no_grad()`) skips autograd and
+    # keeps nothing for a backward.
+    render_images = RenderFunction.apply if differentiable else render_without_grad
+    flat_channels, depth, alpha, visibility, radii_px = render_images(*arguments)
     # Reshaped with views only: a view's backward is free, while a slice or an index ([0]) allocates
     # and zero-fills a full-size gradient in backward, several per render.
     cameras = (num_cameras,) if batched else ()

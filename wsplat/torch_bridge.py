@@ -1,4 +1,5 @@
-"""The torch.autograd.Function over one Rasterization: forward launches, backward through its wp.Tape."""
+"""The torch.autograd.Function over one Rasterization: forward launches, backward through its wp.Tape; and
+the forward alone, outside autograd, for renders no gradient is asked of."""
 
 from __future__ import annotations
 
@@ -70,3 +71,14 @@ class RenderFunction(torch.autograd.Function):
                             appearance=appearance)
         return (g.means, g.radii, g.scales, g.quats, g.opacities, g.channels, g.camera_from_world,
                 None, None, None, None, None, None)
+
+
+def render_without_grad(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
+                        width, height, near, far) -> tuple[torch.Tensor, ...]:
+    """RenderFunction's forward outside autograd, for a render of which no gradient can be asked (grad mode
+    off, or no input requiring one): no autograd node, no tape, no inputs saved; nothing of the render is
+    kept once its images are returned. Same arguments and outputs as RenderFunction.apply."""
+    scene = Scene(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
+                  width, height, near, far)
+    images: Images = Rasterization(scene, for_backward=False).forward()
+    return images.channels, images.depth, images.alpha, images.visibility, images.radii_px

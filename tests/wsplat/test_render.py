@@ -248,3 +248,46 @@ def test_forward_only_buffers_are_freed_before_the_backward(device, wsplat_setti
     assert not held & arena._forward_only_storages
     with pytest.raises(RuntimeError, match="after the forward ended"):
         arena.empty(FORWARD_ONLY, 4)
+
+
+@pytest.mark.parametrize("mode", ["no_grad", "no_input_requires_grad"])
+def test_a_render_without_gradients_skips_autograd_and_gives_the_same_images(device, monkeypatch, mode):
+    """Under torch.no_grad, or with no input requiring grad, render takes the forward-only path (no
+    autograd node, no tape: RenderFunction is never applied and a backward is refused) and its outputs
+    equal, bit for bit, those of a differentiable render of the same scene."""
+    import importlib
+
+    from wsplat.rasterize import Rasterization
+
+    render_module = importlib.import_module("wsplat.render")  # the module, not the function wsplat exports
+
+    scene = make_scene(n=40, feature_dim=3).to(torch.device(device))
+    args, kwargs = scene.args(), scene.kwargs
+    differentiable = [t.clone().requires_grad_(True) if i == 0 else t for i, t in enumerate(args)]
+    reference = wsplat.render(*differentiable, **kwargs)
+    assert reference.color.requires_grad
+
+    made = []
+    original_init = Rasterization.__init__
+
+    def recording_init(self, *a, **k):
+        original_init(self, *a, **k)
+        made.append(self)
+
+    def refuse(*_):
+        raise AssertionError("RenderFunction.apply called for a render without gradients")
+
+    monkeypatch.setattr(Rasterization, "__init__", recording_init)
+    monkeypatch.setattr(render_module.RenderFunction, "apply", refuse)
+    if mode == "no_grad":
+        with torch.no_grad():
+            out = wsplat.render(*differentiable, **kwargs)
+    else:
+        out = wsplat.render(*args, **kwargs)
+    assert not out.color.requires_grad and out.color.grad_fn is None
+    assert len(made) == 1 and not made[0].for_backward and made[0].tape is None
+    with pytest.raises(RuntimeError, match="without a backward"):
+        made[0].backward(torch.zeros_like(made[0].images.channels), torch.zeros_like(made[0].images.depth),
+                         torch.zeros_like(made[0].images.alpha))
+    for name in OUTPUTS + ("radii_px",):
+        assert torch.equal(getattr(out, name), getattr(reference, name).detach()), name
