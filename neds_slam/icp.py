@@ -77,16 +77,19 @@ def depth_pyramid(depth: torch.Tensor, K: torch.Tensor, levels: int, edge_fracti
         edge_fraction: neighbours further apart in depth than this fraction of it are not one surface.
     """
     pyramid = []
+    K_host = K.detach().to("cpu", torch.float64)  # one read of K: each level's intrinsics are then host numbers
     for level in range(levels):
-        level_depth, level_K = depth_level(depth, K, 2 ** level)
+        level_depth, level_K = depth_level(depth, K_host, 2 ** level)
         pyramid.append(vertex_normal_maps(level_depth, level_K, edge_fraction))
     return pyramid
 
 
 def vertex_normal_maps(depth: torch.Tensor, K: torch.Tensor, edge_fraction: float) -> DepthLevel:
-    """One level's points and normals (`kernels.compute_vertex_normal_maps`) from depth [H, W] in metres."""
+    """One level's points and normals (`kernels.compute_vertex_normal_maps`) from depth [H, W] in metres
+    and K [3, 3] (read once; a CPU K costs no device synchronisation)."""
     height, width = depth.shape
-    intrinsics = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    k = K.tolist()
+    intrinsics = (k[0][0], k[1][1], k[0][2], k[1][2])
     vertices = torch.empty(height * width, 3, dtype=torch.float32, device=depth.device)
     normals = torch.empty_like(vertices)
     view = launcher.array_view
@@ -125,7 +128,7 @@ def icp_pose(source: list[DepthLevel], reference: list[DepthLevel], reference_ca
     # reference_from_current maps the frame's points into the reference camera; it starts at the start pose.
     reference_from_current = (reference_camera_from_world @ invert_rigid(start_camera_from_world)).double()
     for level in reversed(range(len(source))):
-        scale = 2 ** level  # the match radius in pixels grows with the level, in metres it stays
+        scale = 2 ** level  # a coarser level starts further off: its match radius doubles per level
         for _ in range(config.iterations):
             rows = _rows(source[level], reference[level], reference_from_current, config, scale)
             reference_from_current = _step(rows, config.damping) @ reference_from_current
@@ -189,11 +192,12 @@ def _judge(rows: torch.Tensor, source: DepthLevel, camera_from_world: torch.Tens
     weight = rows[:, 7]
     with torch.no_grad():
         stats = torch.stack([(weight > 0).sum().float(), (source.normals.abs().sum(dim=1) > 0).sum().float(),
-                             (weight * rows[:, 6] ** 2).sum(), weight.sum()]).tolist()  # the one host read
-    matched, with_normal, weighted_square, total_weight = stats
+                             (weight * rows[:, 6] ** 2).sum(), weight.sum(),
+                             torch.isfinite(camera_from_world).all().float()]).tolist()  # the one host read
+    matched, with_normal, weighted_square, total_weight, finite = stats
     fraction = matched / max(with_normal, 1.0)
     rms = math.sqrt(weighted_square / total_weight) if total_weight > 0 else float("nan")
-    if not bool(torch.isfinite(camera_from_world).all()):
+    if not finite:
         return IcpResult(camera_from_world, fraction, rms, False, "non-finite pose")
     if fraction < config.min_inlier_fraction:
         return IcpResult(camera_from_world, fraction, rms, False,

@@ -119,8 +119,8 @@ def _attempt(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor,
              config: TrackingConfig, iterations: int, limit_scale: float,
              geometry: _Geometry | None = None) -> TrackingResult:
     """One tracking attempt from `initial`: ICP from it (when `geometry` is given, its pose kept when
-    accepted), then coarse_iterations on the coarse frame (when `coarse` is given), then `iterations` at full
-    resolution from the coarse level's best pose, judged against `initial`."""
+    accepted), then coarse_iterations on the coarse frame (when `coarse` is given) from that start, then
+    `iterations` at full resolution from the coarse level's best pose, judged against `initial`."""
     start, coarse_loss, coarse_taken = initial, float("inf"), 0
     history: tuple[float, ...] = ()
     icp_accepted = icp_fraction = None
@@ -137,8 +137,8 @@ def _attempt(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor,
     if coarse is not None:
         # A fresh optimiser at the full resolution: the coarse loss sums 1 / factor^2 as many pixels, and
         # Adam's moments of that loss would size the first full-resolution steps wrongly.
-        start, coarse_loss, history, coarse_taken = _optimise_pose(gaussians, *coarse, initial, config,
-                                                         config.coarse_iterations)
+        start, coarse_loss, history, coarse_taken = _optimise_pose(gaussians, *coarse, start, config,
+                                                                   config.coarse_iterations)
     pose, loss, fine_history, taken = _optimise_pose(gaussians, color, depth, K, start, config, iterations)
     if taken == 0 and coarse_taken > 0:
         # No full-resolution iteration ran: the coarse pose stands, with the loss at its own level.

@@ -179,6 +179,8 @@ def test_an_icp_pose_the_image_disagrees_with_is_not_the_start(device, monkeypat
     """An accepted ICP pose whose photometric loss is worse than the motion model's (ICP slid along a
     surface) does not start the refinement: icp_accepted is False and, with no photometric iteration,
     the start pose stands; the same pose given as the truth is taken."""
+    from dataclasses import replace
+
     import neds_slam.tracking as tracking
     from neds_slam.icp import IcpResult
 
@@ -200,6 +202,11 @@ def test_an_icp_pose_the_image_disagrees_with_is_not_the_start(device, monkeypat
         result = track_frame(g, color, depth, K, start, config)
         assert result.icp_accepted is taken
         assert torch.equal(result.camera_from_world, found if taken else start)
+    # Coarse-to-fine iterations start from ICP's pose too (steps of size 0: the pose stays where it started).
+    still = replace(config, coarse_iterations=2, lr_rotation=0.0, lr_translation=0.0)
+    result = track_frame(g, color, depth, K, start, still)
+    assert result.icp_accepted and result.coarse_iterations == 2
+    assert float(camera_distance_m(result.camera_from_world, true)) < 1e-5
 
 
 def replace_icp(config: TrackingConfig, **changes) -> TrackingConfig:
