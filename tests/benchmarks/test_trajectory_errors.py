@@ -43,3 +43,22 @@ def test_relative_error_of_a_constant_offset_is_zero_and_of_a_drift_its_rate():
     drift = gt + np.stack([np.arange(20.0) * 0.01, np.zeros(20), np.zeros(20)], axis=1)
     assert abs(trajectory_errors.relative_translation_rmse(_poses(drift), _poses(gt), 1) - 0.01) < 1e-12
     assert abs(trajectory_errors.relative_translation_rmse(_poses(drift), _poses(gt), 5) - 0.05) < 1e-12
+
+
+def test_relative_error_ignores_a_rigid_change_of_world_even_while_the_camera_turns():
+    """A turning, moving camera and the same trajectory in another world frame (turned 40 degrees and
+    moved): relative motions in the camera's frame are the same, so the error is 0 at every gap; relative
+    motions taken in the world frame (the wrong order) would differ."""
+    count = 25
+    gt = np.tile(np.eye(4), (count, 1, 1))
+    for i in range(count):
+        gt[i, :3, :3] = _turn_z(0.1 * i)
+        gt[i, :3, 3] = [0.05 * i, 0.02 * i * i / count, 0.3]
+    world_change = np.eye(4)
+    world_change[:3, :3] = _turn_z(np.radians(40))
+    world_change[:3, 3] = [1.0, 2.0, -0.5]
+    est = world_change @ gt
+    for gap in (1, 4, 10):
+        assert trajectory_errors.relative_translation_rmse(est, gt, gap) < 1e-12
+    wrong_order = np.linalg.norm((est[4:] @ np.linalg.inv(est[:-4]) - gt[4:] @ np.linalg.inv(gt[:-4]))[:, :3, 3])
+    assert wrong_order > 0.01
