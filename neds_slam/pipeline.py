@@ -31,7 +31,7 @@ from neds_slam.pruning import default_rules
 from neds_slam.run_result import FrameReport, RunResult
 from neds_slam.semantics.fusion import SemanticSystem
 from neds_slam.timing import Timers, synchronized_now
-from neds_slam.tracking import TrackingResult, track_frame
+from neds_slam.tracking import TrackingResult, check_frame_size, track_frame
 from neds_slam.view_pruning import ViewConsistency
 from neds_slam.warmup import warm_up
 
@@ -463,6 +463,7 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     config_yaml = dump_yaml(config)
     found = folder.prepare(config_yaml, resume=resume, overwrite=overwrite)
     check_dataset(dataset, config.run)
+    check_frame_size(config.tracking, dataset.width, dataset.height)
     device = torch.device(device)
     semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)

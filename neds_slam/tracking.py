@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import torch
 
 import wsplat
-from neds_slam.configs import TrackingConfig
+from neds_slam.configs import ConfigError, TrackingConfig
 from neds_slam.gaussian_map import RenderTensors
 from neds_slam.fused import fused_tracking_loss, keep_best_pose, pose_matrix
 from neds_slam.icp import DepthLevel, depth_pyramid, icp_pose, rendered_depth
@@ -59,6 +59,23 @@ class _Geometry:
     source: list[DepthLevel]
     reference: list[DepthLevel]
     reference_camera_from_world: torch.Tensor
+
+
+def check_frame_size(config: TrackingConfig, width: int, height: int) -> None:
+    """Before a run: the pyramids the tracking settings ask for fit frames of width x height pixels.
+
+    Raises:
+        ConfigError: naming `tracking.icp.levels` or `tracking.coarse_factor` when a level would be
+            smaller than one pixel.
+    """
+    side = min(width, height)
+    if config.icp.levels > 0 and 2 ** (config.icp.levels - 1) > side:
+        fitting = side.bit_length()  # the most levels whose coarsest factor 2^(L-1) <= side
+        raise ConfigError(f"tracking.icp.levels: {config.icp.levels} levels halve the {width} x {height} frames "
+                          f"below one pixel; at most {fitting} fit")
+    if config.coarse_iterations > 0 and config.coarse_factor > side:
+        raise ConfigError(f"tracking.coarse_factor: {config.coarse_factor} is larger than the {width} x {height} "
+                          "frames")
 
 
 def track_frame(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,

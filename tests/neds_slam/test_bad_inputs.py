@@ -193,6 +193,22 @@ def test_a_downscale_that_leaves_no_image_names_the_key(workspace, tmp_path, cap
     assert not out.exists()
 
 
+@pytest.mark.parametrize("yaml_text, names", [
+    ("base: ci\ndataset:\n  downscale: 1.0\ntracking:\n  icp: {levels: 7}\n", ["tracking.icp.levels", "48 x 32", "at most 6"]),
+    ("base: ci\ndataset:\n  downscale: 1.0\ntracking:\n  coarse_iterations: 2\n  coarse_factor: 40\n", ["tracking.coarse_factor", "48 x 32"]),
+])
+def test_a_pyramid_deeper_than_the_frames_names_its_key_before_the_run(workspace, tmp_path, capsys, yaml_text,
+                                                                       names):
+    """Tracking pyramids that would halve the 48 x 32 frames below a pixel are refused before the first
+    frame, in one line naming the key (they used to fail mid-run with a traceback)."""
+    config = tmp_path / "deep.yaml"
+    config.write_text(yaml_text)
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, config=config), capsys)
+    assert_one_line_error(code, err, *names)
+    assert not out.exists()
+
+
 def test_a_frame_range_that_selects_nothing_names_the_folder(workspace, tmp_path, capsys):
     code, err = run_cli(run_args(workspace, tmp_path / "run", "--frames", "10:20"), capsys)
     assert_one_line_error(code, err, str(workspace["scene"]), "selects none")
