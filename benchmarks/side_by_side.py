@@ -27,8 +27,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
-from render import _timer  # noqa: E402
-from room_scene import replica_camera, room_gaussians  # noqa: E402
+from render import _timer, make_case  # noqa: E402
 
 MODES = ("forward", "forward_no_grad", "forward_backward")
 
@@ -45,16 +44,11 @@ def load_gsplat(device: torch.device):
 
 
 def make_scene(n: int, width: int, height: int, features: int, device: torch.device, seed: int = 0) -> dict:
-    """The room's Gaussians requiring grad, the camera, and fixed cotangents of colour, depth and features."""
-    K = replica_camera(width, height).to(device)
-    params = room_gaussians(n, focal=float(K[0, 0]), seed=seed, device=device)
-    if features:
-        params["features"] = torch.rand(n, features, generator=torch.Generator().manual_seed(seed + 1)).to(device)
-    params = {k: v.requires_grad_(True) for k, v in params.items()}
-    generator = torch.Generator().manual_seed(seed + 2)
-    cotangents = torch.randn(height, width, 4 + features, generator=generator).to(device)
-    return dict(params=params, K=K, view=torch.eye(4, device=device), width=width, height=height,
-                cotangents=cotangents)
+    """render.py's case (the room's Gaussians requiring grad, the camera, fixed cotangents) with the
+    cotangents stacked as the images are: colour, features, depth."""
+    params, view, K, cotangent = make_case(n, width, height, features, device, seed)
+    parts = [cotangent["color"]] + ([cotangent["features"]] if features else []) + [cotangent["depth"][..., None]]
+    return dict(params=params, K=K, view=view, width=width, height=height, cotangents=torch.cat(parts, dim=-1))
 
 
 def wsplat_images(scene: dict) -> torch.Tensor:

@@ -176,14 +176,21 @@ def _start_loss(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tens
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
         weights = depth_noise_weights(depth) if config.depth_noise_weighting else None
-        rendered_depth = out.depth if weights is None else out.depth * weights
         target_depth = depth if weights is None else depth * weights
-        loss = fused_tracking_loss(out.color, rendered_depth, out.alpha, color, target_depth,
-                                   silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
-                                   depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
+        loss = _render_loss(out, out.color, color, target_depth, weights, config)
         mask = (depth > 0) & (out.alpha > config.silhouette_threshold)
         loss, pixels = torch.stack([loss, mask.sum(dtype=torch.float32)]).tolist()  # the one host read
     return loss / pixels if pixels > 0 else float("inf")
+
+
+def _render_loss(out: wsplat.RenderOutput, rendered_color: torch.Tensor, color: torch.Tensor,
+                 target_depth: torch.Tensor, weights: torch.Tensor | None, config: TrackingConfig) -> torch.Tensor:
+    """Eq. 10's tracking loss (fused) of a render against the frame: rendered_color [H, W, 3] (the render's
+    colour, after any exposure), target_depth [H, W] already multiplied by `weights` when given."""
+    rendered_depth = out.depth if weights is None else out.depth * weights
+    return fused_tracking_loss(rendered_color, rendered_depth, out.alpha, color, target_depth,
+                               silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
+                               depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
 
 
 def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
@@ -233,10 +240,7 @@ def _optimise_pose(gaussians: RenderTensors, color: torch.Tensor, depth: torch.T
         out = wsplat.render(gaussians.means, gaussians.opacities, gaussians.colors, camera_from_world, K, width, height,
                             radii=gaussians.radii)
         rendered_color = out.color if exposure is None else out.color * exposure[0].exp() + exposure[1]
-        rendered_depth = out.depth if weights is None else out.depth * weights
-        loss = fused_tracking_loss(rendered_color, rendered_depth, out.alpha, color, target_depth,
-                                   silhouette_threshold=config.silhouette_threshold, color_weight=config.color_weight,
-                                   depth_weight=config.depth_weight, normalise_depth=config.normalise_depth)
+        loss = _render_loss(out, rendered_color, color, target_depth, weights, config)
         if config.normalise_loss:
             loss = loss / masked_pixels(out.alpha, depth, config.silhouette_threshold)
         keep_best_pose(loss, quat, trans, best_loss, best_quat, best_trans)

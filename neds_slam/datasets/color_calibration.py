@@ -253,7 +253,7 @@ def estimate_color_camera(dataset: RGBDDataset, *, frames: int = 40, free_aspect
     Args:
         dataset: an opened dataset (`neds_slam.datasets.open`).
         frames: how many frames to use (each adds about 5 ms to an evaluation; there are about 600). On
-            7-Scenes two interleaved sets of 40 agree within 0.6 px and 0.1 cm; the two halves of 250 frames,
+            7-Scenes two interleaved sets of 40 agree within 0.7 px and 0.08 cm; the two halves of 250 frames,
             which see different parts of the room, within 3.4 px (fx) and 0.6 cm (docs/datasets.md).
         free_aspect: estimate fy apart from fx (otherwise the colour pixels have the depth camera's aspect).
 
@@ -363,9 +363,10 @@ class _SearchSpace:
             sy = sx
         return (sx, sy, shift - b * self.inverse_depth, cy_c, b)
 
-    def steps(self, scale: float, shift: float, baseline: float) -> list[float]:
-        """Initial steps: `scale` for each scale, `shift` pixels for u0 and cy_c, `baseline` for b."""
-        return [scale, scale, shift, shift, baseline] if self.free_aspect else [scale, shift, shift, baseline]
+    def steps(self, steps: list[float]) -> list[float]:
+        """The coordinates' steps from (scale, u0 in pixels, cy_c in pixels, b): `scale` for each scale."""
+        scale, shift_x, shift_y, baseline = steps
+        return [scale, scale, shift_x, shift_y, baseline] if self.free_aspect else [scale, shift_x, shift_y, baseline]
 
 
 def _search(objective: _Objective, identity: tuple, K: np.ndarray, space: _SearchSpace) -> tuple[float, ...]:
@@ -404,12 +405,11 @@ def _search(objective: _Objective, identity: tuple, K: np.ndarray, space: _Searc
 def _refine(objective: _Objective, start: tuple, steps: list[float], allowed, space: _SearchSpace,
             rounds: int = 2) -> tuple[float, ...]:
     """The peak of a quadratic fitted to the score on a 3^d grid about `start` (steps as `_climb`'s), twice,
-    the grid halved the second time. The score's peak is broad and bumpy at the sub-pixel scale: a climb
-    stops on whichever bump it meets first, which moved fx by 3 px between the two halves of a recording,
-    while the fitted quadratic's centre averages the bumps of the whole neighbourhood."""
-    scale, shift_x, shift_y, baseline = steps
-    h = np.array(space.steps(scale, shift_x, baseline), dtype=np.float64)
-    h[-2] = shift_y
+    the grid halved the second time. The score's peak is broad and bumpy at the sub-pixel scale, where a
+    climb stops on whichever bump it meets first; the fitted quadratic's centre averages the bumps of the
+    whole neighbourhood. Measured on 7-Scenes it changes the estimate by under 0.5 px and 0.1 cm and does
+    not bring the two halves of a recording closer (docs/datasets.md)."""
+    h = np.array(space.steps(steps), dtype=np.float64)
     centre = np.array(space.coordinates(tuple(start)), dtype=np.float64)
     best = tuple(start)
     d = len(centre)
@@ -456,9 +456,7 @@ def _climb(objective: _Objective, start: tuple, steps: list[float], allowed, spa
     """A coordinate search from `start` (s_x, s_y, cx_c, cy_c, b) over `space`'s coordinates: each stepped
     both ways while the score improves, then the steps halved, five times; only to candidates
     `allowed(params)`. `steps` are (scale, u0 in pixels, cy_c in pixels, b)."""
-    scale, shift_x, shift_y, baseline = steps
-    steps = space.steps(scale, shift_x, baseline)
-    steps[-2] = shift_y
+    steps = space.steps(steps)
     best = space.coordinates(tuple(start))
     best_score = objective(space.params(best))
     for _ in range(5):
