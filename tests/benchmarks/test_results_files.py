@@ -1,0 +1,28 @@
+"""Every record under benchmarks/results/ is in the one schema, named after its content, its artefacts present."""
+
+from pathlib import Path
+
+import pytest
+from toolkit.results import RESULTS_DIR, file_name_problems, read_record
+
+RECORDS = sorted(RESULTS_DIR.glob("*.json"))
+
+
+def test_the_results_folder_holds_records():
+    """benchmarks/results/ holds records, so the checks below run on something."""
+    assert RECORDS, f"no *.json record at the top level of {RESULTS_DIR}"
+
+
+@pytest.mark.parametrize("path", RECORDS, ids=lambda p: p.name)
+def test_record_is_valid_and_named_after_its_content(path: Path):
+    """The record validates against the schema and its file name carries its date, machine and benchmark."""
+    obj = read_record(path)
+    assert file_name_problems(path, obj) == []
+
+
+@pytest.mark.parametrize("path", RECORDS, ids=lambda p: p.name)
+def test_record_artefacts_exist(path: Path):
+    """Every raw output a record lists lives in the repository beside it."""
+    obj = read_record(path)
+    missing = [a for a in obj.get("artefacts", []) if not (RESULTS_DIR / a).exists()]
+    assert missing == []
