@@ -8,7 +8,7 @@
     python benchmarks/render.py --camera-grad both # fwd+bwd with and without a camera_from_world gradient
     python benchmarks/render.py --ncu-run --sizes 3000000   # three forward + backward, nothing timed: for ncu
 
-Prints a table; --json PATH also writes the numbers.
+Prints a table; --json PATH also writes the numbers, --record PATH a results record (benchmarks/toolkit/results.py).
 """
 
 from __future__ import annotations
@@ -24,40 +24,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
-from room_scene import replica_camera, room_gaussians  # noqa: E402
-
-
-def _timer(device: torch.device):
-    """A function that times fn() in milliseconds: CUDA events on GPU, perf_counter on CPU."""
-    if device.type == "cuda":
-        def timed(fn):
-            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            start.record()
-            fn()
-            end.record()
-            end.synchronize()
-            return start.elapsed_time(end)
-    else:
-        def timed(fn):
-            t0 = time.perf_counter()
-            fn()
-            return (time.perf_counter() - t0) * 1e3
-    return timed
-
-
-def make_case(n: int, width: int, height: int, feature_dim: int, device: torch.device, seed: int = 0):
-    """Parameters (requiring grad), camera and cotangents of one benchmark case."""
-    K = replica_camera(width, height).to(device)
-    params = room_gaussians(n, focal=float(K[0, 0]), seed=seed, device=device)
-    if feature_dim:
-        params["features"] = torch.rand(n, feature_dim, generator=torch.Generator().manual_seed(seed + 1)).to(device)
-    params = {k: v.requires_grad_(True) for k, v in params.items()}
-    gen = torch.Generator().manual_seed(seed + 2)
-    cot = dict(color=torch.randn(height, width, 3, generator=gen).to(device),
-               depth=torch.randn(height, width, generator=gen).to(device))
-    if feature_dim:
-        cot["features"] = torch.randn(height, width, feature_dim, generator=gen).to(device)
-    return params, torch.eye(4, device=device), K, cot
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.scenes import make_case  # noqa: E402
+from toolkit.timing import measure, per_call_us  # noqa: E402
 
 
 def run_case(n, width, height, feature_dim, device, warmup, repeats, camera_grad: bool = False):
@@ -77,13 +46,12 @@ def run_case(n, width, height, feature_dim, device, warmup, repeats, camera_grad
             loss = loss + (out.features * cot["features"]).sum()
         loss.backward()
 
-    timed = _timer(device)
     results = {}
     for name, fn in (("forward", lambda: forward()), ("forward_backward", forward_backward)):
         with torch.no_grad() if name == "forward" else torch.enable_grad():
-            for _ in range(warmup):
-                fn()
-            results[name] = statistics.median(timed(fn) for _ in range(repeats))
+            timing = measure(fn, device, warmup=warmup, repeats=repeats)
+        results[name] = timing.median_ms
+        results[f"{name}_min"], results[f"{name}_max"] = timing.min_ms, timing.max_ms
     with torch.no_grad():
         out = forward()
     results["coverage"] = float((out.alpha > 0.5).float().mean())
@@ -144,7 +112,8 @@ def _time_to_first_launch(fn, iterations: int, prepare=lambda: None) -> float:
 
 def host_overhead(device, iterations: int = 200):
     """Per-call time of a render too small for the GPU to matter (20 Gaussians, 32 x 32): the host-side
-    cost of one forward and of one forward + backward, then the Python functions that take it."""
+    cost of one forward and of one forward + backward, then the Python functions that take it. Returns
+    the measured rows (microseconds)."""
     import cProfile
     import pstats
     params, view, K, cot = make_case(20, 32, 32, 0, device)
@@ -157,30 +126,30 @@ def host_overhead(device, iterations: int = 200):
         with torch.no_grad():
             wsplat.render(params["means"], params["opacities"], params["colors"], view, K, 32, 32, radii=params["radii"])
 
+    rows = []
     for fn in (forward, forward_backward):
-        for _ in range(10):
-            fn()
-        torch.cuda.synchronize() if device.type == "cuda" else None
-        t0 = time.perf_counter()
-        for _ in range(iterations):
-            fn()
-        torch.cuda.synchronize() if device.type == "cuda" else None
-        print(f"host overhead, {fn.__name__}: {(time.perf_counter() - t0) / iterations * 1e6:.0f} us per call")
+        us = per_call_us(fn, device, warmup=10, iterations=iterations)
+        rows.append({"case": f"host overhead, {fn.__name__}", "per_call_us": us})
+        print(f"host overhead, {fn.__name__}: {us:.0f} us per call")
+    first_forward = _time_to_first_launch(lambda _: forward(), iterations)
+    rows.append({"case": "render() to its first launch, median", "per_call_us": first_forward})
     print(f"host time from render() to its first kernel launch (the GPU idles for it in a timed render): "
-          f"{_time_to_first_launch(lambda _: forward(), iterations):.0f} us, median")
+          f"{first_forward:.0f} us, median")
 
     def loss():
         out = wsplat.render(params["means"], params["opacities"], params["colors"], view, K, 32, 32, radii=params["radii"])
         return (out.color * cot["color"]).sum() + (out.depth * cot["depth"]).sum()
 
-    print(f"host time from loss.backward() to the backward's first kernel launch: "
-          f"{_time_to_first_launch(lambda value: value.backward(), iterations, loss):.0f} us, median")
+    first_backward = _time_to_first_launch(lambda value: value.backward(), iterations, loss)
+    rows.append({"case": "loss.backward() to the backward's first launch, median", "per_call_us": first_backward})
+    print(f"host time from loss.backward() to the backward's first kernel launch: {first_backward:.0f} us, median")
     profiler = cProfile.Profile()
     profiler.enable()
     for _ in range(iterations):
         forward_backward()
     profiler.disable()
     pstats.Stats(profiler).sort_stats("tottime").print_stats(18)
+    return rows
 
 
 def timeline(n, width, height, feature_dim, device):
@@ -267,11 +236,13 @@ def main(argv=None) -> int:
     parser.add_argument("--camera-grad", choices=("no", "yes", "both"), default="no",
                         help="whether camera_from_world needs a gradient (tracking); both: a row for each, alternated")
     parser.add_argument("--host", action="store_true", help="measure the host-side cost per render instead")
+    parser.add_argument("--host-iterations", type=int, default=200, help="calls per --host measurement")
     parser.add_argument("--timeline", action="store_true", help="print when each step of one render is issued and done")
     parser.add_argument("--ncu-run", action="store_true",
                         help="only run three forward + backward passes of the last size (to run under ncu)")
     parser.add_argument("--batched-forward-channels", type=int, default=None,
                         help="override every batched variant's max_forward_channels (widest render using the batched forward)")
+    add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     cuda = device.type == "cuda"
@@ -279,7 +250,9 @@ def main(argv=None) -> int:
     height = args.height or (680 if cuda else 120)
     sizes = args.sizes or ([100_000, 1_000_000, 3_000_000] if cuda else [10_000, 100_000])
     if args.host:
-        host_overhead(device)
+        rows = host_overhead(device, args.host_iterations)
+        write_if_asked(args.record, "render", [{"device": str(device), **row} for row in rows], script=__file__,
+                       argv=argv, notes="render.py --host: host-side cost of a 20-Gaussian 32 x 32 render")
         return 0
     if args.timeline:
         for n in sizes:
@@ -316,7 +289,18 @@ def main(argv=None) -> int:
                           f"{r['forward']:>11.3f} {r['forward_backward']:>11.3f} {r['coverage']:>9.2f}", flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
+    write_if_asked(args.record, "render", [_record_row(row) for row in rows], script=__file__, argv=argv)
     return 0
+
+
+def _record_row(row: dict) -> dict:
+    """A --json row in the results schema's units (ms keys suffixed, the variant named)."""
+    out = {key: row[key] for key in ("n", "features", "width", "height", "camera_grad", "coverage")}
+    out["variant"] = row["variant"] or "default"
+    for name in ("forward", "forward_backward"):
+        out[f"{name}_median_ms"] = row[name]
+        out[f"{name}_min_ms"], out[f"{name}_max_ms"] = row[f"{name}_min"], row[f"{name}_max"]
+    return out
 
 
 if __name__ == "__main__":

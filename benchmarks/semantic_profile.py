@@ -22,18 +22,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from neds_slam import datasets  # noqa: E402
 from neds_slam.configs import load_config  # noqa: E402
 from neds_slam.semantics.fusion import SemanticSystem  # noqa: E402
-from semantics_2d import timed  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.timing import measure  # noqa: E402
 
 DEFAULT_SEMANTICS = {"enabled": True, "head": "gt", "features": "sim", "spatial": "sensor"}
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", type=Path)
     parser.add_argument("--config", default="replica")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rows", type=int, default=25, help="profiler rows per table")
+    add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     config = load_config(args.config, overrides={"semantics": DEFAULT_SEMANTICS})
@@ -55,8 +57,11 @@ def main(argv: list[str] | None = None) -> None:
     ]
     print(f"{dataset.width} x {dataset.height}, {device}, scff_iterations {config.semantics.scff_iterations}")
     print("| step | ms |\n|---|---:|")
+    recorded = []
     for name, fn in rows:
-        print(f"| {name} | {timed(fn, device, args.repeats, warmup=1)[0]:.2f} |")
+        timing = measure(fn, device, warmup=1, repeats=args.repeats)
+        recorded.append({"step": name, "width": dataset.width, "height": dataset.height, **timing.row()})
+        print(f"| {name} | {timing.median_ms:.2f} |")
     activities = [torch.profiler.ProfilerActivity.CPU]
     if device.type == "cuda":
         activities.append(torch.profiler.ProfilerActivity.CUDA)
@@ -68,7 +73,9 @@ def main(argv: list[str] | None = None) -> None:
     if device.type == "cuda":
         print(averages.table(sort_by="cuda_time_total", row_limit=args.rows, max_name_column_width=50))
     print(averages.table(sort_by="self_cpu_time_total", row_limit=args.rows, max_name_column_width=50))
+    write_if_asked(args.record, "semantic_profile", recorded, script=__file__, argv=argv)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -12,33 +12,23 @@ for the two pretrained architectures; without it those rows say so.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+import sys
+from pathlib import Path
 
 import torch
 
-from neds_slam.configs import SemanticsConfig
-from neds_slam.semantics.fusion import SemanticNetworks
-from neds_slam.semantics.loss import labelled_cross_entropy
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam.configs import SemanticsConfig  # noqa: E402
+from neds_slam.semantics.fusion import SemanticNetworks  # noqa: E402
+from neds_slam.semantics.loss import labelled_cross_entropy  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.timing import Timing, measure  # noqa: E402
+
+WARMUP = 3
 
 
-def timed(fn, device: torch.device, repeats: int, warmup: int = 3) -> tuple[float, float, float]:
-    """(median, min, max) milliseconds of `fn()` over `repeats` calls after `warmup`, device-synchronised."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        start = time.perf_counter()
-        fn()
-        if device.type == "cuda":
-            torch.cuda.synchronize(device)
-        times.append(1e3 * (time.perf_counter() - start))
-    return statistics.median(times), min(times), max(times)
-
-
-def pretrained_rows(width: int, height: int, device: torch.device, repeats: int) -> list[tuple[str, str]]:
+def pretrained_rows(width: int, height: int, device: torch.device, repeats: int) -> list[tuple[str, Timing | str]]:
+    """(label, timing) of the two pretrained architectures' forwards; (label, why) when they cannot run."""
     try:
         import transformers
     except ImportError:
@@ -64,12 +54,13 @@ def pretrained_rows(width: int, height: int, device: torch.device, repeats: int)
         for name, model in ((f"DINOv2 ViT-S/14 forward ({gw * 14}x{gh * 14}, {gh * gw} patches, {dtype})", dino),
                             (f"Depth Anything V2 Small forward ({gw * 14}x{gh * 14}, {dtype})", depth)):
             params = sum(p.numel() for p in model.parameters()) / 1e6
-            median, lo, hi = timed(lambda: model(pixel_values=x), device, repeats)
-            rows.append((f"{name}, {params:.1f}M parameters", f"{median:.2f} ms ({lo:.2f}-{hi:.2f})"))
+            rows.append((f"{name}, {params:.1f}M parameters",
+                         measure(lambda: model(pixel_values=x), device, warmup=WARMUP, repeats=repeats)))
     return rows
 
 
-def network_rows(width: int, height: int, device: torch.device, repeats: int) -> list[tuple[str, str]]:
+def network_rows(width: int, height: int, device: torch.device, repeats: int) -> list[tuple[str, Timing]]:
+    """(label, timing) of SCFF inference, an SCFF training step and the mapping iteration's decoder + CE."""
     config = SemanticsConfig(enabled=True)
     torch.manual_seed(0)
     nets = SemanticNetworks(config, 384, True, 16).to(device)
@@ -79,8 +70,9 @@ def network_rows(width: int, height: int, device: torch.device, repeats: int) ->
     optimiser = torch.optim.Adam(nets.parameters(), lr=1e-3)
     rows = []
     with torch.no_grad():
-        median, lo, hi = timed(lambda: nets.codes(semantic, spatial, (height, width)), device, repeats)
-    rows.append((f"SCFF + encoder inference, whole {width}x{height} frame", f"{median:.2f} ms ({lo:.2f}-{hi:.2f})"))
+        inference = measure(lambda: nets.codes(semantic, spatial, (height, width)), device, warmup=WARMUP,
+                            repeats=repeats)
+    rows.append((f"SCFF + encoder inference, whole {width}x{height} frame", inference))
     crop = (0, 0, min(height, config.scff_crop_px), min(width, config.scff_crop_px))
 
     def train_step():
@@ -89,29 +81,35 @@ def network_rows(width: int, height: int, device: torch.device, repeats: int) ->
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
-    median, lo, hi = timed(train_step, device, repeats)
     rows.append((f"SCFF training step ({crop[2]}x{crop[3]} window); x{config.scff_iterations} per keyframe",
-                 f"{median:.2f} ms ({lo:.2f}-{hi:.2f})"))
+                 measure(train_step, device, warmup=WARMUP, repeats=repeats)))
     rendered = torch.rand(height, width, 3, device=device, requires_grad=True)
 
     def mapping_term():
         logits = nets.decoder(rendered.reshape(-1, 3))
         loss = labelled_cross_entropy(logits, labels.reshape(-1), balanced=True)
         loss.backward()
-    median, lo, hi = timed(mapping_term, device, repeats)
     rows.append((f"decoder + balanced CE, forward and backward, {width * height} pixels (per mapping iteration)",
-                 f"{median:.2f} ms ({lo:.2f}-{hi:.2f})"))
+                 measure(mapping_term, device, warmup=WARMUP, repeats=repeats)))
     return rows
 
 
-def main() -> None:
+def cell(value: Timing | str) -> str:
+    """A row's printed value: median ms with the spread, or why it was skipped."""
+    if isinstance(value, str):
+        return value
+    return f"{value.median_ms:.2f} ms ({value.min_ms:.2f}-{value.max_ms:.2f})"
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--width", type=int, default=1200)
     parser.add_argument("--height", type=int, default=680)
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--skip-pretrained", action="store_true")
-    args = parser.parse_args()
+    add_record_option(parser)
+    args = parser.parse_args(argv)
     device = torch.device(args.device)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
     rows = network_rows(args.width, args.height, device, args.repeats)
@@ -120,8 +118,12 @@ def main() -> None:
     width = max(len(r[0]) for r in rows)
     print(f"semantic 2D path on {name}, {args.width}x{args.height}, median of {args.repeats} (min-max)")
     for label, value in rows:
-        print(f"{label.ljust(width)}  {value}")
+        print(f"{label.ljust(width)}  {cell(value)}")
+    write_if_asked(args.record, "semantics_2d", [{"step": label, "width": args.width, "height": args.height,
+                                                  **value.row()} for label, value in rows if isinstance(value, Timing)],
+                   script=__file__, argv=argv)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

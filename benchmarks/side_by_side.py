@@ -7,7 +7,7 @@ under torch.no_grad), forward + backward, and the ratio wsplat / gsplat of each.
 
 gsplat is optional (`pip install -e ".[bench]"`, which needs a CUDA toolchain for its extension): without
 it, or on the CPU, only wsplat's columns are filled and the ratios say n/a. The scene is the room of
-benchmarks/room_scene.py, isotropic (gsplat gets each radius as three equal scales and identity
+benchmarks/toolkit/scenes.py, isotropic (gsplat gets each radius as three equal scales and identity
 rotations), with `--features` extra channels beside the colour. Both render colour + accumulated depth
 (gsplat's "RGB+D", packed=False; wsplat's depth is the same sum of w z). CUDA events, median of
 `--repeats` after `--warmup`; the renderers alternate per case, so both see the same clocks. The table
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 from pathlib import Path
 
@@ -27,7 +26,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
-from render import _timer, make_case  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.scenes import make_case  # noqa: E402
+from toolkit.timing import measure  # noqa: E402
 
 MODES = ("forward", "forward_no_grad", "forward_backward")
 
@@ -73,7 +74,7 @@ def gsplat_images(rasterization, scene: dict) -> torch.Tensor:
     return images[0]
 
 
-def time_modes(render, scene: dict, timed, warmup: int, repeats: int) -> dict[str, float]:
+def time_modes(render, scene: dict, device: torch.device, warmup: int, repeats: int) -> dict[str, float]:
     """Median ms of each of MODES for render(scene) -> [H, W, C] images."""
     def forward_backward():
         (render(scene) * scene["cotangents"]).sum().backward()
@@ -82,9 +83,7 @@ def time_modes(render, scene: dict, timed, warmup: int, repeats: int) -> dict[st
     for mode, fn, grad in (("forward", lambda: render(scene), True), ("forward_no_grad", lambda: render(scene), False),
                            ("forward_backward", forward_backward, True)):
         with torch.set_grad_enabled(grad):
-            for _ in range(warmup):
-                fn()
-            results[mode] = statistics.median(timed(fn) for _ in range(repeats))
+            results[mode] = measure(fn, device, warmup=warmup, repeats=repeats).median_ms
     return results
 
 
@@ -92,11 +91,10 @@ def run_case(n: int, width: int, height: int, features: int, device: torch.devic
              repeats: int) -> dict:
     """One row: both renderers' times and ratios, and how far apart their colour images are."""
     scene = make_scene(n, width, height, features, device)
-    timed = _timer(device)
-    row = {"n": n, "features": features, "wsplat": time_modes(wsplat_images, scene, timed, warmup, repeats)}
+    row = {"n": n, "features": features, "wsplat": time_modes(wsplat_images, scene, device, warmup, repeats)}
     if rasterization is not None:
         gsplat = lambda s: gsplat_images(rasterization, s)  # noqa: E731
-        row["gsplat"] = time_modes(gsplat, scene, timed, warmup, repeats)
+        row["gsplat"] = time_modes(gsplat, scene, device, warmup, repeats)
         row["ratio"] = {mode: row["wsplat"][mode] / row["gsplat"][mode] for mode in MODES}
         with torch.no_grad():
             row["mean_abs_color_diff"] = float((wsplat_images(scene)[..., :3] - gsplat(scene)[..., :3]).abs().mean())
@@ -132,6 +130,7 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--json", type=Path, help="also write the rows here")
+    add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     rasterization, why_not = load_gsplat(device)
@@ -144,7 +143,19 @@ def main(argv=None) -> int:
     print(table(rows))
     if args.json:
         args.json.write_text(json.dumps({"device": name, "rows": rows}, indent=1))
+    write_if_asked(args.record, "side_by_side", [flat_row(row) for row in rows], script=__file__, argv=argv,
+                   notes=why_not)
     return 0
+
+
+def flat_row(row: dict) -> dict:
+    """A row in the results schema: `<renderer>_<mode>_median_ms`, `ratio_<mode>`, absent renderers null."""
+    out = {"n": row["n"], "features": row["features"]}
+    for side in ("gsplat", "wsplat"):
+        out.update({f"{side}_{mode}_median_ms": row.get(side, {}).get(mode) for mode in MODES})
+    out.update({f"ratio_{mode}": row.get("ratio", {}).get(mode) for mode in MODES})
+    out["mean_abs_color_diff"] = row.get("mean_abs_color_diff")
+    return out
 
 
 if __name__ == "__main__":

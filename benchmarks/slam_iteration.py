@@ -13,7 +13,6 @@ render at the origin, and tracking starts 1 cm and 0.5 degrees off. Numbers are 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -23,33 +22,19 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
 from neds_slam.configs import load_config  # noqa: E402
-from neds_slam.gaussian_map import GaussianMap  # noqa: E402
-from neds_slam.keyframes import View  # noqa: E402
-from neds_slam.mapping import optimise_map  # noqa: E402
-from neds_slam.tracking import track_frame  # noqa: E402
-from room_scene import replica_camera, room_gaussians  # noqa: E402
+from neds_slam.slam.back_end.mapping import optimise_map  # noqa: E402
+from neds_slam.slam.front_end.tracking import track_frame  # noqa: E402
+from neds_slam.slam.map.gaussian_map import GaussianMap  # noqa: E402
+from neds_slam.slam.view import View  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.scenes import room_at_replica_camera, yaw_pose  # noqa: E402
+from toolkit.timing import measure, synchronise  # noqa: E402
 
 
-def perturbed_pose(device) -> torch.Tensor:
-    """camera_from_world 1 cm and 0.5 degrees away from the identity."""
-    a = math.radians(0.5)
-    pose = torch.eye(4, device=device)
-    pose[:3, :3] = torch.tensor([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]], device=device)
-    pose[0, 3] = 0.01
-    return pose
-
-
-def synchronise(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-
-
-def timed(fn, device: torch.device) -> float:
-    synchronise(device)
-    start = time.perf_counter()
-    fn()
-    synchronise(device)
-    return time.perf_counter() - start
+def wall_seconds(fn, device: torch.device, warmup: int = 0, repeats: int = 1) -> float:
+    """Median synchronised host wall seconds of fn() (host wall time: the host-busy column subtracts the
+    host's blocked time from it)."""
+    return measure(fn, device, warmup=warmup, repeats=repeats, wall_clock=True).median_ms / 1e3
 
 
 class SyncWaitMeter:
@@ -85,18 +70,19 @@ def main(argv=None) -> int:
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--host-profile", action="store_true",
                         help="cProfile of the host side of one tracking and one mapping call (where host time goes)")
+    parser.add_argument("--repeats", type=int, default=1, help="timed calls of each stage (the median is printed)")
+    add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
     config = load_config(args.config)
-    K = replica_camera(args.width, args.height).to(device)
-    scene = room_gaussians(args.n, focal=float(K[0, 0]), device=device)
+    K, scene = room_at_replica_camera(args.n, args.width, args.height, device)
     gmap = GaussianMap.from_tensors(scene["means"], scene["radii"], scene["opacities"], scene["colors"])
     identity = torch.eye(4, device=device)
     with torch.no_grad():
         target = wsplat.render(scene["means"], scene["opacities"], scene["colors"], identity, K, args.width, args.height,
                                radii=scene["radii"])
     depth = target.depth / target.alpha.clamp(min=1e-6) * (target.alpha > 0.5)
-    start_pose = perturbed_pose(device)
+    start_pose = yaw_pose(0.5, x_m=0.01, device=device)  # 1 cm and 0.5 degrees away from the identity
     rendered = gmap.render_tensors()
 
     def track():
@@ -121,34 +107,39 @@ def main(argv=None) -> int:
         import cProfile
         import pstats
         for name, fn in (("tracking", track), ("mapping", map_once)):
-            timed(fn, device)
+            wall_seconds(fn, device)
             profiler = cProfile.Profile()
             profiler.enable()
-            timed(fn, device)
+            wall_seconds(fn, device)
             profiler.disable()
             print(f"--- {name}: host functions by own time (one call)")
             pstats.Stats(profiler).sort_stats("tottime").print_stats(22)
         return 0
-    timed(track, device)  # warm-up: kernel compilation, allocator
-    seconds = timed(track, device)
+    # One warm-up call each (kernel compilation, allocator), then the timed calls, then one metered call.
+    seconds = wall_seconds(track, device, warmup=1, repeats=args.repeats)
     with SyncWaitMeter() as track_wait:
-        track_seconds_metered = timed(track, device)
+        track_seconds_metered = wall_seconds(track, device)
     result = track()
-    timed(map_once, device)
-    map_seconds = timed(map_once, device)
+    map_seconds = wall_seconds(map_once, device, warmup=1, repeats=args.repeats)
     with SyncWaitMeter() as map_wait:
-        map_seconds_metered = timed(map_once, device)
+        map_seconds_metered = wall_seconds(map_once, device)
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
     print(f"neds_slam iterations, room scene N = {args.n}, {args.width} x {args.height}, preset {args.config}, {name}")
     print(f"{'stage':>10} {'iterations':>10} {'ms/iter':>9} {'host busy ms/iter':>18}")
+    err_cm = float((result.camera_from_world[:3, 3] - identity[:3, 3]).norm()) * 100
+    rows = []
     for stage, iterations, wall, metered, wait in (
             ("tracking", config.tracking.iterations, seconds, track_seconds_metered, track_wait),
             ("mapping", config.mapping.iterations, map_seconds, map_seconds_metered, map_wait)):
         busy = (metered - wait.blocked) / iterations * 1e3
         print(f"{stage:>10} {iterations:>10} {wall / iterations * 1e3:>9.2f} {busy:>18.2f}")
+        rows.append({"stage": stage, "n": args.n, "width": args.width, "height": args.height, "preset": args.config,
+                     "iterations": iterations, "per_iteration_ms": wall / iterations * 1e3,
+                     "host_busy_per_iteration_ms": busy})
     print("host busy: wall time of a second, metered run minus the time blocked in the renderer's host read")
-    err_cm = float((result.camera_from_world[:3, 3] - identity[:3, 3]).norm()) * 100
     print(f"tracking converged to {err_cm:.3f} cm from the true pose (started at 1 cm)")
+    rows[0]["tracking_error_cm"] = err_cm
+    write_if_asked(args.record, "slam_iteration", rows, script=__file__, argv=argv)
     return 0
 
 

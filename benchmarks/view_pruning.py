@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 from pathlib import Path
 
@@ -20,66 +19,59 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import wsplat  # noqa: E402
-from render import _timer  # noqa: E402
-from room_scene import replica_camera, room_gaussians  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
+from toolkit.scenes import room_at_replica_camera, yaw_pose  # noqa: E402
+from toolkit import timing  # noqa: E402
 
 from neds_slam.configs import ViewPruningConfig, ViewPruningMethod, VirtualViews  # noqa: E402
-from neds_slam.gaussian_map import GaussianMap  # noqa: E402
-from neds_slam.keyframes import View  # noqa: E402
-from neds_slam.view_pruning import ViewConsistency, virtual_cameras  # noqa: E402
+from neds_slam.slam.map.gaussian_map import GaussianMap  # noqa: E402
+from neds_slam.slam.map.view_pruning import ViewConsistency, virtual_cameras  # noqa: E402
+from neds_slam.slam.view import View  # noqa: E402
 
 
-def _median(timed, fn, repeats: int) -> float:
-    fn()  # warm: kernels compiled, allocator primed
-    return statistics.median(timed(fn) for _ in range(repeats))
+def _median(fn, device: torch.device, repeats: int) -> float:
+    """Median ms of fn after one warm-up call (kernels compiled, allocator primed)."""
+    return timing.measure(fn, device, warmup=1, repeats=repeats).median_ms
 
 
 def measure(n: int, width: int, height: int, device: torch.device, repeats: int) -> dict:
-    K = replica_camera(width, height).to(device)
-    g = room_gaussians(n, focal=float(K[0, 0]), device=device)
+    K, g = room_at_replica_camera(n, width, height, device)
     real = torch.eye(4, device=device)[None]
     cameras = torch.cat([real, virtual_cameras(real, torch.tensor([3.0], device=device), 10.0, VirtualViews.C)[0]])
-    timed = _timer(device)
     row = {"n": n, "size": f"{width}x{height}", "cameras": int(cameras.shape[0])}
-    row["visibility_ms"] = _median(timed, lambda: wsplat.visibility(g["means"], g["opacities"], cameras, K, width,
-                                                                    height, radii=g["radii"]), repeats)
-    row["render_fwd_ms"] = _median(timed, lambda: wsplat.render(g["means"], g["opacities"], g["colors"], cameras, K,
-                                                                width, height, radii=g["radii"]), repeats)
+    row["visibility_ms"] = _median(lambda: wsplat.visibility(g["means"], g["opacities"], cameras, K, width,
+                                                             height, radii=g["radii"]), device, repeats)
+    row["render_fwd_ms"] = _median(lambda: wsplat.render(g["means"], g["opacities"], g["colors"], cameras, K,
+                                                         width, height, radii=g["radii"]), device, repeats)
     opacities = g["opacities"].clone().requires_grad_(True)
 
     def forward_backward():
         out = wsplat.render(g["means"], opacities, g["colors"], cameras, K, width, height, radii=g["radii"])
         out.color.sum().backward()
-    row["render_fwd_bwd_ms"] = _median(timed, forward_backward, repeats)
+    row["render_fwd_bwd_ms"] = _median(forward_backward, device, repeats)
     gmap = GaussianMap.from_tensors(g["means"], g["radii"], g["opacities"], g["colors"])
     depth = torch.full((height, width), 3.0, device=device)
     for w in (1, 5, 10):
         window = [View(frame_index=i, color=torch.zeros(height, width, 3, device=device), depth=depth,
-                       camera_from_world=_orbit(i, device)) for i in range(w)]
+                       camera_from_world=yaw_pose(2.0 * i, device=device)) for i in range(w)]  # a short pan
         check = ViewConsistency(ViewPruningConfig(method=ViewPruningMethod.VCVP, keyframes=w))
-        row[f"vcvp_w{w}_ms"] = _median(timed, lambda: check.outliers(gmap, window, K, width, height), repeats)
+        row[f"vcvp_w{w}_ms"] = _median(lambda: check.outliers(gmap, window, K, width, height), device, repeats)
     return row
 
 
-def _orbit(i: int, device) -> torch.Tensor:
-    """Keyframe i of a short pan: 2 degrees of yaw apart."""
-    import math
-    angle = math.radians(2.0 * i)
-    pose = torch.eye(4, device=device)
-    pose[0, 0], pose[0, 2], pose[2, 0], pose[2, 2] = math.cos(angle), math.sin(angle), -math.sin(angle), math.cos(angle)
-    return pose
-
-
-def main() -> int:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--sizes", type=int, nargs="*", default=None)
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args()
+    parser.add_argument("--width", type=int, default=None, help="default 1200 on CUDA, 160 on the CPU")
+    parser.add_argument("--height", type=int, default=None, help="default 680 on CUDA, 120 on the CPU")
+    add_record_option(parser)
+    args = parser.parse_args(argv)
     device = torch.device(args.device)
     cuda = device.type == "cuda"
-    width, height = (1200, 680) if cuda else (160, 120)
+    width, height = args.width or (1200 if cuda else 160), args.height or (680 if cuda else 120)
     sizes = args.sizes or ([100_000, 1_000_000] if cuda else [20_000])
     repeats = args.repeats or (20 if cuda else 3)
     rows = [measure(n, width, height, device, repeats) for n in sizes]
@@ -92,6 +84,7 @@ def main() -> int:
               f"{r['render_fwd_bwd_ms']:.2f} | {r['vcvp_w1_ms']:.2f} | {r['vcvp_w5_ms']:.2f} | {r['vcvp_w10_ms']:.2f} |")
     if args.json:
         args.json.write_text(json.dumps({"device": name, "rows": rows}, indent=1))
+    write_if_asked(args.record, "view_pruning", rows, script=__file__, argv=argv)
     return 0
 
 
