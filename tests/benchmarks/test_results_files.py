@@ -26,3 +26,14 @@ def test_record_artefacts_exist(path: Path):
     obj = read_record(path)
     missing = [a for a in obj.get("artefacts", []) if not (RESULTS_DIR / a).exists()]
     assert missing == []
+
+
+def test_every_raw_output_at_the_top_level_backs_a_record():
+    """The top level holds only records and the artefact folders some record lists (no loose raw files)."""
+    listed = set()
+    for path in RECORDS:
+        for artefact in read_record(path).get("artefacts", []):
+            listed.add(Path(artefact).parts[0])
+    loose = [p.name for p in RESULTS_DIR.iterdir()
+             if not (p.is_file() and p.suffix == ".json") and p.name not in listed]
+    assert sorted(loose) == []
