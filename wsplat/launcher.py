@@ -27,22 +27,59 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
-import struct
 import threading
 
 import torch
 import warp as wp
 
-try:  # Warp's array descriptor, which wp.from_torch(return_ctype=True) builds; absent in another layout
-    from warp._src.types import array_t as _array_t
-except ImportError:  # pragma: no cover - a Warp that moved it: wp.from_torch serves instead
-    _array_t = None
+from . import warp_internals as _internals
+
+PATHS = ("packed", "public")
+"""How replays are filled: 'packed' takes the shortcuts of warp_internals (descriptors struct-packed,
+argument slots written directly, duck-typed sort buffers), 'public' only Warp's public API
+(wp.from_torch(..., return_ctype=True) descriptors, Launch.set_param_at_index_from_ctype, wp.from_torch
+arrays for the sort). Both launch the same kernels with the same arguments: the images are the same."""
 
 _per_thread = threading.local()
 """Each thread's recorded launch commands (`commands`), by (kernel, device, block width, slot)."""
 _record_lock = threading.Lock()
 _cpu_tile_lock = threading.Lock()
 """Held while a CPU tile kernel runs: Warp's CPU tile kernels share one static shared-memory arena."""
+
+_DESCRIPTOR = type(wp.from_torch(torch.empty(0), return_ctype=True))
+"""The type of Warp's array descriptors, as wp.from_torch(return_ctype=True) makes them."""
+_NULL_DESCRIPTOR = wp.from_torch(torch.empty(0), return_ctype=True)
+"""What a public-path command holds in its array slots between launches (it keeps no buffer alive)."""
+
+_packed: bool | None = None
+"""Whether launches take the packed path (None: not decided yet; `select_path`, `_decide_path`)."""
+
+
+def select_path(path: str | None) -> None:
+    """Makes every later launch (and array_view) take `path`: 'packed', 'public', or None for the
+    automatic choice (packed where warp_internals.packed_path_problems() finds nothing, else public).
+    wsplat.configure(launch=...) calls it. ValueError for an unknown name, or for 'packed' on a Warp
+    whose internals it cannot rely on (naming what is missing)."""
+    global _packed
+    if path is not None and path not in PATHS:
+        raise ValueError(f"unknown launch path {path!r}; one of {list(PATHS)} (or None for the automatic choice)")
+    if path == "packed":
+        missing = _internals.packed_path_problems()
+        if missing:
+            raise ValueError("the packed launch path is not available on this Warp: " + "; ".join(missing))
+    _packed = None if path is None else path == "packed"
+
+
+def _decide_path() -> bool:
+    global _packed
+    if _packed is None:
+        _packed = not _internals.packed_path_problems()
+    return _packed
+
+
+def launch_path() -> str:
+    """The path launches take now: 'packed' or 'public'."""
+    return "packed" if _decide_path() else "public"
 
 
 def _thread_commands() -> dict:
@@ -51,61 +88,28 @@ def _thread_commands() -> dict:
         commands = _per_thread.commands = {}
     return commands
 
-# array_t's memory layout (data, grad, shape[4], strides[4], ndim, flags), so that a one-dimensional
-# descriptor (most of a render's ~45) is one struct.pack instead of array_t's Python constructor.
-_ONE_DIM = struct.Struct("=QQi12xi12xHH4x")
-_PACKED = (_array_t is not None and ctypes.sizeof(_array_t) == _ONE_DIM.size
-           and (_array_t.shape.offset, _array_t.strides.offset, _array_t.ndim.offset) == (16, 32, 48))
 
 WARP_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32}
-_layouts: dict = {}
-
-
-def _layout(dtype) -> tuple:
-    """(bytes per scalar, trailing shape, its contiguous strides, torch scalar type) of a Warp dtype."""
-    layout = _layouts.get(dtype)
-    if layout is None:
-        scalar = dtype._type_
-        inner = tuple(getattr(dtype, "_shape_", ()))
-        inner_strides = tuple(math.prod(inner[i + 1:]) for i in range(len(inner)))
-        # Only float32- and int32-based dtypes take the fast path; any other goes to wp.from_torch.
-        torch_dtype = {ctypes.c_float: torch.float32, ctypes.c_int32: torch.int32}.get(scalar)
-        layout = _layouts[dtype] = (ctypes.sizeof(scalar), inner, inner_strides, torch_dtype)
-    return layout
 
 
 def array_view(t: torch.Tensor, dtype=None):
     """Zero-copy kernel-argument view of a torch tensor: a bare Warp array descriptor, the cheapest thing
-    a launch takes (a render passes ~50 of them, and on a GPU machine their host time counts).
+    a launch takes (a render passes ~70 of them, and on a GPU machine their host time counts).
 
     Args:
         t: the tensor; its memory is shared, not copied, and kept alive as long as the descriptor.
         dtype: the kernel argument's Warp dtype (wp.vec3 for an [N, 3] float32 tensor viewed as
             wp.array(dtype=wp.vec3), ...); None takes the tensor's scalar type.
 
-    Builds the descriptor directly, as wp.from_torch(return_ctype=True, requires_grad=False) does, for
-    float32 or int32 tensors whose trailing dims are the dtype's and laid out contiguously (outer dims may
-    be strided); anything else goes through wp.from_torch, which also gives its error messages."""
+    The descriptor is wp.from_torch(t, dtype, requires_grad=False, return_ctype=True)'s. On the packed
+    path it is built directly (warp_internals.packed_descriptor) for float32 or int32 tensors whose
+    trailing dims are the dtype's and laid out contiguously; anything else goes through wp.from_torch,
+    which also gives its error messages."""
     if dtype is None:
         dtype = WARP_SCALARS.get(t.dtype)
-    if _array_t is not None and dtype is not None:
-        scalar_bytes, inner, inner_strides, torch_dtype = _layouts.get(dtype) or _layout(dtype)
-        shape = t.shape
-        stride = t.stride()
-        outer = len(shape) - len(inner)
-        if t.dtype is torch_dtype and outer >= 0 and shape[outer:] == inner and stride[outer:] == inner_strides:
-            if outer == 1 and _PACKED:
-                try:
-                    packed = _ONE_DIM.pack(t.data_ptr(), 0, shape[0], stride[0] * scalar_bytes, 1, 0)
-                except struct.error:  # Warp's array shapes and byte strides are int32
-                    raise ValueError(f"a tensor of shape {list(shape)} and strides {list(stride)} exceeds Warp's "
-                                     f"int32 array shape or byte stride") from None
-                descriptor = _array_t.from_buffer_copy(packed)
-            elif outer == 0:
-                descriptor = _array_t(t.data_ptr(), 0, 1, (1,), (scalar_bytes,))
-            else:
-                descriptor = _array_t(t.data_ptr(), 0, outer, shape[:outer], [x * scalar_bytes for x in stride[:outer]])
-            descriptor._ref = t  # keeps the memory alive as long as the descriptor
+    if dtype is not None and (_packed if _packed is not None else _decide_path()):
+        descriptor = _internals.packed_descriptor(t, dtype)
+        if descriptor is not None:
             return descriptor
     return wp.from_torch(t, dtype=dtype, requires_grad=False, return_ctype=True)
 
@@ -129,6 +133,18 @@ def _check_dims(kernel, dims: list, args: list) -> None:
             raise ValueError(f"{kernel.key}: argument {arg.label!r} expects a {ndim}-d array, got a {value.ndim}-d one")
 
 
+def _set_args_public(command, args: list) -> None:
+    """Swaps a call's arguments into a recorded command with Warp's public setters: descriptors and
+    Python scalars as they are (set_param_at_index_from_ctype: no conversion, as on the packed path),
+    anything else (a wp.array, say) packed and checked (set_param_at_index)."""
+    set_ctype = command.set_param_at_index_from_ctype
+    for index, value in enumerate(args):
+        if isinstance(value, (ctypes.Structure, int, float)):
+            set_ctype(index, value)
+        else:
+            command.set_param_at_index(index, value)
+
+
 class _Replay:
     """A recorded launch command and what a replay needs to know of its kernel's arguments, worked out
     once: which are arrays (and of which dimensionality), and the last launch dimensions."""
@@ -142,37 +158,28 @@ class _Replay:
         self.array_slots = [(index, ndim) for index, ndim in enumerate(dims) if ndim is not None]
         self.full_dim = full_dim
 
-    def set_args(self, args: list, full_dim: tuple) -> None:
+    def set_args(self, args: list, full_dim: tuple, packed: bool) -> None:
         """Swaps in a call's arguments (and its dimensions, when they changed: Warp rebuilds and
         re-validates the launch bounds on every set_dim)."""
-        if len(args) != len(self.dims) or any(type(args[index]) is _array_t and args[index].ndim != ndim
+        if len(args) != len(self.dims) or any(type(args[index]) is _DESCRIPTOR and args[index].ndim != ndim
                                                for index, ndim in self.array_slots):
             _check_dims(self.kernel, self.dims, args)  # raises, naming the argument
         if full_dim != self.full_dim:
             self.command.set_dim(full_dim)
             self.full_dim = full_dim
-        _set_args(self.command, args)
-
-
-def _set_args(command, args: list) -> None:
-    params = command.params
-    addresses = command.params_addr
-    for index, value in enumerate(args, start=1):  # params[0] is the launch bounds
-        if type(value) is _array_t or isinstance(value, ctypes.Structure):
-            params[index] = value
-            if addresses:  # CUDA takes an array of argument addresses
-                addresses[index] = ctypes.addressof(value)
-        elif isinstance(value, (int, float)) and params[index] is not None:
-            params[index].__init__(value)
+        if packed:
+            _internals.set_args(self.command, args)
         else:
-            command.set_param_at_index(index - 1, value)
+            _set_args_public(self.command, args)
 
-
-def _release_arrays(replay: _Replay) -> None:
-    params = replay.command.params
-    for index, _ in replay.array_slots:
-        if isinstance(params[index + 1], ctypes.Structure):
-            params[index + 1] = None  # every argument is set again before the next launch
+    def release(self, packed: bool) -> None:
+        """Lets go of the launched arguments' descriptors (each keeps its torch tensor alive)."""
+        if packed:
+            _internals.release_arrays(self.command, self.array_slots)
+        else:
+            set_ctype = self.command.set_param_at_index_from_ctype
+            for index, _ in self.array_slots:
+                set_ctype(index, _NULL_DESCRIPTOR)
 
 
 def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim: int = 0, tiled: bool = False,
@@ -192,6 +199,7 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
     full_dim = (*dim, block_dim) if tiled else tuple(dim)
     if math.prod(full_dim) == 0:
         return  # wp.launch does nothing for an empty grid either
+    packed = _packed if _packed is not None else _decide_path()
     key = _key(kernel, device, block_dim, slot)
     args = [*inputs, *outputs]
     commands = _thread_commands()
@@ -203,14 +211,12 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         with _record_lock:  # loads the kernel's module on first use, which must not happen twice at once
             command = wp.launch(kernel, dim=full_dim, inputs=inputs, outputs=outputs, device=device,
                                 record_tape=False, record_cmd=True, **kwargs)
-        # The command keeps the first call's argument list (for Warp's capture relocations, which replay
-        # never updates): drop it, or that call's tensors would stay alive for the whole process, and a
-        # capture would record stale pointers instead of failing loudly.
-        command.fwd_args = None
-        command.adj_args = None
+        if packed:
+            # The packed path never updates the command's copy of the recording call's arguments.
+            _internals.forget_recorded_args(command)
         replay = commands[key] = _Replay(command, kernel, dims, full_dim)
     else:
-        replay.set_args(args, full_dim)
+        replay.set_args(args, full_dim, packed)
     try:
         if device.is_cuda:
             replay.command.launch(thread_cuda_stream(device))
@@ -220,7 +226,7 @@ def launch(kernel, dim: tuple, inputs: list, outputs: list, device, *, block_dim
         else:
             replay.command.launch()
     finally:
-        _release_arrays(replay)
+        replay.release(packed)
 
 
 _torch_cuda_devices: dict[int, torch.device] = {}

@@ -37,17 +37,21 @@ MAX_INTERSECTIONS = 2**31 - 1
 
 
 class Rasterization:
-    """One render: runs the forward launches, records the backward on a wp.Tape, and runs it on demand."""
+    """One render: runs the forward launches and, on demand, the backward's.
+
+    The backward is wsplat's own: hand-written adjoint kernels (every kernel is compiled with
+    enable_backward=False, so Warp generates no adjoints and no wp.Tape is involved), launched by
+    `backward` when torch's autograd calls RenderFunction.backward (torch_bridge.py)."""
 
     def __init__(self, scene: Scene, *, visibility_only: bool = False, for_backward: bool = True):
         self.scene = scene
-        #: Only the per-Gaussian visibility and radii (forward_visibility): no records, no images, no tape.
+        #: Only the per-Gaussian visibility and radii (forward_visibility): no records, no images.
         self.visibility_only = visibility_only
         #: Whether a backward may follow: without one (no input needs a gradient) forward() records nothing
         #: for it, and backward() refuses.
         self.for_backward = for_backward and not visibility_only
         self.device = scene.means.device
-        self.tape = wp.Tape() if self.for_backward else None
+        self._backward_pending = False
         self.arena = BufferArena(self.device)
         self.settings = settings.current()
         cuda = self.device.type == "cuda"
@@ -84,10 +88,7 @@ class Rasterization:
         # The forward-only buffers (sort keys, scan scratch, per-Gaussian records) go with this call's
         # locals: only what the backward reads stays alive while it is pending.
         self.arena.end_forward()
-        if self.for_backward:
-            # The tape replays in reverse: projection first here, so its backward runs after compositing's.
-            self.tape.record_func(self._backward_projection, [])
-            self.tape.record_func(self._backward_composite, [])
+        self._backward_pending = self.for_backward
         return images
 
     def forward_visibility(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -336,12 +337,17 @@ class Rasterization:
         """
         if not self.for_backward:
             raise RuntimeError("this render was made without a backward (for_backward=False)")
+        if not self._backward_pending:
+            raise RuntimeError("backward needs a forward() before it, and runs once per forward")
+        self._backward_pending = False
         self.adj_images = (adj_channels.contiguous(), adj_depth.contiguous(), adj_alpha.contiguous())
         self.need_geometry = geometry
         self.need_camera = camera
         self.need_appearance = appearance
-        self.tape.backward()
-        self.tape.reset()
+        # The forward's launches in reverse: compositing's adjoint gives the image-space gradients the
+        # projection's adjoint chains to the Gaussians and the camera.
+        self._backward_composite()
+        self._backward_projection()
         return self.gradients
 
     def _backward_composite(self) -> None:

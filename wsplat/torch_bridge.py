@@ -1,5 +1,6 @@
-"""The torch.autograd.Function over one Rasterization: forward launches, backward through its wp.Tape; and
-the forward alone, outside autograd, for renders no gradient is asked of."""
+"""The torch.autograd.Function over one Rasterization: forward launches, and a backward that launches the
+renderer's hand-written adjoint kernels (Rasterization.backward; no Warp autodiff, no wp.Tape); and the
+forward alone, outside autograd, for renders no gradient is asked of."""
 
 from __future__ import annotations
 
@@ -76,7 +77,7 @@ class RenderFunction(torch.autograd.Function):
 def render_without_grad(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
                         width, height, near, far) -> tuple[torch.Tensor, ...]:
     """RenderFunction's forward outside autograd, for a render of which no gradient can be asked (grad mode
-    off, or no input requiring one): no autograd node, no tape, no inputs saved; nothing of the render is
+    off, or no input requiring one): no autograd node, no inputs saved; nothing of the render is
     kept once its images are returned. Same arguments and outputs as RenderFunction.apply."""
     scene = Scene(means, radii, scales, quats, opacities, channels, camera_from_world, intrinsics, background,
                   width, height, near, far)

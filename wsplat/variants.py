@@ -1,8 +1,9 @@
 """Which compositing kernels a render runs, and how they are launched: the variant policy.
 
-Two families compute the same images and gradients. 'warp' (the CUDA default): records gathered into
-tile order, loaded in shared-memory batches, each warp walking only the records that can reach its own
-pixels and summing its gradients over its lanes before one atomic (kernels/composite_batched.py).
+Two families compute the same images and gradients. 'culled' (the CUDA default; 'warp' is its old name,
+still accepted): records gathered into tile order, loaded in shared-memory batches, each warp of 32
+threads culling the batch to the records that can reach its own pixels, walking only those, and summing
+its gradients over its lanes before one atomic (kernels/composite_batched.py).
 'simple' (the CPU default): each thread reads the Gaussians straight from global memory and adds its own
 gradients (kernels/composite.py, composite_backward.py); it is the CPU default because it is the one that
 runs on several threads (Warp's CPU tile kernels share one static shared-memory arena, so two of them
@@ -46,17 +47,22 @@ class BatchedVariant:
             raise ValueError(f"block_threads must divide {PIXELS_PER_TILE}, got {self.block_threads}")
 
 
+CULLED = "culled"
+
 BATCHED_VARIANTS = {
-    "warp": BatchedVariant(backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=4, batch=1024,
+    CULLED: BatchedVariant(backward_min_blocks_per_sm=3, forward_min_blocks_per_sm=4, batch=1024,
                            max_forward_channels=6, compact_warps=True),
 }
-"""The batched variants by name ('warp' the default on CUDA): 1024-record batches (fewer barriers to wait
-at), 8 x 4-pixel warps and register caps for occupancy (forward 4, backward 3 blocks per SM), each
+"""The batched variants by name ('culled' the default on CUDA): 1024-record batches (fewer barriers to
+wait at), 8 x 4-pixel warps and register caps for occupancy (forward 4, backward 3 blocks per SM), each
 measured to pay on an H100 (docs/benchmarks.md)."""
 
 SIMPLE = "simple"
 COMPOSITE_VARIANTS = (SIMPLE, *BATCHED_VARIANTS)
-"""Every name the `composite` setting accepts."""
+"""Every variant the `composite` setting names."""
+
+COMPOSITE_ALIASES = {"warp": CULLED}
+"""Old names the `composite` setting still accepts: 'culled' was called 'warp' until issue 36."""
 
 BOUNDED_BACKWARD_MAX_CHANNELS = 3
 """The backward's occupancy request applies up to this many composited channels: with three features
@@ -105,7 +111,7 @@ def plan_composite(configured: str | None, cuda: bool, num_channels: int) -> Com
     """The plan for a render of `num_channels` channels on CUDA or the CPU, for the configured variant
     name (None: the device's default). Records too wide for a batch of MIN_BATCH fall back to the simple
     kernels."""
-    name = configured or ("warp" if cuda else SIMPLE)
+    name = COMPOSITE_ALIASES.get(configured, configured) or (CULLED if cuda else SIMPLE)
     if name not in COMPOSITE_VARIANTS:
         raise ValueError(f"unknown compositing variant {name!r}; one of {list(COMPOSITE_VARIANTS)}")
     if name == SIMPLE:

@@ -26,7 +26,7 @@ def test_unbounded_backward_leaves_registers_to_the_compiler(tmp_path):
 
 
 def test_occupancy_request_applies_only_up_to_the_measured_channel_count():
-    default = variants.BATCHED_VARIANTS["warp"]
+    default = variants.BATCHED_VARIANTS["culled"]
     assert default.backward_min_blocks_per_sm == 3
     assert variants.backward_min_blocks(default, variants.BOUNDED_BACKWARD_MAX_CHANNELS) == 3
     assert variants.backward_min_blocks(default, variants.BOUNDED_BACKWARD_MAX_CHANNELS + 1) == 0

@@ -1,4 +1,5 @@
-"""wsplat.launcher: replayed launches compute what wp.launch does, refuse mis-shaped arrays, keep nothing alive."""
+"""wsplat.launcher: replayed launches compute what wp.launch does, refuse mis-shaped arrays, keep nothing
+alive, on the packed and on the public path alike."""
 
 import gc
 import weakref
@@ -7,7 +8,19 @@ import pytest
 import torch
 import warp as wp
 
-from wsplat import launcher
+from wsplat import launcher, settings
+
+pytestmark = pytest.mark.usefixtures("launch_path")
+
+
+@pytest.fixture(params=launcher.PATHS, autouse=False)
+def launch_path(request):
+    """Runs the test with launches filled on each path (the packed one only where this Warp allows it)."""
+    if request.param == "packed" and launcher._internals.packed_path_problems():
+        pytest.skip("the packed path is not available on this Warp (test_warp_internals.py says why)")
+    with settings.overridden(launch=request.param):
+        assert launcher.launch_path() == request.param
+        yield request.param
 
 
 @wp.kernel(enable_backward=False)
@@ -77,11 +90,11 @@ def test_wrong_dimensionality_is_refused():
                         slot=slot + 2)
 
 
-def test_launch_keeps_no_buffer_alive():
+def test_launch_keeps_no_buffer_alive(launch_path):
     """After a launch the recorded command holds no reference to the arguments' tensors: neither those of
     the call that recorded it (Warp's command keeps its first argument list) nor those of a replay."""
     cpu = launcher.warp_device(torch.device("cpu"))
-    slot = 12345  # a key no other test uses, so the first launch below records the command
+    slot = 12345 + launcher.PATHS.index(launch_path)  # a key of its own, so the first launch below records
     x = torch.randn(8, 3)
     out = torch.zeros(8)
     first_alive = [weakref.ref(x), weakref.ref(out)]

@@ -220,7 +220,7 @@ def test_transposed_warp_sum_snippet_text_adds_every_column_once(num_values):
 
 
 
-@pytest.mark.parametrize("variant", ["simple", "warp"])
+@pytest.mark.parametrize("variant", ["simple", "culled"])
 def test_forward_only_buffers_are_freed_before_the_backward(device, wsplat_settings, variant):
     """While a backward is pending, the render holds what the backward reads and none of its forward-only
     buffers (depth sort, scan scratch, tile keys, per-Gaussian records): neither through an attribute nor
@@ -253,7 +253,7 @@ def test_forward_only_buffers_are_freed_before_the_backward(device, wsplat_setti
 @pytest.mark.parametrize("mode", ["no_grad", "no_input_requires_grad"])
 def test_a_render_without_gradients_skips_autograd_and_gives_the_same_images(device, monkeypatch, mode):
     """Under torch.no_grad, or with no input requiring grad, render takes the forward-only path (no
-    autograd node, no tape: RenderFunction is never applied and a backward is refused) and its outputs
+    autograd node: RenderFunction is never applied and a backward is refused) and its outputs
     equal, bit for bit, those of a differentiable render of the same scene."""
     import importlib
 
@@ -285,9 +285,37 @@ def test_a_render_without_gradients_skips_autograd_and_gives_the_same_images(dev
     else:
         out = wsplat.render(*args, **kwargs)
     assert not out.color.requires_grad and out.color.grad_fn is None
-    assert len(made) == 1 and not made[0].for_backward and made[0].tape is None
+    assert len(made) == 1 and not made[0].for_backward
     with pytest.raises(RuntimeError, match="without a backward"):
         made[0].backward(torch.zeros_like(made[0].images.channels), torch.zeros_like(made[0].images.depth),
                          torch.zeros_like(made[0].images.alpha))
     for name in OUTPUTS + ("radii_px",):
         assert torch.equal(getattr(out, name), getattr(reference, name).detach()), name
+
+
+@pytest.mark.parametrize("variant", ["simple", "culled"])
+def test_the_packed_and_the_public_launch_paths_render_the_same(device, wsplat_settings, variant):
+    """A render and its gradients are the same whichever way launches are filled (wsplat.configure(launch=)):
+    bit for bit on the CPU; on CUDA to the gradient atomics' order."""
+    from wsplat import launcher, settings
+
+    if launcher._internals.packed_path_problems():
+        pytest.skip("the packed path is not available on this Warp (test_warp_internals.py says why)")
+    wsplat_settings(composite=variant)
+    scene = make_scene(n=70, feature_dim=3, cameras=2, isotropic=False).to(torch.device(device))
+    results = {}
+    for path in launcher.PATHS:
+        with settings.overridden(launch=path):
+            leaves = [scene.means.clone().requires_grad_(True), scene.opacities.clone().requires_grad_(True)]
+            out = wsplat.render(leaves[0], leaves[1], *scene.args()[2:], **scene.kwargs)
+            (out.color.square().sum() + out.depth.sum() + out.features.sum() + out.alpha.sum()).backward()
+            results[path] = ([getattr(out, name) for name in OUTPUTS + ("radii_px",)], [t.grad for t in leaves])
+    (images_a, grads_a), (images_b, grads_b) = results.values()
+    assert float(images_a[2].detach().max()) > 0.5  # the scene covers the image
+    for a, b in zip(images_a, images_b):
+        assert torch.equal(a, b)
+    for a, b in zip(grads_a, grads_b):
+        if device.type == "cpu":
+            assert torch.equal(a, b)
+        else:
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-4 * float(a.abs().max()))

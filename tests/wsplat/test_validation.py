@@ -234,7 +234,7 @@ def test_in_place_change_before_backward_is_reported(device):
 
 
 def test_fast_array_views_equal_warp_from_torch():
-    """launcher.array_view builds Warp array descriptors itself (host time per render); for every layout
+    """launcher.array_view builds Warp array descriptors itself on the packed path; for every layout
     the renderer passes they must equal wp.from_torch's, strided column views included."""
     import warp as wp
 
@@ -247,8 +247,11 @@ def test_fast_array_views_equal_warp_from_torch():
              (torch.zeros(3, 4, 4), wp.mat44), (rows[:, 0:2], wp.vec2), (rows[:, 6], None), (rows[:, 2:5], wp.vec3),
              (torch.zeros(6, 2, dtype=torch.int32), None), (torch.zeros(0, 3), wp.vec3), (torch.zeros(3), wp.vec3),
              (torch.zeros(5, 19), channel_vector(19)), (torch.zeros(8, 8), SplatRecord)]
+    from wsplat import settings
+
     for tensor, dtype in cases:
-        ours = array_view(tensor, dtype)
+        with settings.overridden(launch="packed"):
+            ours = array_view(tensor, dtype)
         want = wp.from_torch(tensor, dtype=dtype, requires_grad=False, return_ctype=True)
         n = want.ndim
         assert (ours.data, ours.grad, ours.ndim) == (want.data, want.grad, n), (tuple(tensor.shape), dtype)
@@ -288,3 +291,30 @@ def test_settings_fall_back_to_the_environment_and_restore():
     with settings.overridden(composite="simple") as inside:
         assert inside.composite == "simple" and settings.current().cpu_threads == before.cpu_threads
     assert settings.current() == before
+
+
+def test_the_old_variant_name_warp_means_culled():
+    """'warp', the culled variant's old name, is still accepted (configured or from the environment) and
+    plans the same kernels as 'culled'."""
+    from wsplat import settings, variants
+
+    assert settings.Settings(composite="warp").composite == "culled"
+    assert settings.from_environment({"WSPLAT_COMPOSITE": "warp"}).composite == "culled"
+    assert variants.plan_composite("warp", True, 3) == variants.plan_composite("culled", True, 3)
+    assert variants.plan_composite(None, True, 3).variant is variants.BATCHED_VARIANTS["culled"]
+
+
+def test_the_launch_path_setting_is_checked_and_restored():
+    """WSPLAT_LAUNCH and configure(launch=) take 'packed', 'public' or nothing; anything else is refused
+    naming the setting, and overridden() restores the launcher's path with the settings."""
+    from wsplat import launcher, settings
+
+    assert settings.from_environment({"WSPLAT_LAUNCH": "public"}).launch == "public"
+    with pytest.raises(ValueError, match="WSPLAT_LAUNCH: launch: unknown launch path 'fast'"):
+        settings.from_environment({"WSPLAT_LAUNCH": "fast"})
+    with pytest.raises(ValueError, match="launch: unknown launch path"):
+        settings.configure(launch="fast")
+    before = launcher.launch_path()
+    with settings.overridden(launch="public"):
+        assert launcher.launch_path() == "public"
+    assert launcher.launch_path() == before

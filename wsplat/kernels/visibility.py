@@ -2,7 +2,8 @@
 
 The same front-to-back walk as composite.py (blend.py's step: the same cut-offs, the same early stop),
 without colours, depth or per-pixel state, and without a backward: what view-consistency pruning needs
-from a virtual view, at a fraction of a render's cost (no channel loads, no image writes, no tape).
+from a virtual view, at a fraction of a render's cost (no channel loads, no image writes, nothing kept
+for a backward).
 """
 
 import warp as wp
