@@ -11,21 +11,25 @@ for each N asked (and over all the frames done).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from neds_slam import datasets
-from neds_slam.configs import load_config
-from neds_slam.evaluation.trajectory import ate
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam import datasets  # noqa: E402
+from neds_slam.configs import load_config  # noqa: E402
+from neds_slam.evaluation.trajectory import ate  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--first", type=int, nargs="*", default=[], help="frame counts to measure over")
-    args = parser.parse_args()
+    add_record_option(parser)
+    args = parser.parse_args(argv)
     state = torch.load(args.run_dir / "checkpoint.pt", weights_only=False, map_location="cpu")
     config = load_config(args.run_dir / "config.yaml")
     dataset = datasets.open(state["dataset"]["root"], config.dataset)
@@ -38,11 +42,15 @@ def main() -> None:
     print(f"{args.run_dir}: {done} frames tracked (checkpoint; next position {state['next_position']})")
     print("| first frames | ATE RMSE cm | ATE mean cm (centres) |")
     print("|---:|---:|---:|")
+    rows = []
     for n in sorted({*[n for n in args.first if n <= done], done}):
         keep = np.isfinite(est[:n]).all(axis=(1, 2)) & np.isfinite(gt[:n]).all(axis=(1, 2))
         result = ate(est[:n][keep], gt[:n][keep])
+        rows.append({"first_frames": n, "ate_rmse_cm": result.rmse_cm, "ate_centre_mean_cm": result.centre_mean_cm})
         print(f"| {n} | {result.rmse_cm:.2f} | {result.centre_mean_cm:.2f} |")
+    write_if_asked(args.record, "checkpoint_ate", rows, script=__file__, argv=argv, notes=f"run folder {args.run_dir}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -14,12 +14,15 @@ estimator's own.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from neds_slam import datasets
-from neds_slam.datasets import DatasetConfig
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam import datasets  # noqa: E402
+from neds_slam.datasets import DatasetConfig  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 SCALES = np.linspace(0.94, 1.08, 29)
 #: Depth differences beyond this (metres) are occlusions or other surfaces, not misalignment.
@@ -71,14 +74,15 @@ def pair_scales(dataset, gaps: list[int], every: int, min_motion_m: float) -> li
     return found
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", type=Path)
     parser.add_argument("--downscale", type=float, default=2.0)
     parser.add_argument("--gaps", type=int, nargs="+", default=[6, 10])
     parser.add_argument("--every", type=int, default=6)
     parser.add_argument("--min-motion", type=float, default=0.05, help="metres")
-    args = parser.parse_args()
+    add_record_option(parser)
+    args = parser.parse_args(argv)
     dataset = datasets.open(args.data, DatasetConfig(downscale=args.downscale))
     scales = np.array(pair_scales(dataset, args.gaps, args.every, args.min_motion))
     if len(scales) == 0:
@@ -86,7 +90,11 @@ def main() -> None:
     q1, median, q3 = np.percentile(scales, [25, 50, 75])
     print(f"{args.data}: {len(scales)} pairs; best scale median {median:.3f} (quartiles {q1:.3f} - {q3:.3f}), "
           f"mean {scales.mean():.3f}")
+    write_if_asked(args.record, "ground_truth_scale",
+                   [{"data": str(args.data), "pairs": len(scales), "scale_median": float(median), "scale_q1": float(q1),
+                     "scale_q3": float(q3), "scale_mean": float(scales.mean())}], script=__file__, argv=argv)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -19,14 +19,16 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from neds_slam.gaussian_map import GaussianMap  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from neds_slam.semantics.fusion import SavedSemantics  # noqa: E402
+from neds_slam.slam.map.gaussian_map import GaussianMap  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 SATURATION_MARGIN = 0.02
 
 
-def describe(run: Path) -> str:
-    """One run's table (markdown)."""
+def describe(run: Path, rows: list[dict] | None = None) -> str:
+    """One run's table (markdown); its class rows are appended to `rows` when given."""
     metrics = json.loads((run / "metrics.json").read_text())
     gmap = GaussianMap.load(run / "map.pt", device="cpu")
     semantics = SavedSemantics.load(run / "semantics.pt")
@@ -48,15 +50,24 @@ def describe(run: Path) -> str:
             continue
         iou = lambda table: "-" if table.get(name) is None else f"{table[name]:.3f}"  # noqa: E731
         lines.append(f"| {name} | {int(counts[class_id])} | {iou(map_iou)} | {iou(net_iou)} |")
+        if rows is not None:
+            rows.append({"run": str(run), "class": name, "gaussians": int(counts[class_id]),
+                         "map_iou": map_iou.get(name), "iou_2d": net_iou.get(name), "saturated_fraction": saturated})
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, help="finished run folders (metrics.json, map.pt, semantics.pt)")
-    for run in parser.parse_args(argv).runs:
-        print(describe(run) + "\n")
+    add_record_option(parser)
+    args = parser.parse_args(argv)
+    rows: list[dict] = []
+    for run in args.runs:
+        print(describe(run, rows) + "\n")
+    if rows:
+        write_if_asked(args.record, "semantic_codes", rows, script=__file__, argv=argv)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -24,12 +24,15 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from neds_slam import datasets, pipeline  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam import datasets  # noqa: E402
 from neds_slam.configs import load_config  # noqa: E402
 from neds_slam.configs.loader import merge_trees  # noqa: E402
 from neds_slam.datasets.synthetic import write_synthetic_scene  # noqa: E402
+from neds_slam.run import run as run_slam  # noqa: E402
 from neds_slam.semantics.simulated_predictions import CellNoise, write_cell_noise_predictions  # noqa: E402
 from neds_slam.sweeps.spec import nested  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 FRAMES = 24
 QUICK = {"tracking": {"iterations": 15}, "mapping": {"iterations": 15, "final_iterations": 60},
@@ -38,9 +41,10 @@ CHECKS = {"gt": {"head": "gt"}, "noisy": {"head": "noisy", "features": "none"},
           "pred": {"head": "pred", "features": "none"}, "noisy_sim": {"head": "noisy", "features": "sim"}}
 
 
-def make_room(folder: Path, width: int, height: int) -> Path:
+def make_room(folder: Path, width: int, height: int, frames: int = FRAMES) -> Path:
+    """The room (seed 0) and its cell-noise head under folder, made once."""
     if not (folder / "semantic_pred").is_dir():
-        write_synthetic_scene(folder, frames=FRAMES, width=width, height=height, seed=0)
+        write_synthetic_scene(folder, frames=frames, width=width, height=height, seed=0)
         opened = datasets.open(folder, load_config("synthetic").dataset)
         write_cell_noise_predictions(opened, CellNoise(), opened.num_classes)
     return folder
@@ -62,7 +66,7 @@ def verdict(check: str, metrics: dict) -> str:
     return "meets the target" if ok else "misses the target"
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("--check", nargs="+", choices=sorted(CHECKS), default=sorted(CHECKS))
@@ -72,9 +76,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--size", default="120x90", help="WIDTHxHEIGHT of the room")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="a config key by its dotted path and a YAML value (repeatable)")
+    parser.add_argument("--frames", type=int, default=FRAMES, help="frames of the room")
+    add_record_option(parser)
     args = parser.parse_args(argv)
+    rows = []
     width, height = (int(v) for v in args.size.split("x"))
-    room = make_room(args.out / f"room_{args.size}", width, height)
+    room = make_room(args.out / f"room_{args.size}" + ("" if args.frames == FRAMES else f"_{args.frames}f"), width,
+                     height, args.frames)
     for check in args.check:
         chosen = {"decoder": args.decoder, "mapping_loss": args.mapping_loss, "readout": args.readout}
         semantics = {**CHECKS[check], **{k: v for k, v in chosen.items() if v is not None}}
@@ -84,11 +92,16 @@ def main(argv: list[str] | None = None) -> None:
         if args.set:
             method += "_" + "_".join(re.sub(r"[^A-Za-z0-9.]+", "-", item) for item in args.set)
         run_dir = args.out / f"{check}_{method}_{args.size}"
-        metrics = pipeline.run(datasets.open(room, config.dataset), config, run_dir, device="cpu", overwrite=True)
+        metrics = run_slam(datasets.open(room, config.dataset), config, run_dir, device="cpu", overwrite=True)
         worst = sorted(metrics["miou_per_class"].items(), key=lambda item: item[1])[:3]
         print(f"RESULT {check} {method} {args.size}: mIoU {metrics['miou']:.3f}, head {metrics['miou_head']:.3f}, "
               f"worst {', '.join(f'{k} {v:.2f}' for k, v in worst)}: {verdict(check, metrics)}")
+        rows.append({"check": check, "method": method, "size": args.size, "miou": metrics["miou"],
+                     "miou_head": metrics["miou_head"], "worst_class": worst[0][0], "worst_class_iou": worst[0][1],
+                     "verdict": verdict(check, metrics)})
+    write_if_asked(args.record, "semantic_quality", rows, script=__file__, argv=argv)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

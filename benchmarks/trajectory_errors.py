@@ -15,11 +15,14 @@ ground truth), not from either tracker.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from neds_slam.evaluation.trajectory_io import read_tum
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam.evaluation.trajectory_io import read_tum  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 
 def similarity_alignment(source: np.ndarray, target: np.ndarray, with_scale: bool) -> tuple[float, np.ndarray, np.ndarray]:
@@ -51,11 +54,13 @@ def relative_translation_rmse(est: np.ndarray, gt: np.ndarray, gap: int) -> floa
     return float(np.sqrt((np.linalg.norm(residual[:, :3, 3], axis=1) ** 2).mean()))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+")
     parser.add_argument("--gaps", type=int, nargs="+", default=[1, 15, 60], help="frame gaps of the relative errors")
-    args = parser.parse_args()
+    add_record_option(parser)
+    args = parser.parse_args(argv)
+    rows = []
     first_errors = None
     header = ["run", "ATE rigid cm", "ATE similarity cm", "scale"] + [f"RPE {g} cm" for g in args.gaps] + \
              ["largest cm (frame)", "error correlation with the first"]
@@ -76,7 +81,20 @@ def main() -> None:
         cells += [f"{100 * relative_translation_rmse(est, gt, gap):.3f}" for gap in args.gaps]
         cells += [f"{100 * distances.max():.2f} ({int(distances.argmax())})", f"{correlation:.4f}"]
         print("| " + " | ".join(cells) + " |")
+        row = {"run": str(run), "ate_rigid_cm": 100 * float(np.sqrt((distances ** 2).mean())),
+               "ate_similarity_cm": 100 * float(np.sqrt((np.linalg.norm(similar, axis=1) ** 2).mean())), "scale": scale}
+        row.update({f"rpe_{gap}_cm": _finite_or_none(100 * relative_translation_rmse(est, gt, gap)) for gap in args.gaps})
+        row.update({"largest_cm": 100 * float(distances.max()), "largest_frame": int(distances.argmax()),
+                    "error_correlation_with_first": _finite_or_none(correlation)})
+        rows.append(row)
+    write_if_asked(args.record, "trajectory_errors", rows, script=__file__, argv=argv)
+    return 0
+
+
+def _finite_or_none(value: float) -> float | None:
+    """value, or None (null in a record) where it is not a number (a gap longer than the run, one frame)."""
+    return value if np.isfinite(value) else None
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

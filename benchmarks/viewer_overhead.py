@@ -24,13 +24,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from neds_slam import datasets, pipeline
-from neds_slam.configs import load_config
-from neds_slam.datasets.synthetic import write_synthetic_scene
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from neds_slam import datasets  # noqa: E402
+from neds_slam.configs import load_config  # noqa: E402
+from neds_slam.datasets.synthetic import write_synthetic_scene  # noqa: E402
+from neds_slam.run import run as run_slam  # noqa: E402
+from toolkit.recording import add_record_option, write_if_asked  # noqa: E402
 
 
 def loop_seconds(scene: Path, config, device: str, out: Path, observer=None) -> float:
-    metrics = pipeline.run(datasets.open(scene, config.dataset), config, out, device=device, observer=observer)
+    """The SLAM loop's seconds of one run of the scene (metrics.json's loop_seconds)."""
+    metrics = run_slam(datasets.open(scene, config.dataset), config, out, device=device, observer=observer)
     return float(metrics["loop_seconds"])
 
 
@@ -41,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--height", type=int, default=120)
     parser.add_argument("--frames", type=int, default=20)
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    parser.add_argument("--no-browser", action="store_true", help="leave out the headless Chromium row")
+    add_record_option(parser)
     args = parser.parse_args(argv)
 
     from neds_slam.viewer.live import LiveViewer
@@ -61,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         rows["open page"] = loop_seconds(scene, config, args.device, work / "open", observer)
         viewer.has_clients = real_has_clients
         updates = {"open page": observer.updates}
-        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+        chromium = None if args.no_browser else (shutil.which("chromium") or shutil.which("chromium-browser"))
         if chromium:
             browser = subprocess.Popen([chromium, "--headless", "--no-sandbox", "--enable-unsafe-swiftshader",
                                         "--use-angle=swiftshader", "--remote-debugging-port=0",
@@ -87,6 +93,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|")
     for name, seconds in rows.items():
         print(f"| {name} | {seconds:.1f} | {100 * (seconds / base - 1):+.1f} % | {updates.get(name, '-')} |")
+    write_if_asked(args.record, "viewer_overhead",
+                   [{"viewer": name, "width": args.width, "height": args.height, "frames": args.frames,
+                     "loop_s": seconds, "overhead_percent": 100 * (seconds / base - 1), "updates": updates.get(name)}
+                    for name, seconds in rows.items()], script=__file__, argv=argv)
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "updates": updates, "args": vars(args) | {"json": str(args.json)}},
                                         indent=2))
