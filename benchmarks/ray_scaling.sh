@@ -2,14 +2,14 @@
 # Times one sweep three ways on this machine: one run at a time (--workers 1), local workers (--workers N),
 # and a Ray cluster started here (one task per GPU, or per CPU without GPUs). Prints the wall times, the
 # speed-ups and each way's summary table. Usage: bash benchmarks/ray_scaling.sh SPEC [N]
-#   N: workers and Ray slots (default: the GPUs, else the CPU cores). Outputs go to ${OUT:-/tmp/out}.
-set -uo pipefail
+#   N: workers and Ray slots (default: the GPUs, else the CPU cores). Outputs go to ${OUT:-/tmp/out}, with
+#   gpu.txt saying what ran it. Not a stage of gpu_visit.sh: it takes a sweep and runs on a CPU machine too.
 SPEC=${1:?usage: ray_scaling.sh SPEC [N]}
-OUT=${OUT:-/tmp/out}
+source "$(dirname "$0")/toolkit/visit_header.sh"
+write_header
 GPUS=$(python -c "import torch; print(torch.cuda.device_count())")
 N=${2:-$([ "$GPUS" -gt 0 ] && echo "$GPUS" || nproc)}
 WORK=${WORK:-/tmp/ray_scaling}
-mkdir -p "$OUT"
 rm -rf "$WORK" && mkdir -p "$WORK"
 # The datasets once, outside the timings (a sweep writes its synthetic datasets before dispatching).
 python - "$SPEC" "$WORK/data" <<'PY'

@@ -1,7 +1,7 @@
 # Issue 16 on one GPU: the sequential mode against the real-time one (run.concurrent) and tracking's
 # early exit (tracking.converge_window), on the synthetic room at Replica's resolution with the Replica
 # preset (60 tracking / 40 mapping iterations), and two rows with semantics on (GT head, simulated
-# features). `bash benchmarks/gpu_realtime.sh` runs it; so does
+# features). `STAGES=race,realtime bash benchmarks/gpu_visit.sh` runs it; so does
 # `neds-slam sweep benchmarks/sweeps/realtime_gpu.yaml --out DIR` on any CUDA machine.
 description: "Real time on one GPU: sequential, concurrent, early exit (synthetic room, 1200 x 680, Replica preset)"
 datasets:
