@@ -37,3 +37,19 @@ def test_every_raw_output_at_the_top_level_backs_a_record():
     loose = [p.name for p in RESULTS_DIR.iterdir()
              if not (p.is_file() and p.suffix == ".json") and p.name not in listed]
     assert sorted(loose) == []
+
+
+@pytest.mark.parametrize("doc", ["docs/benchmarks.md", "README.md"])
+def test_docs_link_only_records_that_exist_and_validate(doc: str):
+    """Every link from the doc into benchmarks/results/ names a record (or artefact) that is there, and a record validates."""
+    import re
+
+    root = RESULTS_DIR.parents[1]
+    text = (root / doc).read_text(encoding="utf-8")
+    links = re.findall(r"\]\(([^)]*benchmarks/results/[^)]+)\)", text)
+    base = (root / doc).parent
+    missing = [link for link in links if not (base / link).resolve().exists()]
+    assert missing == []
+    for link in links:
+        if link.endswith(".json"):
+            read_record((base / link).resolve())
