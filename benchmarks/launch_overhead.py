@@ -30,6 +30,7 @@ host issuing it to its last kernel). On the CPU the kernels run on the host, so 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 from pathlib import Path
@@ -183,6 +184,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=15, help="timed blocks per way (the row is their median)")
     parser.add_argument("--iterations", type=int, default=2000, help="kernel launches per timed block")
     parser.add_argument("--render-iterations", type=int, default=100, help="renders per timed block")
+    parser.add_argument("--json", type=Path, default=None,
+                        help="also write the rows alone (for a machine without the git checkout a record names)")
     add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
@@ -226,6 +229,8 @@ def main(argv=None) -> int:
             line += f" {gpu[(case, way)]:>8.3f}"
         rows.append(row)
         print(line)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
     write_if_asked(args.record, "launch_overhead", rows, script=__file__, argv=argv,
                    notes=f"warp-lang {wp.config.version}, torch {torch.__version__}; ways: see the script's docstring")
     return 0
