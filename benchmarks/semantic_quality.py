@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = []
     width, height = (int(v) for v in args.size.split("x"))
-    room = make_room(args.out / f"room_{args.size}" + ("" if args.frames == FRAMES else f"_{args.frames}f"), width,
+    room = make_room(args.out / (f"room_{args.size}" + ("" if args.frames == FRAMES else f"_{args.frames}f")), width,
                      height, args.frames)
     for check in args.check:
         chosen = {"decoder": args.decoder, "mapping_loss": args.mapping_loss, "readout": args.readout}
