@@ -189,6 +189,8 @@ def main(argv=None) -> int:
     add_record_option(parser)
     args = parser.parse_args(argv)
     device = torch.device(args.device)
+    if device.type == "cuda" and device.index is None:
+        device = torch.device("cuda", torch.cuda.current_device())  # Warp maps indexed torch devices only
     unavailable = launcher._internals.packed_path_problems()
     if unavailable:
         print("the packed path is not available on this Warp:", "; ".join(unavailable))
