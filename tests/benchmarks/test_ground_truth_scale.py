@@ -30,3 +30,18 @@ def test_agreeing_ground_truth_has_scale_one_and_a_longer_one_its_ratio():
     """Scale 1 where the ground truth's step is the depth's, and 1.05 where it is 5 % longer."""
     assert abs(_best_scale(0.2, 0.2) - 1.0) < 1e-9
     assert abs(_best_scale(0.21, 0.2) - 1.05) < 0.006
+
+
+def test_main_finds_scale_one_on_the_synthetic_room(tmp_path, capsys):
+    """The synthetic room's depth is rendered from its own ground truth: the median best scale over its
+    pairs is 1 (quartiles within half a percent), and the record carries what it printed."""
+    from tests.benchmarks.rooms import tiny_room
+    from toolkit.results import read_record
+
+    assert ground_truth_scale.main([str(tiny_room(24, 160, 120)), "--downscale", "1", "--every", "3",
+                                    "--record", str(tmp_path)]) == 0
+    assert "best scale median 1.000" in capsys.readouterr().out
+    (path,) = tmp_path.glob("*_cpu_ground_truth_scale.json")
+    (row,) = read_record(path)["rows"]
+    assert row["pairs"] >= 5 and row["scale_median"] == 1.0
+    assert 0.99 <= row["scale_q1"] <= row["scale_q3"] <= 1.01

@@ -4,6 +4,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 _SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "trajectory_errors.py"
 _spec = importlib.util.spec_from_file_location("trajectory_errors", _SCRIPT)
@@ -62,3 +63,25 @@ def test_relative_error_ignores_a_rigid_change_of_world_even_while_the_camera_tu
         assert trajectory_errors.relative_translation_rmse(est, gt, gap) < 1e-12
     wrong_order = np.linalg.norm((est[4:] @ np.linalg.inv(est[:-4]) - gt[4:] @ np.linalg.inv(gt[:-4]))[:, :3, 3])
     assert wrong_order > 0.01
+
+
+def test_main_reports_each_run_folder_against_the_first(tmp_path):
+    """Two run folders: one exact, one whose estimate is the ground truth at 97 %: the first has zero errors,
+    the second a rigid ATE above zero, a similarity ATE of zero and scale 1/0.97."""
+    from neds_slam.evaluation.trajectory_io import write_tum
+    from toolkit.results import read_record
+
+    steps = np.linspace(0.0, 1.0, 20)
+    gt = _poses(np.stack([steps, 0.5 * steps ** 2, 0.2 * steps], axis=1))
+    for name, scale in (("exact", 1.0), ("short", 0.97)):
+        (tmp_path / name).mkdir()
+        write_tum(tmp_path / name / "trajectory_gt.txt", steps, gt)
+        write_tum(tmp_path / name / "trajectory_est.txt", steps, _poses(scale * gt[:, :3, 3]))
+    assert trajectory_errors.main([str(tmp_path / "exact"), str(tmp_path / "short"), "--gaps", "1", "30",
+                                   "--record", str(tmp_path)]) == 0
+    (path,) = tmp_path.glob("*_cpu_trajectory_errors.json")
+    exact, short = read_record(path)["rows"]
+    assert exact["ate_rigid_cm"] < 1e-6 and exact["rpe_1_cm"] < 1e-6 and exact["scale"] == pytest.approx(1.0)
+    assert short["ate_rigid_cm"] > 0.1 and short["ate_similarity_cm"] < 1e-4
+    assert short["scale"] == pytest.approx(1 / 0.97, rel=1e-6)
+    assert short["rpe_30_cm"] is None  # a gap longer than the run has no pairs
