@@ -10,7 +10,7 @@ STAGE_LIST=(
   "quicktests:the wsplat CUDA tests that catch most (variants, forms, geometry-only, freed buffers, gradients)"
   "fusedtests:the launcher's and the SLAM's fused-kernel CUDA tests (tracking, map)"
   "tests:every wsplat CUDA test"
-  "variants:render.py over the compositing variants (SIZES, VARIANTS; default simple,warp)"
+  "variants:render.py over the compositing variants (SIZES, VARIANTS; default simple,culled)"
   "wideforward:render.py with the batched forward for up to 8 channels"
   "host:render.py --host: the host-side cost of a tiny render"
   "timeline:render.py --timeline at 1M: when each step of one render is issued and done"
@@ -87,7 +87,7 @@ if has tests; then
 fi
 if has variants; then
   stage variants
-  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-simple,warp}" \
+  python benchmarks/render.py --sizes "${SIZES:-1000000,3000000}" --variants "${VARIANTS:-simple,culled}" \
     --repeats 20 --json "$OUT/variants.json" --record "$(records variants)" 2>&1 | tee "$OUT/variants.txt" | tail -19
 fi
 if has wideforward; then

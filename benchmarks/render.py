@@ -231,7 +231,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--variants", default=None,
-                        help="comma-separated compositing variants to compare (simple,warp); default: the library's")
+                        help="comma-separated compositing variants to compare (simple,culled); default: the library's")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--camera-grad", choices=("no", "yes", "both"), default="no",
                         help="whether camera_from_world needs a gradient (tracking); both: a row for each, alternated")

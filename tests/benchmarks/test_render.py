@@ -16,7 +16,9 @@ def test_render_times_both_channel_sets_and_records_them(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "color+depth+alpha" in printed and "+3 features" in printed
     (path,) = tmp_path.glob("*_cpu_render.json")
-    rows = read_record(path)["rows"]
+    record = read_record(path)
+    assert record["command"].startswith("python benchmarks/render.py --device cpu --sizes 300 ")
+    rows = record["rows"]
     assert [row["features"] for row in rows] == [0, 3]
     for row in rows:
         for mode in ("forward", "forward_backward"):
