@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--height", type=int, default=120)
     parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--config", default="synthetic", help="the runs' preset or YAML file (semantics are turned off)")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     parser.add_argument("--no-browser", action="store_true", help="leave out the headless Chromium row")
     add_record_option(parser)
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
 
     work = Path(tempfile.mkdtemp(prefix="viewer_overhead_"))
     scene = write_synthetic_scene(work / "scene", frames=args.frames, width=args.width, height=args.height, seed=0)
-    config = load_config("synthetic", overrides={"run": {"progress": False}, "semantics": {"enabled": False}})
+    config = load_config(args.config, overrides={"run": {"progress": False}, "semantics": {"enabled": False}})
     loop_seconds(scene, config, args.device, work / "warm")  # first-use costs of the process, not reported
     rows = {"none": loop_seconds(scene, config, args.device, work / "none")}
 

@@ -15,3 +15,20 @@ def tiny_room(frames: int = 6, width: int = 64, height: int = 48) -> Path:
     folder = Path(tempfile.mkdtemp(prefix="bench_room_"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     return write_synthetic_scene(folder / "room", frames=frames, width=width, height=height, seed=0)
+
+
+#: semantic_quality.py's GT check made quick: few iterations, two SCFF steps, no final refinement.
+QUICK_SEMANTIC_RUN = ["--check", "gt", "--size", "32x24", "--frames", "3", "--set", "semantics.scff_iterations=2",
+                      "--set", "tracking.iterations=3", "--set", "mapping.iterations=3", "--set", "mapping.final_iterations=0"]
+
+
+@functools.lru_cache(maxsize=None)
+def semantic_run() -> Path:
+    """The folder of one finished semantic run of the small room (semantic_quality.py's GT check, quick),
+    with its results record under records/. Read-only for tests."""
+    import semantic_quality  # benchmarks/semantic_quality.py (conftest puts benchmarks/ on sys.path)
+
+    folder = Path(tempfile.mkdtemp(prefix="bench_semantic_"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    assert semantic_quality.main([str(folder), *QUICK_SEMANTIC_RUN, "--record", str(folder / "records")]) == 0
+    return folder
