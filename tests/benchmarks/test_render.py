@@ -36,3 +36,12 @@ def test_render_host_overhead_records_its_four_rows(tmp_path):
     rows = read_record(path)["rows"]
     assert len(rows) == 4 and all(row["per_call_us"] > 0 for row in rows)
     assert rows[1]["per_call_us"] > rows[0]["per_call_us"]  # a forward + backward costs more than a forward
+
+
+def test_camera_grad_both_alternates_a_row_with_and_without_the_camera_gradient(tmp_path):
+    """--camera-grad both with one named variant: four rows (two channel sets x no/yes), the variant named."""
+    assert render.main(TINY + ["--camera-grad", "both", "--variants", "simple", "--record", str(tmp_path)]) == 0
+    (path,) = tmp_path.glob("*_cpu_render.json")
+    rows = read_record(path)["rows"]
+    assert [(row["features"], row["camera_grad"]) for row in rows] == [(0, False), (0, True), (3, False), (3, True)]
+    assert {row["variant"] for row in rows} == {"simple"}
