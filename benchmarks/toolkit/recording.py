@@ -1,9 +1,14 @@
 """The `--record PATH` option every benchmark that prints a table shares: its rows as a results record
-(benchmarks/toolkit/results.py's schema) beside the printed table."""
+(benchmarks/toolkit/results.py's schema) beside the printed table.
+
+The record's tree is `git rev-parse --short HEAD` (+dirty) of this checkout; where the code runs from a copy
+that is not the commit measured (a GPU machine given a working tree), `BENCH_TREE=<commit>` names it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -32,6 +37,7 @@ def write_if_asked(path: Path | None, benchmark: str, rows: list[dict[str, Any]]
         return None
     if path.suffix != ".json":
         path.mkdir(parents=True, exist_ok=True)
-    written = write_record(path, record(benchmark, rows, command=command_line(script, argv), notes=notes))
+    tree = os.environ.get("BENCH_TREE") or None  # None: from git
+    written = write_record(path, record(benchmark, rows, command=command_line(script, argv), notes=notes, tree=tree))
     print(f"record written: {written}")
     return written
