@@ -12,6 +12,10 @@ checks the arguments as usual. Later calls set array descriptors (array_view's) 
 floats straight into the command without checks, so they must come in the kernel's order and types;
 anything else (a wp.array, say) is packed and checked as wp.launch would.
 
+Descriptors and replays are filled one of two ways (PATHS, chosen by wsplat.configure(launch=...)):
+'packed' through the Warp internals of warp_internals.py, which measured faster, on the Warp versions
+they were checked on; 'public' through Warp's public API alone, automatically on any other version.
+
 Two threads may launch at once (a tracking and a mapping thread, the parts of a CPU render): each thread
 records and replays commands of its own (a command is filled and then launched, so two threads sharing
 one would race), the first recording of each is serialised (Warp's module loading is not thread-safe),

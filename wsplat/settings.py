@@ -93,7 +93,12 @@ _configured: Settings | None = None
 def current() -> Settings:
     """The settings renders use now: those configured, else the environment's (read once, here)."""
     if _configured is None:
-        return _apply(from_environment())
+        try:
+            return _apply(from_environment())
+        except ValueError as error:
+            if str(error).startswith("launch:"):  # a valid name this Warp cannot take
+                raise ValueError(f"WSPLAT_LAUNCH: {error}") from None
+            raise
     return _configured
 
 

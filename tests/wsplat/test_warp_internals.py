@@ -36,8 +36,8 @@ def test_this_warp_takes_the_path_its_version_allows():
 
 def test_an_unknown_warp_version_falls_back_to_the_public_path(monkeypatch):
     """With Warp reporting a version the internals were not checked on, the automatic choice is the
-    public path, asking for the packed one is refused naming the version, and a render with gradients
-    matches the dense reference and, bit for bit, a render on the packed path."""
+    public path, asking for the packed one (configured, or WSPLAT_LAUNCH) is refused naming the version,
+    and a render with gradients matches the dense reference and, bit for bit, a render on the packed path."""
     scene = make_scene(n=50, feature_dim=2)
 
     def render_with_grad():
@@ -54,6 +54,10 @@ def test_an_unknown_warp_version_falls_back_to_the_public_path(monkeypatch):
         with pytest.raises(ValueError, match=r"launch: .*9\.0\.0 is not in warp_internals.PACKED_VERSIONS"):
             settings.configure(launch="packed")
         out, grad = render_with_grad()
+    monkeypatch.setattr(settings, "_configured", None)  # as in a fresh process: the environment is read
+    monkeypatch.setenv("WSPLAT_LAUNCH", "packed")
+    with pytest.raises(ValueError, match=r"WSPLAT_LAUNCH: launch: .*9\.0\.0"):
+        settings.current()
     reference = render_dense(*scene.args(), **scene.kwargs)
     assert (out.color.detach() - reference.color).abs().max() < 1e-4
     for name in ("color", "depth", "alpha", "features", "visibility", "radii_px"):
