@@ -17,7 +17,7 @@ from .kernels.binning import emit_intersections, find_tile_ranges, gather_tile_c
 from .kernels.channels import channel_vector
 from .kernels.composite import composite_tiles_kernel
 from .kernels.composite_backward import composite_tiles_backward_kernel
-from .kernels.composite_batched import composite_tiles_culled_kernel, composite_tiles_warp_backward_kernel
+from .kernels.composite_batched import composite_tiles_culled_kernel, composite_tiles_culled_backward_kernel
 from .kernels.constants import PIXELS_PER_TILE
 from .kernels.projection import project_gaussians, project_gaussians_backward_kernel
 from .kernels.splat_records import (GRAD_CHANNELS, GRAD_CONIC, GRAD_DEPTH, GRAD_MEAN, GRAD_OPACITY, SplatRecord,
@@ -373,7 +373,7 @@ class Rasterization:
         tiling = [s.width, s.height, s.tiles_x, s.tiles_per_camera]
         if plan.batched:
             variant = plan.variant
-            kernel = composite_tiles_warp_backward_kernel(s.num_channels, plan.batch, self.need_appearance,
+            kernel = composite_tiles_culled_backward_kernel(s.num_channels, plan.batch, self.need_appearance,
                                                           backward_min_blocks(variant, s.num_channels),
                                                           plan.block_threads, variant.compact_warps)
             self._tiled_launch(kernel, [*self._batched_views(), *pixel_adjoints, *tiling], [self._view(rows)])

@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 import wsplat.variants as variants
-from wsplat.kernels.composite_batched import composite_tiles_culled_kernel, composite_tiles_warp_backward_kernel
+from wsplat.kernels.composite_batched import composite_tiles_culled_kernel, composite_tiles_culled_backward_kernel
 
 
 def _ptx(kernel, tmp_path) -> str:
@@ -14,14 +14,14 @@ def _ptx(kernel, tmp_path) -> str:
 
 
 def test_bounded_backward_asks_for_three_blocks_per_sm(tmp_path):
-    kernel = composite_tiles_warp_backward_kernel(3, 256, True, min_blocks_per_sm=3)
+    kernel = composite_tiles_culled_backward_kernel(3, 256, True, min_blocks_per_sm=3)
     text = _ptx(kernel, tmp_path)
     assert ".maxntid 256, 1, 1" in text
     assert ".minnctapersm 3" in text
 
 
 def test_unbounded_backward_leaves_registers_to_the_compiler(tmp_path):
-    text = _ptx(composite_tiles_warp_backward_kernel(3, 256, True), tmp_path)
+    text = _ptx(composite_tiles_culled_backward_kernel(3, 256, True), tmp_path)
     assert ".entry" in text and ".minnctapersm" not in text
 
 
@@ -45,7 +45,7 @@ def test_negative_occupancy_request_is_refused():
 
 def test_narrow_blocks_keep_the_register_cap_of_the_same_threads_per_sm(tmp_path):
     """Three 256-thread blocks' worth of threads per SM is twelve 64-thread blocks: the same register cap."""
-    kernel = composite_tiles_warp_backward_kernel(3, 256, True, min_blocks_per_sm=3, block_threads=64)
+    kernel = composite_tiles_culled_backward_kernel(3, 256, True, min_blocks_per_sm=3, block_threads=64)
     text = _ptx(kernel, tmp_path)
     assert ".maxntid 64, 1, 1" in text and ".minnctapersm 12" in text
 

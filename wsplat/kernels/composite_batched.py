@@ -236,9 +236,9 @@ def record_gradient_adder(num_channels: int, appearance: bool) -> wp.Function:
 
 
 @functools.cache
-def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, appearance: bool = True,
-                                        min_blocks_per_sm: int = 0, block_threads: int = PIXELS_PER_TILE,
-                                        compact_warps: bool = False) -> wp.Kernel:
+def composite_tiles_culled_backward_kernel(num_channels: int, batch: int, appearance: bool = True,
+                                          min_blocks_per_sm: int = 0, block_threads: int = PIXELS_PER_TILE,
+                                          compact_warps: bool = False) -> wp.Kernel:
     """Back-to-front backward over shared-memory batches, walking the tile's list from its end, each warp
     only the records that can reach its pixels (as composite_tiles_culled_kernel: exact, since a record
     no lane reaches changes no lane's state), with warp-summed gradient atomics: every lane walks every
@@ -257,7 +257,7 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, appearan
     add_row = record_gradient_adder(num_channels, appearance)
     compact = int(compact_warps)
 
-    def composite_tiles_warp_backward(
+    def composite_tiles_culled_backward(
         ranges: wp.array2d(dtype=wp.int32),
         records: wp.array(dtype=SplatRecord),
         record_channels: wp.array(dtype=Channels),
@@ -351,5 +351,9 @@ def composite_tiles_warp_backward_kernel(num_channels: int, batch: int, appearan
                             add_row(adj_mean, adj_conic, adj_op, adj_z, adj_ch, adj_rows,
                                     float_bits_as_int(r[RECORD_ID]))
 
-    return wp.kernel(composite_tiles_warp_backward, enable_backward=False, module="unique",
+    return wp.kernel(composite_tiles_culled_backward, enable_backward=False, module="unique",
                      **_launch_bounds(min_blocks_per_sm, block_threads))
+
+
+composite_tiles_warp_backward_kernel = composite_tiles_culled_backward_kernel
+"""The name it had while the culled variant was called 'warp' (issue 36), kept for callers of it."""
