@@ -124,7 +124,7 @@ def _key(kernel, device, block_dim: int, slot: int) -> tuple:
 
 def _array_dims(kernel) -> list:
     """Each argument's array dimensionality (None for a non-array)."""
-    return [getattr(a.type, "ndim", None) if wp.types.is_array(a.type) else None for a in kernel.adj.args]
+    return [ndim for _, ndim in _internals.kernel_arguments(kernel)]
 
 
 def _check_dims(kernel, dims: list, args: list) -> None:
@@ -132,9 +132,9 @@ def _check_dims(kernel, dims: list, args: list) -> None:
     bounds: refuse it with the argument's name instead."""
     if len(args) != len(dims):
         raise ValueError(f"{kernel.key}: expected {len(dims)} arguments, got {len(args)}")
-    for arg, ndim, value in zip(kernel.adj.args, dims, args):
+    for (label, _), ndim, value in zip(_internals.kernel_arguments(kernel), dims, args):
         if ndim is not None and isinstance(value, ctypes.Structure) and value.ndim != ndim:
-            raise ValueError(f"{kernel.key}: argument {arg.label!r} expects a {ndim}-d array, got a {value.ndim}-d one")
+            raise ValueError(f"{kernel.key}: argument {label!r} expects a {ndim}-d array, got a {value.ndim}-d one")
 
 
 def _set_args_public(command, args: list) -> None:

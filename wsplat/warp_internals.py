@@ -10,7 +10,11 @@ save host time on every render (docs/wsplat.md, "Upgrading Warp"):
   and `forget_recorded_args` drops the argument list a recorded command keeps (`Launch.fwd_args`).
 - `SortBuffer` hands wp.utils.radix_sort_pairs a duck-typed buffer instead of a wp.array per sort input.
 
-They lean on how a Warp version is built inside, so they are used only on the Warp versions listed in
+Both paths also read a kernel's argument list (`kernel_arguments`: `Kernel.adj.args`, which Warp has no
+public accessor for, and which its own public Launch.set_param_at_index reads), to check each array
+argument's dimensionality per call.
+
+The shortcuts lean on how a Warp version is built inside, so they are used only on the versions listed in
 PACKED_VERSIONS, and only when the layout checks below hold (`packed_path_problems`); on any other Warp
 the launcher takes the public path (wp.from_torch descriptors, Launch.set_param_at_index_from_ctype,
 wp.from_torch arrays for the sort), which computes the same images. `problems()` lists, naming each
@@ -144,6 +148,11 @@ class SortBuffer:
         self._tensor = t
 
 
+def kernel_arguments(kernel) -> list[tuple[str, int | None]]:
+    """(name, array dimensionality or None for a non-array) of each of a kernel's arguments, in order."""
+    return [(a.label, getattr(a.type, "ndim", None) if wp.types.is_array(a.type) else None) for a in kernel.adj.args]
+
+
 # ------------------------------------------------------------------------------------------------
 # the checks
 
@@ -178,6 +187,12 @@ def _probe(x: wp.array(dtype=float), scale: float):
 def _launch_command_problems() -> list[str]:
     x = wp.zeros(4, dtype=float, device="cpu")
     command = wp.launch(_probe, dim=4, inputs=[x, 2.0], device="cpu", record_cmd=True)
+    try:
+        arguments = kernel_arguments(_probe)
+    except AttributeError as error:
+        return [f"wp.Kernel.adj.args (warp_internals.kernel_arguments, both launch paths): {error}"]
+    if arguments != [("x", 1), ("scale", None)]:
+        return [f"warp_internals.kernel_arguments of a (x: array, scale: float) kernel: {arguments}"]
     missing = [name for name in LAUNCH_ATTRIBUTES if not hasattr(command, name)]
     problems = [f"wp.launch(record_cmd=True) result ({type(command).__name__}): no attribute {name!r} "
                 "(set_args and forget_recorded_args use it)" for name in missing]
