@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # One GPU visit, in named stages: `STAGES=full,slamiter bash benchmarks/gpu_visit.sh`, or the stages as
 # arguments (`bash benchmarks/gpu_visit.sh full slamiter`); `--list` prints them. Run on the device machine
-# after `source .dev/warp_on_device.sh` (see DEVELOPERS.md). $OUT/gpu.txt says what ran it (card, driver,
-# torch and warp, the tree); each stage writes its outputs under $OUT as it goes (a machine can be taken
-# away mid-call), the benchmarks' results records under $OUT/records/<stage>/. Knobs, by stage: SIZES,
-# VARIANTS (variants), NCU_N (ncu), SLAM_NO_WARMUP (slam), OLD, ROUNDS, SIZES (ab), FRAMES (the synthetic
-# room at 1200 x 680, default 20), RUNS, DATA, LIMIT (realdata).
+# after `source .dev/warp_on_device.sh` (it assembles the carried Warp build). $OUT/gpu.txt says what ran
+# it (card, driver, torch and warp, the tree); each stage writes its outputs under $OUT as it goes (a
+# machine can be taken away mid-call), all the visit prints goes to $OUT/visit.log, and the benchmarks'
+# results records to $OUT/records/<stage>/ (BENCH_TREE=<commit> names the commit a carried working tree
+# is). Knobs, by stage: SIZES, VARIANTS (variants), NCU_N (ncu), SLAM_NO_WARMUP (slam), OLD, ROUNDS, SIZES
+# (ab), FRAMES (the synthetic room at 1200 x 680, default 20), RUNS, DATA, LIMIT (realdata).
 STAGE_LIST=(
   "quicktests:the wsplat CUDA tests that catch most (variants, forms, geometry-only, freed buffers, gradients)"
   "fusedtests:the launcher's and the SLAM's fused-kernel CUDA tests (tracking, map)"
@@ -43,6 +44,7 @@ if [ $# -gt 0 ]; then STAGES=$(IFS=,; echo "$*"); fi
 STAGES=${STAGES:-tests,variants,wideforward,host,timeline,full,slamiter}
 source "$(dirname "$0")/toolkit/visit_header.sh"
 check_stages "${KNOWN[@]}"
+exec > >(tee -a "$OUT/visit.log") 2>&1  # all the visit prints, kept as it goes
 write_header
 records() { mkdir -p "$OUT/records/$1" && echo "$OUT/records/$1"; }  # where a stage's results records go
 

@@ -77,3 +77,17 @@ def test_ray_scaling_without_a_sweep_prints_its_usage():
     result = _bash(str(ROOT / "benchmarks" / "ray_scaling.sh"))
     assert result.returncode != 0
     assert "usage: ray_scaling.sh SPEC [N]" in result.stderr
+
+
+def test_a_cpu_possible_stage_runs_end_to_end(tmp_path):
+    """STAGES=host (render.py --host, which runs on the CPU too): the header, the stage log, the visit log and
+    the stage's results record all land under $OUT."""
+    from toolkit.results import read_record
+
+    result = _bash(str(SCRIPT), env_extra={"STAGES": "host", "OUT": str(tmp_path)})
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert [line.split(" ", 1)[1] for line in (tmp_path / "stages.txt").read_text().splitlines()] == ["host", "done"]
+    assert "host overhead, forward_backward" in (tmp_path / "host.txt").read_text()
+    assert "=== host" in (tmp_path / "visit.log").read_text()
+    (path,) = (tmp_path / "records" / "host").glob("*_render.json")
+    assert len(read_record(path)["rows"]) == 4
