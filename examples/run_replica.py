@@ -1,4 +1,6 @@
-"""Run neds_slam end to end.
+"""Run neds_slam end to end: on the built-in synthetic room when no --data is given (not on Replica,
+whatever the file's name says: the name stays because the Quick start and scripts call it), or on any
+dataset folder (--data; Replica at full resolution with the replica preset, other layouts with theirs).
 
 With no arguments: make (once, cached under data/synthetic_240x180/) the built-in synthetic room and run
 the whole pipeline on it with the `synthetic` preset, semantics included (the room's GT labels and

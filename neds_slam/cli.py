@@ -8,8 +8,8 @@ import importlib
 import sys
 from typing import Callable
 
-from neds_slam.errors import UserError
-from neds_slam.interrupts import Terminated, TerminateRaises
+from neds_slam.common.errors import UserError
+from neds_slam.common.interrupts import Terminated, TerminateRaises
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
 COMMAND_MODULES = ("synth", "run", "export", "render", "ablate", "sweep", "view", "calibrate_color")
@@ -60,7 +60,7 @@ DEBUG_FLAG = "--debug"
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit code.
 
-    A user error (`neds_slam.errors.UserError`: a bad file, config key, argument or output folder) and a
+    A user error (`neds_slam.common.errors.UserError`: a bad file, config key, argument or output folder) and a
     failing file operation (permission, missing file, full disk) print one line,
     `neds-slam: error: <file or key>: <what is wrong>`, and return 2; Ctrl-C returns 130 and SIGTERM 143,
     each with one line; anything else is a bug and keeps its traceback. `--debug`, anywhere on the line,
@@ -87,7 +87,7 @@ def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
         print(f"neds-slam: error: {describe_error(error)}", file=sys.stderr)
         return 2
     except UnicodeDecodeError as error:
-        # Every text file is read through neds_slam.text_files, which names it; this is the fallback for
+        # Every text file is read through neds_slam.common.text_files, which names it; this is the fallback for
         # one read elsewhere (a library's), still the user's file rather than a bug.
         if debug:
             raise

@@ -20,4 +20,4 @@ def wsplat_settings():
 
     previous = settings.current()
     yield settings.configure
-    settings.configure(composite=previous.composite, cpu_threads=previous.cpu_threads)
+    settings.configure(composite=previous.composite, cpu_threads=previous.cpu_threads, launch=previous.launch)

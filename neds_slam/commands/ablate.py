@@ -7,12 +7,12 @@ from pathlib import Path
 
 from neds_slam.commands.options import check_options
 from neds_slam.commands.run import parse_frames, pick_device
-from neds_slam.value_range import AT_LEAST_ONE
+from neds_slam.common.value_range import AT_LEAST_ONE
 
 
 def register(subparsers) -> None:
     """Add the `ablate` sub-command."""
-    from neds_slam.ablation import TABLES
+    from neds_slam.sweeps.ablation import TABLES
 
     parser = subparsers.add_parser("ablate", help="run an ablation table's rows and write its markdown table",
                                    description=__doc__)
@@ -31,7 +31,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from neds_slam.ablation import run_table
+    from neds_slam.sweeps.ablation import run_table
 
     check_options(args, {"--workers": AT_LEAST_ONE})
 

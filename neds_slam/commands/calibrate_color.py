@@ -16,7 +16,7 @@ from neds_slam.commands.options import check_options
 from neds_slam.commands.run import parse_frames
 from neds_slam.datasets import DatasetConfig
 from neds_slam.datasets.color_calibration import MIN_SIGNIFICANT_GAIN, NEAR_IDENTITY, estimate_color_camera
-from neds_slam.value_range import AT_LEAST_ONE
+from neds_slam.common.value_range import AT_LEAST_ONE
 
 def register(subparsers) -> None:
     """Add the `calibrate-color` sub-command."""

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from neds_slam.errors import UserError
-from neds_slam.value_range import Range, out_of_range
+from neds_slam.common.errors import UserError
+from neds_slam.common.value_range import Range, out_of_range
 
 
 class OptionError(UserError, ValueError):

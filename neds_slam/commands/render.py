@@ -30,11 +30,11 @@ from neds_slam.commands.options import check_options
 from neds_slam.commands.render_folder import RenderFolder
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
-from neds_slam.outputs import check_distinct, check_output_file
-from neds_slam.poses import world_from_camera_looking_at
+from neds_slam.common.outputs import check_distinct, check_output_file
+from neds_slam.common.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
 from neds_slam.semantics.readout import classes_of_weights, one_hot_present
-from neds_slam.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range
+from neds_slam.common.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range
 
 _ALPHA_EPS = 1e-6
 _SILHOUETTE = 0.5

@@ -13,8 +13,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from neds_slam.errors import OutputError
-from neds_slam.outputs import FolderClaim
+from neds_slam.common.errors import OutputError
+from neds_slam.common.outputs import FolderClaim
 
 MARKER = ".neds-render.json"
 FRAME_FOLDERS = ("color", "depth", "semantic", "features")

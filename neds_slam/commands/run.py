@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 from pathlib import Path
 
 import torch
@@ -10,7 +12,8 @@ import torch
 from neds_slam import datasets
 from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
-from neds_slam.errors import DeviceError
+from neds_slam.common.errors import DeviceError
+from neds_slam.run import sequence
 
 #: The preset used when --config is not given, by detected dataset layout.
 DEFAULT_PRESETS = {"synthetic": "synthetic", "replica": "replica", "tum": "tum", "scannet": "scannet", "own": "replica"}
@@ -125,25 +128,24 @@ def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch
                  overwrite: bool = False, viewer_port: int | None = None, viewer_host: str = "127.0.0.1") -> dict:
     """Open the dataset with the config's dataset section and run the pipeline into `out` (with the live
     viewer on `viewer_port` when given)."""
-    from neds_slam import pipeline  # the renderer is only imported when a run starts
-
-    dataset = datasets.open(data, config.dataset)
-    out = out or Path("runs") / dataset.name
-    print(f"neds-slam: {dataset.name} ({len(dataset)} frames, {dataset.width}x{dataset.height}), config "
-          f"{config.name!r}, device {device}, run folder {out}")
     if viewer_port is None:
-        return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite)
+        return sequence.run_sequence(data, config, out, device, resume, overwrite)
+    return sequence.run_sequence(data, config, out, device, resume, overwrite,
+                                 observe=functools.partial(_live_viewer, viewer_port, viewer_host))
+
+
+@contextlib.contextmanager
+def _live_viewer(port: int, host: str, dataset, out: Path):
+    """The live viewer's server on `port`, stopped when the run ends; says how much it cost after a run."""
     from neds_slam.viewer.live import LiveViewer  # viser only when the viewer is asked for
     from neds_slam.viewer.server import open_viewer
 
-    viewer = open_viewer(viewer_port, viewer_host, title=f"neds_slam: {dataset.name}")
+    viewer = open_viewer(port, host, title=f"neds_slam: {dataset.name}")
     try:
         observer = LiveViewer(viewer, dataset.gt_world_from_camera() if dataset.has_poses else None)
-        metrics = pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite,
-                               observer=observer)
+        yield observer
         print(f"viewer: {observer.updates} updates took {observer.seconds:.1f} s; look at the saved map with "
               f"neds-slam view {out}")
-        return metrics
     finally:
         viewer.stop()
 

@@ -41,8 +41,8 @@ def spec_path(text: str) -> Path:
 def run(args: argparse.Namespace) -> int:
     from neds_slam.commands.options import check_options
     from neds_slam.commands.run import pick_device
-    from neds_slam.value_range import AT_LEAST_ONE
-    from neds_slam.errors import UserError
+    from neds_slam.common.value_range import AT_LEAST_ONE
+    from neds_slam.common.errors import UserError
     from neds_slam.sweeps.backends import LocalBackend, RayBackend
     from neds_slam.sweeps.runner import run_sweep
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from neds_slam.commands.options import check_options
 from neds_slam.commands.run import port_number
-from neds_slam.value_range import AT_LEAST_ONE
+from neds_slam.common.value_range import AT_LEAST_ONE
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -16,9 +16,9 @@ from typing import Any, TypeVar
 
 import yaml
 
-from neds_slam.errors import UserError, brief, yaml_error_text
-from neds_slam.safe_yaml import load_yaml
-from neds_slam.text_files import read_text
+from neds_slam.common.errors import UserError, brief, yaml_error_text
+from neds_slam.common.safe_yaml import load_yaml
+from neds_slam.common.text_files import read_text
 
 PRESET_DIR = Path(__file__).resolve().parent
 T = TypeVar("T")

@@ -2,7 +2,7 @@
 
 A value outside its range is a `ConfigError` naming the dotted key, the value and the range, before anything
 runs: negative iterations would run and report nonsense timings, `every: 0` would divide by zero, a
-threshold above 1 would silently disable what it gates. `tests/neds_slam/test_configs.py` checks that
+threshold above 1 would silently disable what it gates. `tests/neds_slam/configs/test_configs.py` checks that
 every int and float key of the schema has an entry here (the dataset section checks its own).
 """
 
@@ -13,7 +13,7 @@ import typing
 from typing import Any, Iterator
 
 from neds_slam.configs.loader import ConfigError
-from neds_slam.value_range import AT_LEAST_ONE, COUNT, NON_NEGATIVE, POSITIVE, SEED, UNIT, UNIT_POSITIVE, Range, out_of_range
+from neds_slam.common.value_range import AT_LEAST_ONE, COUNT, NON_NEGATIVE, POSITIVE, SEED, UNIT, UNIT_POSITIVE, Range, out_of_range
 
 RANGES: dict[str, Range] = {
     "map.feature_dim": COUNT,

@@ -45,7 +45,7 @@ class MapConfig:
 
 @dataclass(frozen=True)
 class IcpConfig:
-    """Geometric tracking before the photometric refinement (`neds_slam.icp`): projective point-to-plane
+    """Geometric tracking before the photometric refinement (`neds_slam.slam.front_end.icp`): projective point-to-plane
     ICP of the frame's depth against the map's rendered depth, coarse to fine. An accepted ICP pose
     starts the photometric iterations only where its tracking loss is below the motion model's."""
 
@@ -96,7 +96,7 @@ class TrackingConfig:
     #: is biased towards it; Adam's steps are nearly unchanged (it is scale-invariant), the choice is not.
     normalise_loss: bool = False
     #: Weigh each pixel's depth residual by (median depth / its depth)^2, for a sensor whose depth noise
-    #: grows as depth squared (Kinect v1, RealSense); `neds_slam.losses.depth_noise_weights`.
+    #: grows as depth squared (Kinect v1, RealSense); `neds_slam.slam.losses.depth_noise_weights`.
     depth_noise_weighting: bool = False
     #: Fit a per-frame affine brightness (gain and offset, one each) of the render to the frame along with
     #: the pose, as MonoGS does for auto-exposure; the map's colours never see it.
@@ -128,7 +128,7 @@ class TrackingConfig:
     #: stay near the learning rate at the optimum, where they go back and forth instead of adding up.
     converge_fraction: float = 0.1
     #: Coarse-to-fine: run this many iterations first on the frame downsampled by `coarse_factor` (about
-    #: 1 / coarse_factor^2 of a full-resolution iteration's cost; `neds_slam.pyramid.coarse_frame`), then
+    #: 1 / coarse_factor^2 of a full-resolution iteration's cost; `neds_slam.slam.front_end.pyramid.coarse_frame`), then
     #: `iterations` at full resolution from its best pose. Also in a divergence's recovery. 0: none.
     coarse_iterations: int = 0
     #: The coarse level's integer downsampling factor (>= 2).
@@ -172,7 +172,9 @@ class MappingConfig:
     depth_weight: float = 1.0
     #: Weigh each pixel's depth residual by (median depth / its depth)^2 (as `tracking.depth_noise_weighting`).
     depth_noise_weighting: bool = False
-    #: lambda: color term = lambda L1 + (1 - lambda)(1 - SSIM).
+    #: The weight of the L1 inside the colour term, despite its name (kept so that configs and run folders
+    #: written before still read): color term = ssim_lambda L1 + (1 - ssim_lambda)(1 - SSIM). 0.8 puts 0.2 on
+    #: D-SSIM, as 3DGS's lambda = 0.2 (which weights the D-SSIM) does.
     ssim_lambda: float = 0.8
     #: Prune (see PruningConfig) every this many mapping iterations and after the last one; 0 = only after.
     prune_every: int = 0
@@ -303,7 +305,7 @@ class RunConfig:
     #: The real-time mode (`neds-slam run --realtime`): track the next frame in a second thread while
     #: the current one is mapped. Tracking then sees the map with the current frame's Gaussians added but
     #: not yet optimised over its window, so results differ slightly from the sequential mode's;
-    #: neds_slam/concurrent.py says how the two threads are kept apart.
+    #: neds_slam/run/concurrent.py says how the two threads are kept apart.
     concurrent: bool = False
     #: Before the loop, run a few tracking and mapping iterations on a tiny synthetic frame, so that
     #: kernel compilation and library start-up (seconds on a GPU) stay out of the per-iteration times;

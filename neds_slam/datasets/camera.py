@@ -11,8 +11,8 @@ import yaml
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
 from neds_slam.datasets.files import read_dataset_text
 from neds_slam.datasets.registration import ColorCameraConfig
-from neds_slam.errors import yaml_error_text
-from neds_slam.safe_yaml import load_yaml
+from neds_slam.common.errors import yaml_error_text
+from neds_slam.common.safe_yaml import load_yaml
 
 CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
 #: The keys of camera.yaml's optional `color:` block (a colour camera apart from the depth camera).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from neds_slam.errors import UserError
+from neds_slam.common.errors import UserError
 
 
 class DatasetError(UserError, ValueError):

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
-from neds_slam.text_files import decode_text
+from neds_slam.common.text_files import decode_text
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 _LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")

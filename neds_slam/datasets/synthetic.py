@@ -26,8 +26,8 @@ from neds_slam.datasets.camera import CameraIntrinsics, write_camera_yaml
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
 from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
-from neds_slam.poses import world_from_camera_looking_at
-from neds_slam.value_range import AT_LEAST_ONE, IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
+from neds_slam.common.poses import world_from_camera_looking_at
+from neds_slam.common.value_range import AT_LEAST_ONE, IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
 
 DEPTH_SCALE = 6553.5
 CLASSES = {

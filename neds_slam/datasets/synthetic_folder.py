@@ -13,8 +13,8 @@ import inspect
 import shutil
 from pathlib import Path
 
-from neds_slam.errors import OutputError
-from neds_slam.outputs import FolderClaim, install_folder, staging_folder
+from neds_slam.common.errors import OutputError
+from neds_slam.common.outputs import FolderClaim, install_folder, staging_folder
 
 MARKER = ".neds-synth.json"
 #: The file names a scene has, beside the marker (what `overwrite` removes of a previous scene's frames).

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Iterator
 
 from neds_slam.export.errors import ExportError
-from neds_slam.run_folder import current_umask
+from neds_slam.common.files import current_umask
 
 
 @contextlib.contextmanager

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from neds_slam.errors import brief
+from neds_slam.common.errors import brief
 from neds_slam.export.errors import ExportError
-from neds_slam.text_files import read_text
+from neds_slam.common.text_files import read_text
 
 # p_opencv_camera = OPENCV_CAMERA_FROM_USD_CAMERA @ p_usd_camera (it is its own inverse).
 OPENCV_CAMERA_FROM_USD_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])

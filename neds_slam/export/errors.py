@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from neds_slam.errors import UserError
+from neds_slam.common.errors import UserError
 
 
 class ExportError(UserError, ValueError):

@@ -117,7 +117,7 @@ class GaussianSplats:
         """The splats of a `GaussianMap`: radius r becomes scales (r, r, r), rotation the identity.
 
         Args:
-            gaussian_map: a `neds_slam.gaussian_map.GaussianMap` (or anything with its properties `means`,
+            gaussian_map: a `neds_slam.slam.map.gaussian_map.GaussianMap` (or anything with its properties `means`,
                 `log_radii`, `opacity_logits`, `colors`, `features`, `labels`).
         """
         means = gaussian_map.means.detach().float()
@@ -140,7 +140,7 @@ class GaussianSplats:
         Raises:
             ExportError: the splats are anisotropic; an isotropic map cannot hold them without loss.
         """
-        from neds_slam.gaussian_map import GaussianMap
+        from neds_slam.slam.map.gaussian_map import GaussianMap
 
         if not self.is_isotropic():
             raise ExportError("GaussianSplats.to_map: the splats are anisotropic (unequal scales); "

@@ -112,12 +112,12 @@ def mapping_loss_total(
     num_ssim_values: float,
     color_weight: float,
     depth_weight: float,
-    ssim_lambda: float,
+    l1_weight: float,
     out_loss: wp.array(dtype=float),
 ):
-    color_term = ssim_lambda * sums[SUM_COLOR_L1] / num_values
-    if ssim_lambda < 1.0:
-        color_term += (1.0 - ssim_lambda) * (1.0 - sums[SUM_SSIM] / num_ssim_values)
+    color_term = l1_weight * sums[SUM_COLOR_L1] / num_values
+    if l1_weight < 1.0:
+        color_term += (1.0 - l1_weight) * (1.0 - sums[SUM_SSIM] / num_ssim_values)
     out_loss[0] = color_weight * color_term + depth_weight * sums[SUM_DEPTH_L1] / wp.max(sums[SUM_DEPTH_COUNT], 1.0)
 
 
@@ -134,7 +134,7 @@ def mapping_loss_backward(
     num_ssim_values: float,
     color_weight: float,
     depth_weight: float,
-    ssim_lambda: float,
+    l1_weight: float,
     out_adj_color: wp.array2d(dtype=wp.vec3),
     out_adj_depth: wp.array2d(dtype=float),
 ):
@@ -142,8 +142,8 @@ def mapping_loss_backward(
     g = grad_loss[0]
     a = rendered_color[y, x]
     b = color[y, x]
-    l1_scale = g * color_weight * ssim_lambda / num_values
-    ssim_scale = -g * color_weight * (1.0 - ssim_lambda) / num_ssim_values
+    l1_scale = g * color_weight * l1_weight / num_values
+    ssim_scale = -g * color_weight * (1.0 - l1_weight) / num_ssim_values
     adj = wp.vec3()
     for c in range(3):
         d_ssim = blurred_partials[c, y, x] + 2.0 * a[c] * blurred_partials[3 + c, y, x] + b[c] * blurred_partials[6 + c, y, x]

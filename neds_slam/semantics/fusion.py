@@ -30,7 +30,7 @@ from neds_slam.semantics.heads import make_head
 from neds_slam.semantics.loss import code_book_l1, label_color_l1, labelled_cross_entropy
 from neds_slam.semantics.palette import nearest_label, palette
 from neds_slam.semantics.readout import classes_of_weights, one_hot_present
-from neds_slam.timing import synchronized_now
+from neds_slam.common.timing import synchronized_now
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
 SEMANTICS_FILE_VERSION = 4

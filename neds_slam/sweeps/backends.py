@@ -10,7 +10,7 @@ import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
 
-from neds_slam.errors import UserError
+from neds_slam.common.errors import UserError
 from neds_slam.sweeps.plan import SweepRun
 from neds_slam.sweeps.worker import run_one
 

@@ -10,10 +10,10 @@ from pathlib import Path
 import yaml
 
 from neds_slam.configs import dump_yaml
-from neds_slam.run_folder import RunFolder, config_differences
+from neds_slam.run.folder import RunFolder, config_differences
 from neds_slam.sweeps.plan import SweepRun
 from neds_slam.sweeps.spec import SpecError, SweepSpec
-from neds_slam.text_files import read_text
+from neds_slam.common.text_files import read_text
 
 
 def check_unchanged(spec: SweepSpec, runs: list[SweepRun]) -> None:

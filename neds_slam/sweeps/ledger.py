@@ -13,9 +13,9 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from neds_slam import run_folder
-from neds_slam.errors import UserError
-from neds_slam.text_files import read_text
+from neds_slam.common import files
+from neds_slam.common.errors import UserError
+from neds_slam.common.text_files import read_text
 
 STATE_FILE = "sweep_state.json"
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
@@ -59,5 +59,5 @@ class Ledger:
 
     def save(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        run_folder.write_text(self.path, json.dumps({"runs": {n: asdict(r) for n, r in self.records.items()}},
+        files.write_text(self.path, json.dumps({"runs": {n: asdict(r) for n, r in self.records.items()}},
                                                     indent=2, default=str))

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neds_slam.datasets.synthetic_folder import MARKER
-from neds_slam.errors import OutputError
-from neds_slam.outputs import same_file
-from neds_slam.run_folder import describe_entries, folder_entries
+from neds_slam.common.errors import OutputError
+from neds_slam.common.outputs import same_file
+from neds_slam.common.files import describe_entries, folder_entries
 from neds_slam.sweeps.changes import check_unchanged
 from neds_slam.sweeps.ledger import DONE, FAILED, QUEUED, RUNNING, STATE_FILE, Ledger, RunRecord
 from neds_slam.sweeps.plan import SweepRun, plan_runs
@@ -51,7 +51,7 @@ def make_synthetic_datasets(spec: SweepSpec, runs: list[SweepRun]) -> None:
             under the same name), naming the spec line.
     """
     from neds_slam.datasets.synthetic_folder import make_scene_folder, scene_arguments
-    from neds_slam.outputs import FolderClaim
+    from neds_slam.common.outputs import FolderClaim
 
     made: set[Path] = set()
     for run in runs:

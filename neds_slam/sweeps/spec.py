@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from neds_slam.configs import SlamConfig
-from neds_slam.errors import UserError, brief
+from neds_slam.common.errors import UserError, brief
 from neds_slam.sweeps.yaml_lines import LinedDocument, YamlSyntaxError, load_lined
 
 TOP_LEVEL_KEYS = ("description", "datasets", "configs", "overrides")

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from neds_slam import run_folder
+from neds_slam.common import files
 
 #: (metrics.json key, column title, format, scale): the columns of the tables, in order.
 COLUMNS = (
@@ -126,14 +126,14 @@ def plot(rows: list[RunRow], path: Path) -> Path | None:
         axis.set_xticklabels(configs, rotation=60, ha="right", fontsize=7)
     figure.tight_layout()
     try:
-        return run_folder.save_figure(path, figure)
+        return files.save_figure(path, figure)
     finally:
         plt.close(figure)
 
 
 def write_summary(out: Path, rows: list[RunRow], title: str) -> list[Path]:
     """Writes summary.csv, summary.md and (when a run finished) summary.png into `out`; returns the paths."""
-    paths = [run_folder.write_text(out / "summary.csv", csv_text(rows)),
-             run_folder.write_text(out / "summary.md", markdown_text(rows, title))]
+    paths = [files.write_text(out / "summary.csv", csv_text(rows)),
+             files.write_text(out / "summary.md", markdown_text(rows, title))]
     figure = plot(rows, out / "summary.png")
     return paths + ([figure] if figure is not None else [])

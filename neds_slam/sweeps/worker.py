@@ -40,9 +40,9 @@ class ProgressFile:
             self.written_at = now
 
     def write(self, done: int) -> None:
-        from neds_slam import run_folder
+        from neds_slam.common import files
 
-        run_folder.write_text(self.path, json.dumps({"frame": done, "frames": self.frames}))
+        files.write_text(self.path, json.dumps({"frame": done, "frames": self.frames}))
 
 
 def read_progress(path: Path) -> tuple[int, int] | None:
@@ -91,8 +91,9 @@ def run_one(run: SweepRun, out: str, device: str, threads: int) -> dict:
         import torch
 
         import wsplat
-        from neds_slam import datasets, pipeline
-        from neds_slam.errors import UserError
+        from neds_slam import datasets
+        from neds_slam.run import pipeline
+        from neds_slam.common.errors import UserError
 
         torch.set_num_threads(threads)
         wsplat.configure(cpu_threads=threads)

@@ -8,9 +8,9 @@ from typing import Any
 
 import yaml
 
-from neds_slam.errors import yaml_error_text
-from neds_slam.safe_yaml import BoundedLoader, check_unique_keys
-from neds_slam.text_files import TextFileError, read_text
+from neds_slam.common.errors import yaml_error_text
+from neds_slam.common.safe_yaml import BoundedLoader, check_unique_keys
+from neds_slam.common.text_files import TextFileError, read_text
 
 PathKey = tuple  # a path of keys and list indices from the document's root
 

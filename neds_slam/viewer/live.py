@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from neds_slam.export.splats import GaussianSplats
-from neds_slam.poses import invert_rigid
+from neds_slam.common.poses import invert_rigid
 from neds_slam.viewer.scene import UP_VECTORS, camera_pose, overview_camera, splat_arrays
 from neds_slam.viewer.server import MapViewer
 
@@ -70,7 +70,7 @@ class LiveViewer:
         self.seconds += time.perf_counter() - now
 
     def _send_frame(self, slam, report, frame) -> None:
-        from neds_slam.report import render_final_map
+        from neds_slam.run.report import render_final_map
 
         pose = slam.poses[-1]
         world_from_camera = invert_rigid(pose.double()).cpu().numpy()
@@ -99,7 +99,7 @@ class LiveViewer:
         self.viewer.set_splats(lambda rgbs: arrays, {})
         if not self._framed:  # aim a newly opened page at the first map
             self._framed = True
-            from neds_slam.commands.export import resolve_world_up
+            from neds_slam.export.run_inputs import resolve_world_up
 
             gt = self.gt_world_from_camera
             known = None if gt is None else gt[np.isfinite(gt).all(axis=(1, 2))]

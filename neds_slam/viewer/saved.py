@@ -19,10 +19,10 @@ import wsplat
 from neds_slam.configs import ViewPruningConfig, ViewPruningMethod
 from neds_slam.export.errors import ExportError
 from neds_slam.export.splats import GaussianSplats
-from neds_slam.keyframes import View
-from neds_slam.safe_yaml import load_yaml
-from neds_slam.text_files import read_text
-from neds_slam.view_pruning import ViewConsistency
+from neds_slam.slam.view import View
+from neds_slam.common.safe_yaml import load_yaml
+from neds_slam.common.text_files import read_text
+from neds_slam.slam.map.view_pruning import ViewConsistency
 from neds_slam.viewer.scene import (UP_VECTORS, CameraPose, camera_pose, class_colors, class_legend, depth_colors,
                                    overview_camera, splat_arrays)
 
@@ -49,7 +49,7 @@ def load_saved_scene(path: Path) -> SavedScene:
     Raises:
         ExportError: naming the file that is missing or unreadable.
     """
-    from neds_slam.commands.export import load_splats, load_semantics, load_trajectory, with_semantic_classes
+    from neds_slam.export.run_inputs import load_splats, load_semantics, load_trajectory, with_semantic_classes
 
     path = Path(path)
     run_dir = path if path.is_dir() else None
@@ -81,7 +81,7 @@ def load_saved_scene(path: Path) -> SavedScene:
             keyframes, K, width, height = _keyframe_cameras(run_dir, intrinsics_path, poses["est"])
             colorings["depth"] = depth_colors(splats.means.cpu().numpy(), np.linalg.inv(_pose_of(keyframes[0])))
             colorings["VCVP outliers"] = lambda: _outlier_colors(splats, keyframes, K, width, height)
-    from neds_slam.commands.export import resolve_world_up
+    from neds_slam.export.run_inputs import resolve_world_up
 
     world_up = resolve_world_up("auto", run_dir, None).value
     return SavedScene(splats, colorings, legend, estimated, gt, keyframes, world_up)
@@ -113,7 +113,7 @@ def _keyframe_every(config_path: Path) -> int:
 
 def _pose_of(camera: CameraPose) -> np.ndarray:
     """world_from_camera [4, 4] of a CameraPose."""
-    from neds_slam.poses import quat_to_rotmat
+    from neds_slam.common.poses import quat_to_rotmat
 
     pose = np.eye(4)
     pose[:3, :3] = quat_to_rotmat(torch.as_tensor(camera.wxyz, dtype=torch.float64)).numpy()

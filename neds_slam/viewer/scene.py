@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from neds_slam.export.splats import GaussianSplats
-from neds_slam.poses import quat_to_rotmat, rotmat_to_quat
+from neds_slam.common.poses import quat_to_rotmat, rotmat_to_quat
 from neds_slam.semantics.palette import palette
 
 

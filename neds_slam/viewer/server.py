@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from neds_slam.errors import UserError
+from neds_slam.common.errors import UserError
 from neds_slam.viewer.scene import UP_VECTORS, CameraPose, SplatArrays, side_by_side
 
 #: The colourings of the splats the page offers (those a map can't give are left out).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 
 
 def intrinsics(width: int = 64, height: int = 48, focal: float = 50.0, device="cpu") -> torch.Tensor:

@@ -91,9 +91,9 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_sees_imports_of_every_form():
     """The graph finds a plain, a from-, a TYPE_CHECKING and a function-local import (so a pass means something)."""
     graph = import_graph()
-    assert "neds_slam.report" in graph["neds_slam.pipeline"]  # from neds_slam import report
-    assert "neds_slam.configs" in graph["neds_slam.report"]  # from neds_slam.configs import RunConfig
-    assert "neds_slam.report" in graph["neds_slam.viewer.live"]  # inside a method
+    assert "neds_slam.run.report" in graph["neds_slam.run.pipeline"]  # from neds_slam import report
+    assert "neds_slam.configs" in graph["neds_slam.run.report"]  # from neds_slam.configs import RunConfig
+    assert "neds_slam.run.report" in graph["neds_slam.viewer.live"]  # inside a method
 
 
 def test_cycles_finds_a_cycle_through_three_modules():

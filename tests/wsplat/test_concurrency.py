@@ -134,8 +134,8 @@ def test_warp_device_stream_is_set_only_under_the_lock(device, monkeypatch):
     """A render, its backward, the fused losses and the Adam step set Warp's device-wide current stream only
     while holding launcher.device_stream_lock (another thread's work would run on it otherwise)."""
     _cuda_only(device)
-    from neds_slam import fused
-    from neds_slam.adam import adam_rows_step
+    from neds_slam.slam import fused
+    from neds_slam.slam.map.adam import adam_rows_step
     from wsplat import launcher
 
     wp_device = launcher.warp_device(device)
@@ -152,7 +152,7 @@ def test_warp_device_stream_is_set_only_under_the_lock(device, monkeypatch):
     image = torch.rand(48, 64, 3, device=device, requires_grad=True)
     depth = torch.rand(48, 64, device=device, requires_grad=True)
     fused.fused_mapping_loss(image, depth, image.detach(), depth.detach(), color_weight=0.5, depth_weight=1.0,
-                             ssim_lambda=0.2).backward()
+                             l1_weight=0.2).backward()
     param = torch.rand(10, 3, device=device)
     adam_rows_step(param, torch.zeros_like(param), torch.zeros_like(param), torch.zeros(10, device=device),
                    torch.rand_like(param), lr=0.1, betas=(0.9, 0.999), eps=1e-8)

@@ -1,7 +1,7 @@
 # The paper's Table 6 (SCFF ablation) on the built-in synthetic room, 45 frames at 240 x 180, with the
 # simulated noisy segmentation head and simulated features (neither is a pretrained model; see
 # docs/semantics.md). `neds-slam sweep scff --out runs/sweep_scff`; `neds-slam ablate scff` runs the same
-# rows (neds_slam/ablation.py reads them from here).
+# rows (neds_slam/sweeps/ablation.py reads them from here).
 description: "SCFF ablation (the paper's Table 6), simulated noisy head and simulated features"
 datasets:
   - name: synthetic_240x180

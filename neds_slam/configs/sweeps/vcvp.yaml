@@ -3,7 +3,7 @@
 # the window with the virtual views of configuration A, B and C, and the RCVP baseline. Semantics off (the
 # paper's Base is the plain dense SLAM) and a 12-keyframe window, so that w10 checks ten keyframes.
 # `neds-slam sweep vcvp --out runs/sweep_vcvp`; `neds-slam ablate vcvp` runs the same rows
-# (neds_slam/ablation.py reads them from here).
+# (neds_slam/sweeps/ablation.py reads them from here).
 description: "VCVP ablation (the paper's Table 5)"
 datasets:
   - name: room_160x120

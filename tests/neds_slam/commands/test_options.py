@@ -9,7 +9,7 @@ import pytest
 
 from neds_slam.cli import main
 from neds_slam.commands.options import OptionError, check_options
-from neds_slam.value_range import POSITIVE, Range
+from neds_slam.common.value_range import POSITIVE, Range
 
 
 @pytest.mark.parametrize("args, flag, allowed", [

@@ -29,8 +29,8 @@ def test_saturated_depth_is_invalid_and_makes_no_gaussians(tmp_path: Path):
     import torch
 
     from neds_slam.configs import MapConfig
-    from neds_slam.densify import initialise_map
-    from neds_slam.gaussian_map import GaussianMap
+    from neds_slam.slam.map.densify import initialise_map
+    from neds_slam.slam.map.gaussian_map import GaussianMap
     from tests.neds_slam.datasets.dataset_fixtures import write_gray
 
     root = make_own(tmp_path / "cam")
@@ -141,7 +141,7 @@ def test_depth_units_off_by_a_thousand_are_warned_about(tmp_path: Path, capsys):
     """`depth_scale: 1` on millimetre PNGs ran with depths in kilometres and no word; the run now warns
     (and goes on), and says nothing for plausible depths."""
     from neds_slam.datasets import DatasetConfig
-    from neds_slam.pipeline import warn_on_depth_units
+    from neds_slam.run.pipeline import warn_on_depth_units
 
     root = make_own(tmp_path / "cam")
     warn_on_depth_units(datasets.open(root))

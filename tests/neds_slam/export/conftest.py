@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tests.neds_slam.export.export_fixtures import INTRINSICS, make_map, small_trajectory, write_tum
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 
 
 def make_map(n: int = 64, *, feature_dim: int = 0, labels: bool = False, seed: int = 0) -> GaussianMap:

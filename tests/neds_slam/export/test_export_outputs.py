@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from neds_slam.cli import main
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 from tests.neds_slam.export.export_fixtures import make_map, one_line_error
 
 

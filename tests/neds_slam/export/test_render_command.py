@@ -9,7 +9,7 @@ import torch
 
 from neds_slam.commands import render as render_command
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp, write_ply
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 
 wsplat = pytest.importorskip("wsplat")
 CAMERA = CameraIntrinsics(40, 30, 35.0, 35.0, 19.5, 14.5)

@@ -9,11 +9,11 @@ import pytest
 import torch
 from pxr import Usd, UsdGeom
 
-from neds_slam import run_folder
+from neds_slam.common import files
 from neds_slam.cli import build_parser
 from neds_slam.export import read_ply
 from neds_slam.export.usd import CODE_PRIMVAR, INSTANCER_PATH, SEMANTIC_PRIMVAR, SPLATS_PATH
-from neds_slam.gaussian_map import GaussianMap
+from neds_slam.slam.map.gaussian_map import GaussianMap
 from neds_slam.semantics.codec import CodeDecoder
 from neds_slam.semantics.fusion import SEMANTICS_FILE_VERSION
 from tests.neds_slam.export.export_fixtures import INTRINSICS, small_trajectory, write_tum
@@ -36,7 +36,7 @@ def semantic_run(tmp_path):
     state = {"format_version": SEMANTICS_FILE_VERSION, "config": {}, "representation": "codes", "gaussian_dim": 3,
              "num_classes": 5, "class_names": {"0": "unlabeled", "1": "a", "2": "b", "3": "c", "4": "d"},
              "decoder_hidden": 32, "networks": {f"decoder.{k}": v for k, v in decoder.state_dict().items()}}
-    run_folder.torch_save(root / "semantics.pt", state)
+    files.torch_save(root / "semantics.pt", state)
     (root / "intrinsics.json").write_text(json.dumps(INTRINSICS))
     poses = small_trajectory(2)
     write_tum(root / "trajectory_est.txt", poses, np.array([0.0, 0.1]))
@@ -111,7 +111,7 @@ def test_render_semantic_reads_views_as_the_run_did(semantic_run, tmp_path):
     classes = CodeBookDecoder(3, 5, layout="sphere").classes(codes)
     written = {}
     for readout in ("gaussian_classes", "rendered_code"):
-        run_folder.torch_save(root / "semantics.pt", {**state, "readout": readout})
+        files.torch_save(root / "semantics.pt", {**state, "readout": readout})
         out = tmp_path / readout
         assert _cli(["render", str(root), "--out", str(out), "--semantic", "--device", "cpu"]) == 0
         rgb = cv2.imread(str(sorted((out / "semantic").glob("*.png"))[0]))[..., ::-1].astype(int)

@@ -160,11 +160,11 @@ def test_state_dict_round_trip_continues_identically(tiny_dataset):
 
 def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
     """semantics.pt alone decodes codes exactly as the run's system does, with the class names."""
-    from neds_slam import run_folder
+    from neds_slam.common import files
 
     system = SemanticSystem(SIM, tiny_dataset, device)
     codes = _inputs(system, tiny_dataset, 0, keyframe=True).codes
-    run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
+    files.torch_save(tmp_path / "semantics.pt", system.file_state())
     saved = SavedSemantics.load(tmp_path / "semantics.pt", device)
     assert torch.equal(saved.decode(codes), system.decode(codes))
     assert saved.class_names[5] == "table" and saved.num_classes == 16
@@ -175,23 +175,23 @@ def test_saved_semantics_decode_like_the_system(tiny_dataset, tmp_path, device):
 def test_saved_semantics_keep_the_code_book_layout(tiny_dataset, tmp_path):
     """semantics.pt names its code book's layout; a file written before the layout existed (no key)
     decodes with the sphere it was made with, so an old map keeps its classes."""
-    from neds_slam import run_folder
+    from neds_slam.common import files
 
     built = {CodeBookLayout.AUTO: "palette", CodeBookLayout.PALETTE: "palette", CodeBookLayout.SPHERE: "sphere"}
     for layout, want in built.items():  # auto: the palette for the tiny dataset's 16 classes
         system = SemanticSystem(replace(SIM, code_book=layout), tiny_dataset, "cpu")
         assert system.code_book_layout == want
-        run_folder.torch_save(tmp_path / "semantics.pt", system.file_state())
+        files.torch_save(tmp_path / "semantics.pt", system.file_state())
         saved = SavedSemantics.load(tmp_path / "semantics.pt")
         assert saved.decoder.layout == want
         assert torch.equal(saved.decoder.points, system.networks.decoder.points)
     state = torch.load(tmp_path / "semantics.pt", weights_only=True)
     del state["code_book"]
-    run_folder.torch_save(tmp_path / "broken.pt", state)
+    files.torch_save(tmp_path / "broken.pt", state)
     with pytest.raises(ValueError, match="broken.pt: a version 4 semantics file without its code book layout"):
         SavedSemantics.load(tmp_path / "broken.pt")
     state["format_version"] = 3
-    run_folder.torch_save(tmp_path / "old.pt", state)
+    files.torch_save(tmp_path / "old.pt", state)
     assert SavedSemantics.load(tmp_path / "old.pt").decoder.layout == "sphere"
 
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from neds_slam import datasets, pipeline
+from neds_slam import datasets
+from neds_slam.run import pipeline
 from neds_slam.configs import load_config
 from neds_slam.datasets.synthetic import write_synthetic_scene
 from neds_slam.semantics.simulated_predictions import CellNoise, write_cell_noise_predictions

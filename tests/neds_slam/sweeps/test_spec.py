@@ -103,7 +103,7 @@ def test_the_cli_refuses_a_bad_spec_in_one_line_and_creates_nothing(tmp_path):
 
 
 def test_the_shipped_sweeps_are_the_ablation_tables():
-    from neds_slam import ablation
+    from neds_slam.sweeps import ablation
     from neds_slam.commands.sweep import spec_path
     from neds_slam.sweeps.spec import nested
 

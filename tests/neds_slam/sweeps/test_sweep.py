@@ -70,7 +70,8 @@ def test_two_local_workers_give_the_runs_one_by_one(local_sweep, tmp_path):
     """Each run of the sweep has the metrics of the same run made alone with `pipeline.run` (one thread,
     as each of the two workers has on two cores)."""
     import wsplat
-    from neds_slam import datasets, pipeline
+    from neds_slam import datasets
+    from neds_slam.run import pipeline
 
     spec_path, out, result = local_sweep
     assert result.complete and len(result.rows) == 4
@@ -201,7 +202,7 @@ def test_a_workers_output_goes_to_its_log_native_writes_included(tmp_path, capfd
 
 def test_ray_without_a_cluster_is_one_clear_error(monkeypatch):
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'wsplat-neds-slam[ray]')")
-    from neds_slam.errors import UserError
+    from neds_slam.common.errors import UserError
     from neds_slam.sweeps.backends import RayBackend
 
     monkeypatch.delenv("RAY_ADDRESS", raising=False)

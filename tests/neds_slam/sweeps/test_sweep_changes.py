@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from neds_slam.configs import dump_yaml
-from neds_slam.errors import OutputError
+from neds_slam.common.errors import OutputError
 from neds_slam.sweeps.ledger import DONE, Ledger
 from neds_slam.sweeps.plan import plan_runs
 from neds_slam.sweeps.runner import claim_folder, run_sweep

@@ -87,7 +87,8 @@ def test_side_by_side_is_uint8_of_twice_the_width():
 def test_saved_scenes_of_a_run_folder_and_of_a_ply(tmp_path):
     """A run folder offers depth, classes (semantics on) and VCVP-outlier colourings (the last computed on
     first use) and its keyframes; a .ply map offers its colours only."""
-    from neds_slam import datasets, pipeline
+    from neds_slam import datasets
+    from neds_slam.run import pipeline
     from neds_slam.configs import load_config
     from neds_slam.datasets.synthetic import write_synthetic_scene
     from neds_slam.export.ply import write_ply

@@ -17,7 +17,7 @@ import torch
 
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]'")
 
-from neds_slam.gaussian_map import GaussianMap  # noqa: E402
+from neds_slam.slam.map.gaussian_map import GaussianMap  # noqa: E402
 from neds_slam.viewer.server import MapViewer, ViewerUnavailable, check_host  # noqa: E402
 
 CHROMIUM = next((shutil.which(name) for name in ("chromium", "chromium-browser", "google-chrome") if shutil.which(name)),
@@ -106,7 +106,8 @@ def test_the_page_of_a_saved_map_shows_its_splats(tmp_path):
 def test_updates_from_a_running_slam_reach_the_page(tmp_path):
     """A short SLAM run with the live viewer (its page counted as open, throttling off): the page opened
     afterwards shows what the updates sent (the server keeps the scene), unlike an empty viewer's page."""
-    from neds_slam import datasets, pipeline
+    from neds_slam import datasets
+    from neds_slam.run import pipeline
     from neds_slam.configs import load_config
     from neds_slam.datasets.synthetic import write_synthetic_scene
     from neds_slam.viewer.live import LiveViewer
