@@ -10,9 +10,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-#: A block whose largest depth exceeds its smallest by more than this ratio straddles a depth edge: its
-#: mean would be a surface that is not there (a Kinect's 1-2 cm noise at 2 m is ~1 %), so it is invalid.
-DEPTH_EDGE_RATIO = 1.1
+# The depth level is ICP's too (slam's shared level, where loop verification reaches it); its names stay here.
+from neds_slam.slam.depth_icp import DEPTH_EDGE_RATIO, _check_factor, depth_level  # noqa: F401
 
 
 def coarse_frame(color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
@@ -43,34 +42,3 @@ def coarse_frame(color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
     image = color[:crop_h, :crop_w].permute(2, 0, 1).unsqueeze(0)
     coarse_color = F.avg_pool2d(image, factor).squeeze(0).permute(1, 2, 0).contiguous()
     return coarse_color, coarse_depth, coarse_K
-
-
-def depth_level(depth: torch.Tensor, K: torch.Tensor, factor: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The depth of `coarse_frame` alone: (depth [H // factor, W // factor] in metres, 0 where invalid,
-    and its intrinsics K [3, 3]); the inputs themselves for factor 1."""
-    _check_factor(factor, depth)
-    if factor == 1:
-        return depth, K
-    height, width = depth.shape
-    crop_h, crop_w = height - height % factor, width - width % factor
-    blocks = depth[:crop_h, :crop_w].reshape(crop_h // factor, factor, crop_w // factor, factor)
-    nearest = blocks.amin(dim=(1, 3))
-    farthest = blocks.amax(dim=(1, 3))
-    mean = blocks.mean(dim=(1, 3))
-    valid = (nearest > 0) & (farthest <= nearest * DEPTH_EDGE_RATIO)
-    coarse_depth = torch.where(valid, mean, torch.zeros_like(mean))
-    coarse_K = K.clone()
-    coarse_K[0, 0] = K[0, 0] / factor
-    coarse_K[0, 1] = K[0, 1] / factor
-    coarse_K[1, 1] = K[1, 1] / factor
-    coarse_K[0, 2] = (K[0, 2] + 0.5) / factor - 0.5
-    coarse_K[1, 2] = (K[1, 2] + 0.5) / factor - 0.5
-    return coarse_depth.contiguous(), coarse_K
-
-
-def _check_factor(factor: int, depth: torch.Tensor) -> None:
-    if isinstance(factor, bool) or not isinstance(factor, int) or factor < 1:
-        raise ValueError(f"factor: expected an integer >= 1, got {factor!r}")
-    height, width = depth.shape
-    if height < factor or width < factor:
-        raise ValueError(f"factor: {factor} is larger than the {width} x {height} frame")
