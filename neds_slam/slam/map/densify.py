@@ -90,7 +90,8 @@ def backproject(depth: torch.Tensor, K: torch.Tensor, world_from_camera: torch.T
 
 def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                               world_from_camera: torch.Tensor, mask: torch.Tensor, config: MapConfig,
-                              semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None) -> int:
+                              semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None,
+                              anchor: int | None = None) -> int:
     """Append one Gaussian per masked pixel; returns how many were added.
 
     Args:
@@ -103,6 +104,7 @@ def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: tor
         config: initial opacity and radius scale, and which depth edges to skip.
         semantics: [H, W] int64 class ids, stored as labels when the map has labels.
         codes: [H, W, D] per-pixel semantic codes, the new Gaussians' features (zeros when None).
+        anchor: frame index of the keyframe the new Gaussians move with (when the map has anchors; -1 when None).
     """
     mask = mask & (depth > 0)
     if config.depth_edge_threshold > 0:
@@ -119,21 +121,26 @@ def add_gaussians_from_pixels(gmap: GaussianMap, color: torch.Tensor, depth: tor
     if gmap.labels is not None:
         labels = semantics[mask].to(torch.int64) if semantics is not None else torch.full_like(z, -1, dtype=torch.int64)
     features = codes[mask] if codes is not None else None
-    gmap.append(means, radii, opacities, color[mask], features, labels)
+    anchors = None
+    if gmap.anchors is not None:
+        anchors = torch.full((count,), -1 if anchor is None else int(anchor), dtype=torch.int64, device=depth.device)
+    gmap.append(means, radii, opacities, color[mask], features, labels, anchors)
     return count
 
 
 def initialise_map(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                    world_from_camera: torch.Tensor, config: MapConfig, semantics: torch.Tensor | None = None,
-                   codes: torch.Tensor | None = None) -> int:
-    """Seed an empty map from the first frame: a Gaussian per `init_pixel_stride`-th valid-depth pixel."""
+                   codes: torch.Tensor | None = None, anchor: int | None = None) -> int:
+    """Seed an empty map from the first frame: a Gaussian per `init_pixel_stride`-th valid-depth pixel
+    (anchored to `anchor`, the first keyframe's frame index, when the map has anchors)."""
     mask = stride_mask(*depth.shape, config.init_pixel_stride, depth.device)
-    return add_gaussians_from_pixels(gmap, color, depth, K, world_from_camera, mask, config, semantics, codes)
+    return add_gaussians_from_pixels(gmap, color, depth, K, world_from_camera, mask, config, semantics, codes, anchor)
 
 
 def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K: torch.Tensor,
                   camera_from_world: torch.Tensor, config: DensifyConfig, map_config: MapConfig,
-                  semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None) -> int:
+                  semantics: torch.Tensor | None = None, codes: torch.Tensor | None = None,
+                  anchor: int | None = None) -> int:
     """Render the map at the frame's pose and add Gaussians where Eq. 5 says; returns how many were added.
 
     Args:
@@ -146,6 +153,8 @@ def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K
         map_config: initial opacity and radius of new Gaussians.
         semantics: [H, W] class ids for the new Gaussians' labels (when the map has labels).
         codes: [H, W, D] per-pixel codes for the new Gaussians' features.
+        anchor: frame index of the keyframe the new Gaussians move with (the frame itself when it is a
+            keyframe, else its reference keyframe), recorded when the map has anchors.
     """
     height, width = depth.shape
     if gmap.num_gaussians == 0:
@@ -156,4 +165,4 @@ def densify_frame(gmap: GaussianMap, color: torch.Tensor, depth: torch.Tensor, K
             out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world.detach(), K, width, height, radii=g.radii)
         mask = densify_mask(out.depth, out.alpha, depth, config)
     return add_gaussians_from_pixels(gmap, color, depth, K, invert_rigid(camera_from_world.detach()), mask, map_config,
-                                     semantics, codes)
+                                     semantics, codes, anchor)

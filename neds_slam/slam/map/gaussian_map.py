@@ -12,7 +12,9 @@ Parametrisation (the map's trainable quantities):
     opacity_logits  [N]     logit of the opacity
     colors          [N, 3]  linear RGB, kept in [0, 1] by the optimiser step
     features        [N, D]  optional per-Gaussian feature vector (semantic codes), D = feature_dim
-Not trained: labels [N] int64, an optional per-Gaussian semantic class.
+Not trained: labels [N] int64, an optional per-Gaussian semantic class; anchors [N] int64, optionally the
+frame index of the keyframe whose frame created the Gaussian (-1 unknown), so that a loop closure can move
+each Gaussian with the keyframe it was seen from.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from neds_slam.slam.map.adam import adam_rows_step
 
 TRAINABLE = ("means", "log_radii", "opacity_logits", "colors", "features")
 _FORMAT_VERSION = 1
+#: Rows stored as int64, not the parameters' float dtype.
+_INTEGER_ROWS = ("labels", "anchors")
 _MIN_CAPACITY = 1024
 
 
@@ -56,6 +60,7 @@ class GaussianMap:
     Args:
         feature_dim: size D of the per-Gaussian feature vector; 0 for none.
         with_labels: whether the map carries a per-Gaussian semantic label.
+        with_anchors: whether the map records each Gaussian's anchor keyframe (`anchors`; loop closure).
         device: where the storage lives.
         dtype: floating dtype of the parameters.
         capacity: initial number of storage rows.
@@ -64,7 +69,7 @@ class GaussianMap:
 
     def __init__(self, feature_dim: int = 0, *, with_labels: bool = False, device: torch.device | str = "cpu",
                  dtype: torch.dtype = torch.float32, capacity: int = _MIN_CAPACITY,
-                 feature_range: tuple[float, float] | None = None):
+                 feature_range: tuple[float, float] | None = None, with_anchors: bool = False):
         if feature_dim < 0:
             raise ValueError(f"feature_dim: must be >= 0, got {feature_dim}")
         if feature_range is not None and not feature_range[0] < feature_range[1]:
@@ -72,11 +77,12 @@ class GaussianMap:
         self._feature_dim = int(feature_dim)
         self._feature_range = None if feature_range is None else (float(feature_range[0]), float(feature_range[1]))
         self._with_labels = bool(with_labels)
+        self._with_anchors = bool(with_anchors)
         self._num = 0
         device = torch.device(device)
         self._store: dict[str, torch.Tensor] = {}
         for name, shape in self._row_shapes().items():
-            row_dtype = torch.int64 if name == "labels" else dtype
+            row_dtype = torch.int64 if name in _INTEGER_ROWS else dtype
             self._store[name] = torch.zeros((max(capacity, 1), *shape), dtype=row_dtype, device=device)
 
     # ----------------------------------------------------------------------------------------- layout
@@ -94,6 +100,8 @@ class GaussianMap:
         shapes["adam_step"] = ()
         if self._with_labels:
             shapes["labels"] = ()
+        if self._with_anchors:
+            shapes["anchors"] = ()
         return shapes
 
     @property
@@ -161,6 +169,12 @@ class GaussianMap:
         return self._store["labels"][: self._num] if self._with_labels else None
 
     @property
+    def anchors(self) -> torch.Tensor | None:
+        """[N] int64 frame index of the keyframe whose frame created each Gaussian (-1 unknown), or None
+        when the map records no anchors."""
+        return self._store["anchors"][: self._num] if self._with_anchors else None
+
+    @property
     def radii(self) -> torch.Tensor:
         """[N] isotropic standard deviation in metres (exp of log_radii)."""
         return self.log_radii.exp()
@@ -171,7 +185,8 @@ class GaussianMap:
         return torch.sigmoid(self.opacity_logits)
 
     def size_mb(self) -> float:
-        """Size of the map's parameters and labels (first N rows, optimiser state excluded) in MB (1e6 bytes)."""
+        """Size of the map's parameters and labels (first N rows, optimiser state and anchors excluded) in MB
+        (1e6 bytes)."""
         names = list(self._param_shapes()) + (["labels"] if self._with_labels else [])
         total = sum(self._store[n][: self._num].numel() * self._store[n].element_size() for n in names)
         return total / 1e6
@@ -237,6 +252,17 @@ class GaussianMap:
             self._store[f"exp_avg_sq/{name}"][: self._num].zero_()
         self._store["adam_step"][: self._num].zero_()
 
+    @torch.no_grad()
+    def reset_moments(self, name: str, mask: torch.Tensor) -> None:
+        """Zero the Adam moments of quantity `name` on the rows where `mask` ([N] bool) is True: rows moved by
+        hand (a loop closure moving means) whose old moments point along the old frame."""
+        if name not in self.param_names:
+            raise ValueError(f"name: expected one of {list(self.param_names)}, got {name!r}")
+        if mask.shape != (self._num,) or mask.dtype != torch.bool:
+            raise ValueError(f"mask: expected bool [{self._num}], got {mask.dtype} {list(mask.shape)}")
+        self._store[f"exp_avg/{name}"][: self._num][mask] = 0
+        self._store[f"exp_avg_sq/{name}"][: self._num][mask] = 0
+
     # ------------------------------------------------------------------------------------- add/remove
     def _reserve(self, rows: int) -> None:
         if rows <= self.capacity:
@@ -248,7 +274,8 @@ class GaussianMap:
             self._store[name] = new
 
     def append(self, means: torch.Tensor, radii: torch.Tensor, opacities: torch.Tensor, colors: torch.Tensor,
-               features: torch.Tensor | None = None, labels: torch.Tensor | None = None) -> None:
+               features: torch.Tensor | None = None, labels: torch.Tensor | None = None,
+               anchors: torch.Tensor | None = None) -> None:
         """Add M Gaussians (fresh Adam state) after the existing ones.
 
         Args:
@@ -258,6 +285,7 @@ class GaussianMap:
             colors: [M, 3] RGB.
             features: [M, D]; zeros when None and the map has features. Must be None when D == 0.
             labels: [M] int64; -1 (unknown) when None and the map has labels.
+            anchors: [M] int64 anchor keyframe frame indices; -1 (unknown) when None and the map has anchors.
         """
         m = _check_rows("means", means, (3,))
         _check_rows("radii", radii, (), m)
@@ -271,6 +299,10 @@ class GaussianMap:
             if not self._with_labels:
                 raise ValueError("labels: this map carries no labels")
             _check_rows("labels", labels, (), m)
+        if anchors is not None:
+            if not self._with_anchors:
+                raise ValueError("anchors: this map records no anchors")
+            _check_rows("anchors", anchors, (), m)
         if m == 0:
             return
         self._reserve(self._num + m)
@@ -286,6 +318,8 @@ class GaussianMap:
             values["features"] = features if features is not None else torch.zeros((m, self._feature_dim))
         if self._with_labels:
             values["labels"] = labels if labels is not None else torch.full((m,), -1, dtype=torch.int64)
+        if self._with_anchors:
+            values["anchors"] = anchors if anchors is not None else torch.full((m,), -1, dtype=torch.int64)
         for name, rows in self._store.items():
             if name in values:
                 rows[start:stop] = values[name].detach().to(device=rows.device, dtype=rows.dtype)
@@ -329,13 +363,18 @@ class GaussianMap:
         return gmap
 
     def state_dict(self, *, include_optimizer: bool = False) -> dict:
-        """The first N rows of every quantity (and of the Adam state when asked), as CPU tensors."""
+        """The first N rows of every quantity (and of the Adam state when asked), as CPU tensors. A map
+        without anchors writes exactly the keys it wrote before anchors existed."""
         names = list(self._param_shapes()) + (["labels"] if self._with_labels else [])
+        names += ["anchors"] if self._with_anchors else []
         if include_optimizer:
             names = list(self._store)
-        return {"format_version": _FORMAT_VERSION, "feature_dim": self._feature_dim, "with_labels": self._with_labels,
-                "feature_range": None if self._feature_range is None else list(self._feature_range),
-                "num_gaussians": self._num, "tensors": {n: self._store[n][: self._num].detach().cpu() for n in names}}
+        state = {"format_version": _FORMAT_VERSION, "feature_dim": self._feature_dim, "with_labels": self._with_labels,
+                 "feature_range": None if self._feature_range is None else list(self._feature_range),
+                 "num_gaussians": self._num, "tensors": {n: self._store[n][: self._num].detach().cpu() for n in names}}
+        if self._with_anchors:
+            state["with_anchors"] = True
+        return state
 
     @classmethod
     def from_state_dict(cls, state: dict, device: torch.device | str | None = None) -> "GaussianMap":
@@ -346,9 +385,11 @@ class GaussianMap:
         n = int(state["num_gaussians"])
         device = torch.device(device) if device is not None else torch.device("cpu")
         feature_range = state.get("feature_range")
+        # A state written before anchors existed (or by a map without them) loads as a map without them.
         gmap = cls(int(state["feature_dim"]), with_labels=bool(state["with_labels"]), device=device,
                    dtype=tensors["means"].dtype, capacity=max(n, 1),
-                   feature_range=None if feature_range is None else tuple(feature_range))
+                   feature_range=None if feature_range is None else tuple(feature_range),
+                   with_anchors=bool(state.get("with_anchors", False)))
         for name, rows in gmap._store.items():
             if name in tensors:
                 if tensors[name].shape[0] != n:

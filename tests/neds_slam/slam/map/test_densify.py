@@ -112,3 +112,20 @@ def test_depth_edge_pixels_get_no_gaussians(device):
             near_step = (gmap.means[:, 0] / gmap.means[:, 2] * K[0, 0] + K[0, 2]).round()
             assert not bool(((near_step == 7) | (near_step == 8)).any())
     assert counts == [12 * 16 - 1, 12 * 16 - 1 - 2 * 12]
+
+
+def test_new_gaussians_carry_the_anchor_keyframe(device):
+    """initialise_map and densify_frame record the given anchor on every Gaussian they add when the map has
+    anchors, and add the same Gaussians as a map without anchors."""
+    color, depth, K = plane_frame(device=device)
+    left = torch.zeros_like(depth, dtype=torch.bool)
+    left[:, :32] = True
+    plain, anchored = GaussianMap(device=device), GaussianMap(device=device, with_anchors=True)
+    for gmap in (plain, anchored):
+        initialise_map(gmap, color, depth * left, K, torch.eye(4, device=device), MapConfig(init_pixel_stride=2), anchor=3)
+        densify_frame(gmap, color, depth, K, torch.eye(4, device=device), DensifyConfig(silhouette_threshold=0.5),
+                      MapConfig(), anchor=8)
+    first = 24 * 16
+    assert plain.anchors is None and anchored.num_gaussians == plain.num_gaussians > first
+    assert anchored.anchors[:first].eq(3).all() and anchored.anchors[first:].eq(8).all()
+    torch.testing.assert_close(anchored.means, plain.means)

@@ -126,3 +126,37 @@ def test_feature_range_keeps_codes_in_unit_interval(tmp_path, device):
     assert GaussianMap.load(tmp_path / "m.pt").feature_range == (0.0, 1.0)
     with pytest.raises(ValueError, match="feature_range"):
         GaussianMap(3, feature_range=(1.0, 0.0))
+
+
+def test_anchors_follow_their_gaussians_through_growth_remove_and_save(tmp_path, device):
+    """A map with anchors keeps each Gaussian's anchor through capacity growth, removal (compaction) and a
+    save/load round trip; appends without anchors get -1."""
+    gmap = GaussianMap(device=device, capacity=4, with_anchors=True)
+    gmap.append(**_random_rows(3, device, seed=1), anchors=torch.tensor([5, 5, 9], device=device))
+    gmap.append(**_random_rows(4, device, seed=2))  # past the capacity, anchors unknown
+    assert gmap.anchors.tolist() == [5, 5, 9, -1, -1, -1, -1] and gmap.anchors.dtype == torch.int64
+    means = gmap.means.clone()
+    gmap.remove(torch.tensor([True, False, False, True, False, True, False], device=device))
+    assert gmap.anchors.tolist() == [5, 9, -1, -1]
+    torch.testing.assert_close(gmap.means, means[[1, 2, 4, 6]])
+    gmap.save(tmp_path / "map.pt")
+    loaded = GaussianMap.load(tmp_path / "map.pt", device=device)
+    assert loaded.anchors.tolist() == [5, 9, -1, -1]
+    torch.testing.assert_close(loaded.means, gmap.means)
+
+
+def test_a_map_without_anchors_writes_the_state_it_wrote_before():
+    """Without with_anchors the state_dict has exactly the keys of a map before anchors existed, the size
+    is unchanged, and such a state (an old map.pt) loads as a map without anchors."""
+    gmap = GaussianMap.from_tensors(**_random_rows(5, "cpu"))
+    state = gmap.state_dict()
+    assert set(state) == {"format_version", "feature_dim", "with_labels", "feature_range", "num_gaussians", "tensors"}
+    assert set(state["tensors"]) == {"means", "log_radii", "opacity_logits", "colors"}
+    assert gmap.anchors is None and gmap.size_mb() == pytest.approx(5 * (3 + 1 + 1 + 3) * 4 / 1e6)
+    anchored = GaussianMap(with_anchors=True)
+    anchored.append(**_random_rows(5, "cpu"), anchors=torch.arange(5))
+    assert anchored.size_mb() == gmap.size_mb()  # anchors are bookkeeping, not the map's content
+    assert GaussianMap.from_state_dict(state).anchors is None
+    assert GaussianMap.from_state_dict(anchored.state_dict()).anchors.tolist() == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError, match="anchors"):
+        gmap.append(**_random_rows(1, "cpu"), anchors=torch.zeros(1, dtype=torch.int64))
