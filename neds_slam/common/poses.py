@@ -125,10 +125,10 @@ def predict_constant_velocity(previous: torch.Tensor, before_previous: torch.Ten
     if before_previous is None:
         return previous.clone()
     delta = previous @ invert_rigid(before_previous)
-    return _orthonormalise(delta @ previous)
+    return orthonormalise(delta @ previous)
 
 
-def _orthonormalise(transform: torch.Tensor) -> torch.Tensor:
+def orthonormalise(transform: torch.Tensor) -> torch.Tensor:
     """The same transform with its rotation block projected back onto SO(3) (float drift over many products)."""
     u, _, vh = torch.linalg.svd(transform[..., :3, :3])
     out = transform.clone()

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from neds_slam.configs.loader import ConfigError, dump_yaml, from_tree, load_yaml_tree, merge_trees, preset_names, to_tree
-from neds_slam.configs.schema import (DensifyConfig, DepthErrorMode, IcpConfig, KeyframeConfig, LearningRates, MapConfig,
-                                      MappingConfig, PruningConfig, RunConfig, SlamConfig, TrackingConfig,
+from neds_slam.configs.schema import (DensifyConfig, DepthErrorMode, IcpConfig, KeyframeConfig, KeyframeMode, LearningRates,
+                                      LoopClosureConfig, MapConfig, MappingConfig, PruningConfig, WindowPosesConfig, RunConfig, SlamConfig, TrackingConfig,
                                       CodeBookLayout, CodeDecoderKind, FeatureSource, LabelReadout, NoisyHeadConfig, SemanticHead,
                                       SemanticMappingLoss, SemanticRepresentation,
                                       SemanticsConfig, SpatialSource, ViewPruningConfig, ViewPruningMethod,
@@ -32,6 +32,7 @@ def load_config(name_or_path: str | Path = "replica", *, overrides: dict | None 
 
 
 __all__ = ["CodeBookLayout", "CodeDecoderKind", "LabelReadout", "SemanticMappingLoss", "ViewPruningConfig", "ViewPruningMethod", "VirtualViews", "FeatureSource", "NoisyHeadConfig", "SemanticHead", "SemanticRepresentation", "SemanticsConfig",
-           "SpatialSource", "ConfigError", "DensifyConfig", "DepthErrorMode", "IcpConfig", "KeyframeConfig", "LearningRates", "MapConfig",
+           "SpatialSource", "ConfigError", "DensifyConfig", "DepthErrorMode", "IcpConfig", "KeyframeConfig", "KeyframeMode",
+           "LearningRates", "LoopClosureConfig", "MapConfig", "WindowPosesConfig",
            "MappingConfig", "PruningConfig", "RunConfig", "SlamConfig", "TrackingConfig", "dump_yaml", "from_tree",
            "load_config", "preset_names", "to_tree"]

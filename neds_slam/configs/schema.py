@@ -156,6 +156,18 @@ class LearningRates:
 
 
 @dataclass(frozen=True)
+class WindowPosesConfig:
+    """Mapping moves the window's poses too: the current frame's and every keyframe's of the window but the
+    run's first keyframe (which fixes the world), each by a small se(3) step on its own Adam."""
+
+    enabled: bool = False
+    #: Adam learning rate of each pose's rotation step (radians, about the camera's own axes).
+    lr_rotation: float = 0.0003
+    #: Adam learning rate of each pose's translation step (metres, in the camera's frame).
+    lr_translation: float = 0.0003
+
+
+@dataclass(frozen=True)
 class MappingConfig:
     """Map optimisation over the keyframe window."""
 
@@ -180,17 +192,34 @@ class MappingConfig:
     prune_every: int = 0
     #: Iterations for the first frame's map (a better first map steadies the early tracking); 0 = `iterations`.
     first_frame_iterations: int = 0
+    #: The window's poses optimised with the map (bundle adjustment over the keyframe window).
+    poses: WindowPosesConfig = field(default_factory=WindowPosesConfig)
     #: After the last frame, this many more iterations over all keyframes (poses fixed), as MonoGS's final
     #: refinement; 0 (the paper's system) skips it.
     final_iterations: int = 0
+
+
+class KeyframeMode(enum.Enum):
+    """How frames become keyframes."""
+
+    #: Every `keyframes.every`-th frame (the paper's and SplaTAM's clock).
+    INTERVAL = "interval"
+    #: When the frame shares too little with the last keyframe (`min_overlap`), or after `max_gap` frames.
+    COVISIBILITY = "covisibility"
 
 
 @dataclass(frozen=True)
 class KeyframeConfig:
     """Keyframe selection and the overlap-based mapping window."""
 
-    #: A keyframe every this many frames (the first frame is one).
+    mode: KeyframeMode = KeyframeMode.INTERVAL
+    #: A keyframe every this many frames (the first frame is one), in `interval` mode.
     every: int = 5
+    #: In `covisibility` mode: a frame becomes a keyframe when fewer than this fraction of its sampled
+    #: depth pixels, back-projected at its tracked pose, land inside the last keyframe's image.
+    min_overlap: float = 0.85
+    #: In `covisibility` mode: a keyframe at the latest this many frames after the last one.
+    max_gap: int = 10
     #: Frames in the mapping window: the current frame, the latest keyframe and the best-overlapping others.
     window_size: int = 24
     #: Keep the keyframes' images in GPU memory (16 bytes a pixel each: 5 GB for Replica's ~400 keyframes at
@@ -282,6 +311,34 @@ class PruningConfig:
     max_radius_scene_fraction: float = 0.1
     #: View-consistency pruning (VCVP or RCVP) when a keyframe is added.
     views: ViewPruningConfig = field(default_factory=ViewPruningConfig)
+
+
+@dataclass(frozen=True)
+class LoopClosureConfig:
+    """Loop closure on keyframes: a revisit of a place seen long ago is found by image retrieval (ORB
+    features), verified by ICP of the two depth images, added to the keyframe pose graph as an edge, and
+    the graph is optimised (gtsam); each Gaussian moves with the keyframe that created it."""
+
+    enabled: bool = False
+    #: Keyframes this close to the current one (in keyframes) are the window's business, not a loop's.
+    min_separation: int = 10
+    #: A candidate needs this many ORB matches passing the ratio test.
+    min_matches: int = 40
+    #: At most this many best-matching old keyframes are verified per new keyframe.
+    candidates: int = 3
+    #: ICP's acceptance: the fraction of the new keyframe's pixels with a normal that found a match.
+    min_inlier_fraction: float = 0.6
+    #: ICP's acceptance: the RMS point-to-plane residual of the matches, metres.
+    max_rms_m: float = 0.02
+    #: A verified loop is refused when it moves the new keyframe further than this from its tracked pose
+    #: (metres): beyond it, it is more likely a look-alike place than drift.
+    max_correction_m: float = 0.5
+    #: Standard deviations of an odometry edge between consecutive keyframes (rotation rad, translation m).
+    odometry_sigma_rotation: float = 0.01
+    odometry_sigma_translation: float = 0.01
+    #: Standard deviations of a loop edge.
+    loop_sigma_rotation: float = 0.005
+    loop_sigma_translation: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -508,6 +565,7 @@ class SlamConfig:
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
+    loops: LoopClosureConfig = field(default_factory=LoopClosureConfig)
     densify: DensifyConfig = field(default_factory=DensifyConfig)
     pruning: PruningConfig = field(default_factory=PruningConfig)
     semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
@@ -515,3 +573,8 @@ class SlamConfig:
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        if self.run.concurrent and (self.mapping.poses.enabled or self.loops.enabled):
+            # Tracking runs ahead of mapping there, from poses the back end would move under it.
+            key = "mapping.poses.enabled" if self.mapping.poses.enabled else "loops.enabled"
+            raise ConfigError(f"{key}: the back end's pose corrections need the sequential loop; "
+                              "turn off run.concurrent (--realtime) or this key")

@@ -42,6 +42,11 @@ class RunFolder:
         return self.root / "trajectory_gt.txt"
 
     @property
+    def trajectory_keyframes(self) -> Path:
+        """The keyframes' estimated poses (TUM format): which entries of trajectory_est.txt are keyframes."""
+        return self.root / "trajectory_keyframes.txt"
+
+    @property
     def map(self) -> Path:
         return self.root / "map.pt"
 
@@ -88,7 +93,8 @@ class RunFolder:
 
     def output_files(self) -> tuple[Path, ...]:
         """Every file a run writes here (the checkpoint included)."""
-        return (self.config, self.intrinsics, self.trajectory_est, self.trajectory_gt, self.map, self.semantics,
+        return (self.config, self.intrinsics, self.trajectory_est, self.trajectory_gt, self.trajectory_keyframes,
+                self.map, self.semantics,
                 self.metrics, self.checkpoint, self.trajectory_plot, self.error_plot, self.render_grid, self.timings,
                 self.log)
 

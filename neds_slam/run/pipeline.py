@@ -21,7 +21,7 @@ from neds_slam.run import report
 from neds_slam.common import files
 from neds_slam.run import folder as run_folder
 from neds_slam.run.concurrent import frame_steps
-from neds_slam.configs import RunConfig, SlamConfig, dump_yaml
+from neds_slam.configs import KeyframeMode, RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.slam.map.densify import initialise_map
 from neds_slam.common.errors import RunFolderError
@@ -101,6 +101,11 @@ class Slam:
     world_is_ground_truth: bool = field(init=False, default=False)
     """Whether the map's world is the ground truth's (the first pose came from it): SplaTAM's ATE
     variant and ground-truth renders are meaningful only then."""
+    followers: dict[int, tuple[int, torch.Tensor]] = field(init=False, default_factory=dict)
+    """position of a non-keyframe -> (position of its reference keyframe, its camera_from_world relative to
+    that keyframe's [4, 4]): when the back end moves the keyframe, the frame moves with it. Kept only while
+    the back end moves poses (`mapping.poses`, `loops`)."""
+
     def __post_init__(self) -> None:
         cfg = self.config
         self.gmap = new_map(cfg, self.K.device, self.semantics)
@@ -111,6 +116,36 @@ class Slam:
     @property
     def device(self) -> torch.device:
         return self.K.device
+
+    @property
+    def moves_poses(self) -> bool:
+        """Whether the back end corrects poses after tracking (the window's optimisation, loop closure)."""
+        return self.config.mapping.poses.enabled or self.config.loops.enabled
+
+    def keyframe_positions(self) -> list[int]:
+        """The dataset positions of the keyframes, oldest first."""
+        return [kf.frame_index for kf in self.keyframes.keyframes]
+
+    def apply_poses(self, camera_from_world: dict[int, torch.Tensor]) -> None:
+        """The back end's corrected poses (dataset position -> camera_from_world [4, 4]) into the keyframes
+        and the trajectory; each frame that follows a moved keyframe moves with it."""
+        if not camera_from_world:
+            return
+        self.keyframes.update_poses(camera_from_world)
+        entry = {position: index for index, position in enumerate(self.positions)}
+        for position, pose in camera_from_world.items():
+            if position in entry:
+                self.poses[entry[position]] = pose.detach().to(self.device)
+        for position, (reference, relative) in self.followers.items():
+            if reference in camera_from_world and position not in camera_from_world and position in entry:
+                self.poses[entry[position]] = relative @ camera_from_world[reference].to(self.device)
+
+    def follow(self, position: int, camera_from_world: torch.Tensor) -> None:
+        """Tie a frame that is not a keyframe to the latest keyframe, at its pose relative to it now."""
+        if self.moves_poses and self.keyframes.keyframes:
+            reference = self.keyframes.keyframes[-1]
+            relative = camera_from_world @ invert_rigid(reference.camera_from_world.to(camera_from_world.device))
+            self.followers[position] = (reference.frame_index, relative.detach())
 
     def view_of(self, position: int, frame, camera_from_world: torch.Tensor) -> View:
         """A dataset Frame as a View on this system's device (its GT labels ride along only for a map
@@ -176,7 +211,8 @@ class Slam:
             return TrackedFrame(position, frame, skipped="no valid depth")
         tracked = self.tracked()
         number = len(tracked)
-        keyframe = self.keyframes.is_keyframe(number)
+        by_clock = self.config.keyframes.mode is KeyframeMode.INTERVAL
+        keyframe = self.keyframes.is_keyframe(number) if by_clock or number == 0 else False
         if number == 0:
             pose = self.first_pose(frame)
             view = self.view_of(position, frame, pose)
@@ -195,8 +231,10 @@ class Slam:
         result = track_frame(gaussians, view.color, view.depth, self.K, initial,
                              self.config.tracking, recovery_camera_from_world=recovery,
                              limit_scale=float(self.config.dataset.stride * gap))
-        return TrackedFrame(position, frame, number=number, keyframe=keyframe,
-                            view=replace(view, camera_from_world=result.camera_from_world), result=result,
+        view = replace(view, camera_from_world=result.camera_from_world)
+        if not by_clock:  # covisibility: how much of the tracked frame the last keyframe sees
+            keyframe = self.keyframes.is_keyframe(number, view, self.K)
+        return TrackedFrame(position, frame, number=number, keyframe=keyframe, view=view, result=result,
                             tracking_s=synchronized_now(self.device) - start)
 
     def commit(self, tracked: TrackedFrame) -> None:
@@ -242,9 +280,11 @@ class Slam:
             view = self.with_semantics(view, frame, keyframe=keyframe)
             timing["semantic_s"] = synchronized_now(self.device) - start
         if due:
-            self._map(view, number, keyframe, frame, timing, on_densified)
+            view = self._map(view, number, keyframe, frame, timing, on_densified)
         if mapped and keyframe:
             self.keyframes.add(view)
+        elif number > 0:
+            self.follow(tracked.position, view.camera_from_world)
         self.timers.tracking_s += timing["tracking_s"]
         self.timers.tracking_iterations += timing["tracking_iterations"]
         self.timers.tracking_coarse_iterations += timing["tracking_coarse_iterations"]
@@ -256,8 +296,9 @@ class Slam:
         return FrameReport(tracked.position, float("nan") if result is None else result.loss, self.gmap.num_gaussians,
                            None if result is None else result.reason)
 
-    def _map(self, view: View, number: int, keyframe: bool, frame, timing: dict, on_densified: Callable | None) -> None:
-        """The mapping call of a frame: its window, then the mapper (densify, view check, iterations, pruning)."""
+    def _map(self, view: View, number: int, keyframe: bool, frame, timing: dict, on_densified: Callable | None) -> View:
+        """The mapping call of a frame: its window, then the mapper (densify, view check, iterations, pruning).
+        Returns the frame's view at its pose after mapping (moved when `mapping.poses` is on)."""
         start = synchronized_now(self.device)
         if number > 0:
             # The scale grows with what the camera sees: frozen at a first frame close to a wall, it would
@@ -267,9 +308,14 @@ class Slam:
         window = self.keyframes.select_window(view, self.K)
         window_s = synchronized_now(self.device) - start
         first = self.config.mapping.first_frame_iterations
+        # The run's first keyframe fixes the world: the back end never moves it.
+        fixed = {self.keyframes.keyframes[0].frame_index if self.keyframes.keyframes else view.frame_index}
         stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
                                 iterations=first if number == 0 and first > 0 else None, keyframe=keyframe,
-                                on_densified=on_densified)
+                                on_densified=on_densified, fixed_frames=fixed)
+        self.apply_poses(stats.moved_poses)
+        if view.frame_index in stats.moved_poses:
+            view = replace(view, camera_from_world=stats.moved_poses[view.frame_index])
         timing["mapping_s"] = synchronized_now(self.device) - start
         timing["mapping_iterations"] = stats.iterations
         self.timers.window_s += window_s
@@ -278,6 +324,7 @@ class Slam:
             self.timers.view_check_s += stats.view_check_s
             self.timers.view_checks += 1
             self.timers.view_outliers += stats.outliers
+        return view
 
     def result(self) -> RunResult:
         """The run so far as the report reads it (`report.finish_run`)."""
@@ -285,7 +332,8 @@ class Slam:
                          positions=self.positions, timestamps=self.timestamps,
                          world_is_ground_truth=self.world_is_ground_truth, timers=self.timers,
                          view_consistency_enabled=self.mapper.view_consistency.enabled,
-                         divergences=self.divergences, recoveries=self.recoveries, skipped=self.skipped)
+                         divergences=self.divergences, recoveries=self.recoveries, skipped=self.skipped,
+                         keyframe_positions=self.keyframe_positions())
 
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
@@ -303,6 +351,7 @@ class Slam:
                 "recoveries": list(self.recoveries), "skipped": list(self.skipped), "positions": list(self.positions),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
                 "world_is_ground_truth": self.world_is_ground_truth,
+                "followers": {position: (reference, relative.cpu()) for position, (reference, relative) in self.followers.items()},
                 "semantics": None if self.semantics is None else self.semantics.state_dict()}
 
     def load_state_dict(self, state: dict, dataset) -> None:
@@ -319,6 +368,8 @@ class Slam:
         self.timers = Timers(**state["timers"])
         self.scene_radius_m = float(state["scene_radius_m"])
         self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))
+        self.followers = {int(position): (int(reference), relative.to(self.device))
+                          for position, (reference, relative) in state.get("followers", {}).items()}
         self.mapper.generator.set_state(state["mapper_generator"])
         kf = state["keyframes"]
         for position, pose in zip(kf["frame_indices"], kf["poses"]):
@@ -327,7 +378,7 @@ class Slam:
             if self.semantics is not None:  # the head's labels only: its networks are restored already
                 view = replace(view, labels=torch.from_numpy(self.semantics.head.labels(frame)).to(self.device))
             self.keyframes.add(view)
-        self.keyframes.restore_generator(kf["generator"])
+        self.keyframes.restore_generator(kf["generator"], kf.get("decision_generator"))
 
 
 def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folder: run_folder.RunFolder,

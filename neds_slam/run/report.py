@@ -193,6 +193,11 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
     gt = dataset.gt_world_from_camera() if dataset.has_poses else None
     tracked = np.isfinite(estimated).all(axis=(1, 2))  # skipped frames have no pose
     _write_tum(folder.trajectory_est, timestamps[tracked], estimated[tracked])
+    # The keyframes' poses alone: which poses are keyframes, and with the back end on, the ones it optimised.
+    keyframes = set(run.keyframe_positions)
+    keyframe_entries = np.array([i for i, position in enumerate(run.positions) if position in keyframes and tracked[i]],
+                                dtype=np.int64)
+    _write_tum(folder.trajectory_keyframes, timestamps[keyframe_entries], estimated[keyframe_entries])
     if gt is not None:
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])

@@ -4,7 +4,7 @@ a `RunResult` at the end (`report.finish_run`), so that the report reads these r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import torch
@@ -46,6 +46,7 @@ class RunResult:
         divergences: (position, reason) of each frame whose tracking diverged.
         recoveries: (position, the first attempt's reason) of each frame whose recovery was accepted.
         skipped: (position, reason) of each frame not processed.
+        keyframe_positions: the dataset position of each keyframe, oldest first.
     """
 
     gmap: "GaussianMap"
@@ -60,6 +61,7 @@ class RunResult:
     divergences: list[tuple[int, str]]
     recoveries: list[tuple[int, str]]
     skipped: list[tuple[int, str]]
+    keyframe_positions: list[int] = field(default_factory=list)
 
     @property
     def device(self) -> torch.device:

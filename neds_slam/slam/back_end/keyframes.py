@@ -2,6 +2,11 @@
 
 Overlap: sample pixels of the current frame with a measured depth, back-project them to the world with the
 current pose, and count for each keyframe how many land inside its image and in front of its camera.
+
+A frame becomes a keyframe on a clock (`keyframes.mode: interval`, every `keyframes.every` frames) or by
+covisibility (`covisibility`): when the share of its sampled points the last keyframe sees falls below
+`keyframes.min_overlap`, or `keyframes.max_gap` frames after the last keyframe. A camera that turns fast
+leaves the last keyframe's view sooner and so gets keyframes more often.
 """
 
 from __future__ import annotations
@@ -10,7 +15,7 @@ from dataclasses import replace
 
 import torch
 
-from neds_slam.configs import KeyframeConfig
+from neds_slam.configs import KeyframeConfig, KeyframeMode
 from neds_slam.slam.map.densify import backproject
 from neds_slam.common.poses import invert_rigid
 from neds_slam.slam.view import View
@@ -70,13 +75,47 @@ class KeyframeStore:
         self.config = config
         self.keyframes: list[View] = []
         self._generator = torch.Generator().manual_seed(seed)
+        # The covisibility decision draws its own samples, so that it leaves the window's draws as they are.
+        self._decision_generator = torch.Generator().manual_seed(seed + 1)
 
     def __len__(self) -> int:
         return len(self.keyframes)
 
-    def is_keyframe(self, frame_number: int) -> bool:
-        """Whether the `frame_number`-th processed frame (0-based) becomes a keyframe."""
-        return frame_number % self.config.every == 0
+    def is_keyframe(self, frame_number: int, view: View | None = None, K: torch.Tensor | None = None) -> bool:
+        """Whether the `frame_number`-th processed frame (0-based) becomes a keyframe.
+
+        Args:
+            frame_number: how many frames were processed before this one.
+            view: the frame at its tracked pose; needed in covisibility mode (after the first frame).
+            K: [3, 3] intrinsics in pixels; needed with `view`.
+        """
+        if self.config.mode is KeyframeMode.INTERVAL:
+            return frame_number % self.config.every == 0
+        if frame_number == 0 or not self.keyframes:
+            return True
+        if view is None or K is None:
+            raise ValueError("view, K: covisibility keyframes need the tracked frame and the intrinsics")
+        return self.covisible_fraction(view, K) < self.config.min_overlap or \
+            view.frame_index - self.keyframes[-1].frame_index >= self.config.max_gap
+
+    def covisible_fraction(self, view: View, K: torch.Tensor) -> float:
+        """The share of the frame's sampled valid-depth points, back-projected at its pose, that land inside
+        the last keyframe's image in front of it (0 without keyframes or valid depth). One host read."""
+        if not self.keyframes:
+            return 0.0
+        height, width = view.depth.shape
+        points = sample_world_points(view.depth, K, invert_rigid(view.camera_from_world),
+                                     self.config.overlap_samples, self._decision_generator)
+        if points.shape[0] == 0:
+            return 0.0
+        last = self.keyframes[-1].camera_from_world.to(points.device)
+        return float(overlap_counts(points, last[None], K, width, height)[0]) / points.shape[0]
+
+    def update_poses(self, camera_from_world: dict[int, torch.Tensor]) -> None:
+        """Give the keyframes whose frame index is a key their new camera_from_world [4, 4] (the back end's
+        corrections); the others stay."""
+        self.keyframes = [replace(kf, camera_from_world=camera_from_world[kf.frame_index].to(kf.camera_from_world.device))
+                          if kf.frame_index in camera_from_world else kf for kf in self.keyframes]
 
     def add(self, view: View) -> None:
         """Store a keyframe: its images in pinned host memory, or as they are with `keep_on_device`."""
@@ -110,8 +149,12 @@ class KeyframeStore:
         """What a checkpoint needs to rebuild the store: frame indices and poses (images are re-read)."""
         return {"frame_indices": [kf.frame_index for kf in self.keyframes],
                 "poses": [kf.camera_from_world.detach().cpu() for kf in self.keyframes],
-                "generator": self._generator.get_state()}
+                "generator": self._generator.get_state(),
+                "decision_generator": self._decision_generator.get_state()}
 
-    def restore_generator(self, state: torch.Tensor) -> None:
-        """Continue the overlap sampling's random stream from a checkpoint."""
+    def restore_generator(self, state: torch.Tensor, decision_state: torch.Tensor | None = None) -> None:
+        """Continue the overlap sampling's random streams from a checkpoint (a checkpoint from before the
+        covisibility decision has no stream of it: that one starts afresh)."""
         self._generator.set_state(state)
+        if decision_state is not None:
+            self._decision_generator.set_state(decision_state)

@@ -1,12 +1,13 @@
 """Mapping: grow the map where the current frame shows something new, find view-inconsistent outliers when
-the frame becomes a keyframe (VCVP / RCVP), optimise the map over the keyframe window with the poses fixed
-while those outliers fade, then prune it through the pruning rules.
+the frame becomes a keyframe (VCVP / RCVP), optimise the map over the keyframe window while those outliers
+fade (and, with `mapping.poses.enabled`, the window's poses with it: bundle adjustment over the window),
+then prune it through the pruning rules.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Protocol, Sequence
+from typing import Callable, Collection, Protocol, Sequence
 
 import torch
 
@@ -20,6 +21,7 @@ from neds_slam.slam.losses import depth_noise_weights, mapping_loss
 from neds_slam.slam.map.pruning import PruningContext, PruningRule, marked, prune
 from neds_slam.common.timing import synchronized_now
 from neds_slam.slam.map.view_pruning import OpacityFade, ViewConsistency
+from neds_slam.slam.back_end.window_poses import WindowPoses
 
 
 class SemanticTerm(Protocol):
@@ -47,6 +49,8 @@ class MappingStats:
         outliers: Gaussians the view-consistency test found (faded, then pruned); 0 when it did not run.
         view_check_s: seconds of that test (its visibility passes), device-synchronised; 0 when it did not run.
         densify_s: seconds of the densification, device-synchronised.
+        moved_poses: frame index -> the new camera_from_world [4, 4] of each window view whose pose the
+            optimisation moved (empty with `mapping.poses` off).
     """
 
     added: int
@@ -56,13 +60,15 @@ class MappingStats:
     outliers: int = 0
     view_check_s: float = 0.0
     densify_s: float = 0.0
+    moved_poses: dict[int, torch.Tensor] = field(default_factory=dict)
 
 
 def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, config: MappingConfig, *,
                  generator: torch.Generator, rules: Sequence[PruningRule] = (),
                  context: PruningContext | None = None, semantics: SemanticTerm | None = None,
-                 fade: OpacityFade | None = None) -> tuple[torch.Tensor, int]:
-    """`config.iterations` Adam steps on the map against views drawn from the window (poses fixed).
+                 fade: OpacityFade | None = None, poses: WindowPoses | None = None) -> tuple[torch.Tensor, int]:
+    """`config.iterations` Adam steps on the map against views drawn from the window (and on the window's
+    movable poses with `poses`; the views' own poses otherwise).
 
     The first iteration uses the window's first view (the current frame); later ones draw uniformly. With
     `config.prune_every > 0` the rules also run every that many iterations.
@@ -76,6 +82,8 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
         rules, context: pruning applied mid-optimisation (see `prune_every`).
         semantics: adds its term on the rendered features of views that carry head labels.
         fade: outliers whose opacity fades after every step (view-consistency pruning).
+        poses: the window's poses, stepped with the map (their gradients come from the same renders);
+            `poses.moved()` has the result. None: the views' poses are fixed.
 
     Returns:
         (the last loss as a 0-d tensor on the map's device, Gaussians pruned mid-optimisation).
@@ -92,11 +100,12 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
     for iteration in range(config.iterations):
         if gmap.num_gaussians == 0:
             break
-        view = window[0] if iteration == 0 else window[int(torch.randint(len(window), (1,), generator=generator))]
-        view = view.images_to(gmap.device)  # the final refinement draws keyframes straight from host memory
+        index = 0 if iteration == 0 else int(torch.randint(len(window), (1,), generator=generator))
+        view = window[index].images_to(gmap.device)  # the final refinement draws keyframes straight from host memory
         height, width = view.depth.shape
+        camera_from_world = view.camera_from_world if poses is None else poses.camera_from_world(index)
         g = gmap.render_from_parameters(params)
-        out = wsplat.render(g.means, g.opacities, g.colors, view.camera_from_world, K, width, height, radii=g.radii,
+        out = wsplat.render(g.means, g.opacities, g.colors, camera_from_world, K, width, height, radii=g.radii,
                             features=g.features)
         rendered_depth, target_depth = out.depth, view.depth
         if config.depth_noise_weighting:  # as in tracking: the weights ride on both depths
@@ -108,6 +117,8 @@ def optimise_map(gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, con
             loss = loss + semantics.mapping_term(out.features, view.labels, out.alpha)
         loss.backward()
         gmap.adam_step({name: p.grad for name, p in params.items()}, lrs)
+        if poses is not None:
+            poses.step()
         if fade is not None:
             fade.apply(gmap)
         if semantics is not None:
@@ -154,7 +165,8 @@ class Mapper:
 
     def map(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, scene_radius_m: float, *,
             iterations: int | None = None, keyframe: bool = False,
-            on_densified: Callable[[GaussianMap], None] | None = None) -> MappingStats:
+            on_densified: Callable[[GaussianMap], None] | None = None,
+            fixed_frames: Collection[int] = (), anchor: int | None = None) -> MappingStats:
         """Densify from the window's first view (the current frame), find the view-inconsistent outliers
         when it becomes a keyframe, optimise over the window while they fade, prune.
 
@@ -168,13 +180,17 @@ class Mapper:
                 that view-consistency pruning runs on keyframes only).
             on_densified: called with the map once the current frame's Gaussians are added, before the
                 optimisation (the concurrent loop starts the next frame's tracking there).
+            fixed_frames: frame indices whose poses stay put when `mapping.poses` is on (the run's first
+                keyframe, which fixes the world); the window's other poses move with the map.
+            anchor: the frame index of the keyframe the new Gaussians belong to (loop closure moves them
+                with it), or None.
         """
         if not window:
             raise ValueError("window: needs at least the current view")
         current = window[0]
         start = synchronized_now(gmap.device)
         added = densify_frame(gmap, current.color, current.depth, K, current.camera_from_world, self.densify,
-                              self.map_config, current.labels, current.codes)
+                              self.map_config, current.labels, current.codes, anchor=anchor)
         densify_s = synchronized_now(gmap.device) - start
         if on_densified is not None:
             on_densified(gmap)
@@ -185,10 +201,15 @@ class Mapper:
         if keyframe and self.view_consistency is not None and self.view_consistency.enabled:
             fade, outliers, check_s, removed_at_once = self._check_views(gmap, window, K, width, height,
                                                                          config.iterations)
+        poses = WindowPoses(window, fixed_frames, config.poses) if config.poses.enabled else None
         loss, pruned = optimise_map(gmap, window, K, config, generator=self.generator, rules=self.rules,
-                                    context=context, semantics=self.semantics, fade=fade)
+                                    context=context, semantics=self.semantics, fade=fade, poses=poses)
+        moved = {} if poses is None else poses.moved()
+        if moved:  # the pruning rules judge the window at its new poses
+            context = PruningContext([replace(v, camera_from_world=moved.get(v.frame_index, v.camera_from_world))
+                                      for v in window], K, width, height, scene_radius_m)
         pruned += prune(gmap, self.rules, context) + removed_at_once
-        return MappingStats(added, pruned, config.iterations, float(loss), outliers, check_s, densify_s)
+        return MappingStats(added, pruned, config.iterations, float(loss), outliers, check_s, densify_s, moved)
 
     def _check_views(self, gmap: GaussianMap, window: Sequence[View], K: torch.Tensor, width: int, height: int,
                      iterations: int) -> tuple[OpacityFade | None, int, float, int]:

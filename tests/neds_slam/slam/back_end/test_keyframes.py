@@ -86,3 +86,55 @@ def test_a_view_moves_every_image_field_and_keeps_its_pose():
     with pytest.raises(TypeError):
         View(2, color, depth, torch.eye(4))
 
+
+def _flat_wall(device):
+    """A frame of a wall 2 m ahead filling the image (every pixel valid), and its K."""
+    color, _, K = plane_frame(device=device)
+    return color, torch.full(color.shape[:2], 2.0, device=device), K
+
+
+def _turning_path(device, slow: int = 15, fast: int = 15):
+    """camera_from_world of a camera that first slides 1 cm a frame, then turns 6 degrees a frame."""
+    poses = []
+    for i in range(slow):
+        poses.append(_camera(0.01 * i, device=device))
+    for j in range(1, fast + 1):
+        angle = torch.tensor(6.0 * j * torch.pi / 180.0)
+        target = torch.tensor([0.01 * (slow - 1) + 2.0 * torch.sin(angle), 0.0, 2.0 * torch.cos(angle)], device=device)
+        poses.append(look_at(torch.tensor([0.01 * (slow - 1), 0.0, 0.0], device=device), target))
+    return poses
+
+
+def _keyframes_along(store: KeyframeStore, poses, color, depth, K) -> list[int]:
+    chosen = []
+    for number, pose in enumerate(poses):
+        view = View(frame_index=number, color=color, depth=depth, camera_from_world=pose)
+        if store.is_keyframe(number, view, K):
+            store.add(view)
+            chosen.append(number)
+    return chosen
+
+
+def test_covisibility_keyframes_come_faster_where_the_camera_turns(device):
+    """By covisibility, a camera sliding 1 cm a frame gets a keyframe only at the maximum gap, and one turning
+    6 degrees a frame gets one every few frames; the interval clock places them evenly either way."""
+    color, depth, K = _flat_wall(device)
+    poses = _turning_path(device)
+    covisible = KeyframeStore(KeyframeConfig(mode="covisibility", min_overlap=0.85, max_gap=10, overlap_samples=800))
+    chosen = _keyframes_along(covisible, poses, color, depth, K)
+    slow, fast = [n for n in chosen if n < 15], [n for n in chosen if n >= 15]
+    assert slow == [0, 10]
+    assert len(fast) >= 5 and max(b - a for a, b in zip(fast, fast[1:])) <= 3
+    clock = _keyframes_along(KeyframeStore(KeyframeConfig(every=5)), poses, color, depth, K)
+    assert clock == [0, 5, 10, 15, 20, 25]
+
+
+def test_a_frame_the_last_keyframe_cannot_see_is_a_keyframe(device):
+    """Covisibility mode: a frame looking away from the last keyframe's view shares nothing with it."""
+    color, depth, K = _flat_wall(device)
+    store = KeyframeStore(KeyframeConfig(mode="covisibility"))
+    store.add(View(frame_index=0, color=color, depth=depth, camera_from_world=_camera(0.0, device=device)))
+    away = View(frame_index=1, color=color, depth=depth, camera_from_world=_camera(0.0, z_target=-2.0, device=device))
+    same = View(frame_index=1, color=color, depth=depth, camera_from_world=_camera(0.0, device=device))
+    assert store.covisible_fraction(away, K) == 0.0 and store.is_keyframe(1, away, K)
+    assert store.covisible_fraction(same, K) == 1.0 and not store.is_keyframe(1, same, K)

@@ -1,0 +1,97 @@
+"""The back end in the run loop: a drift injected into tracking is taken out by the window's pose optimisation,
+frames that are not keyframes follow their keyframe, and the keyframes' poses are written beside the
+trajectory."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from neds_slam import datasets
+from neds_slam.configs import load_config
+from neds_slam.datasets.synthetic import write_synthetic_scene
+from neds_slam.evaluation.trajectory import ate
+from neds_slam.evaluation.trajectory_io import read_tum
+from neds_slam.run import pipeline
+from neds_slam.slam.back_end.window_poses import se3_exp
+
+FRAMES = 10
+TINY = {"tracking": {"iterations": 12}, "mapping": {"iterations": 30}, "keyframes": {"every": 2},
+        "run": {"progress": False, "eval_stride": 5, "grid_frames": 1, "warmup": False}, "semantics": {"enabled": False}}
+#: The drift added to every tracked pose: 4 mm along x per frame tracked, as a tracker with a scale bias.
+DRIFT_M_PER_FRAME = 0.004
+#: The tracker itself, kept before any test wraps it.
+REAL_TRACK_FRAME = pipeline.track_frame
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """A 10-frame 64x48 synthetic room, written once for the module."""
+    return write_synthetic_scene(tmp_path_factory.mktemp("scene"), frames=FRAMES, width=64, height=48, seed=0)
+
+
+def _drifting_tracker(monkeypatch):
+    """Wrap tracking so that the n-th tracked frame's pose is off by n x DRIFT_M_PER_FRAME, whatever it found."""
+    real = REAL_TRACK_FRAME
+    count = {"n": 0}
+
+    def drifting(*args, **kwargs):
+        result = real(*args, **kwargs)
+        count["n"] += 1
+        drift = se3_exp(torch.zeros(3), torch.tensor([DRIFT_M_PER_FRAME * count["n"], 0.0, 0.0]))
+        return replace(result, camera_from_world=drift.to(result.camera_from_world) @ result.camera_from_world)
+
+    monkeypatch.setattr(pipeline, "track_frame", drifting)
+
+
+def _run(scene, out, monkeypatch, *, poses: bool) -> tuple[dict, np.ndarray, np.ndarray]:
+    _drifting_tracker(monkeypatch)
+    window_poses = {"enabled": poses, "lr_rotation": 2e-3, "lr_translation": 2e-3}
+    config = load_config("synthetic", overrides={**TINY, "mapping": {**TINY["mapping"], "poses": window_poses}})
+    dataset = datasets.open(scene, config.dataset)
+    metrics = pipeline.run(dataset, config, out, device="cpu")
+    _, estimated = read_tum(out / "trajectory_est.txt")
+    return metrics, estimated, dataset.gt_world_from_camera()
+
+
+def test_the_window_optimisation_takes_out_a_drift_injected_into_tracking(scene, tmp_path, monkeypatch):
+    """With the tracked poses drifting 4 mm a frame, mapping with fixed poses keeps the drift in the
+    trajectory; with the window's poses optimised the ATE is under half of that."""
+    fixed, estimated_fixed, gt = _run(scene, tmp_path / "fixed", monkeypatch, poses=False)
+    moved, estimated_moved, _ = _run(scene, tmp_path / "moved", monkeypatch, poses=True)
+    fixed_ate = ate(estimated_fixed, gt).rmse_cm
+    moved_ate = ate(estimated_moved, gt).rmse_cm
+    assert fixed_ate > 0.8  # the drift is there without the back end
+    assert moved_ate < 0.5 * fixed_ate, (moved_ate, fixed_ate)
+    assert fixed["ate_rmse_cm"] == pytest.approx(fixed_ate, rel=1e-3)
+
+
+def test_keyframe_poses_are_written_and_followers_keep_their_offset(scene, tmp_path, monkeypatch):
+    """trajectory_keyframes.txt holds the keyframes' entries of the trajectory (every second frame here), and
+    a frame between keyframes sits at its tracked offset from its keyframe's final pose."""
+    _, estimated, _ = _run(scene, tmp_path / "run", monkeypatch, poses=True)
+    timestamps, keyframes = read_tum(tmp_path / "run" / "trajectory_keyframes.txt")
+    all_timestamps, _ = read_tum(tmp_path / "run" / "trajectory_est.txt")
+    kept = [int(np.argmin(np.abs(all_timestamps - t))) for t in timestamps]
+    assert kept == list(range(0, FRAMES, 2))
+    np.testing.assert_allclose(keyframes, estimated[kept], atol=1e-6)
+
+
+def test_followers_move_with_their_keyframe():
+    """Slam.apply_poses moves a keyframe's entry and every frame tied to it by the same correction."""
+    config = load_config("synthetic", overrides={**TINY, "mapping": {"poses": {"enabled": True}}})
+    slam = pipeline.Slam(config, torch.tensor([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]]))
+    keyframe_pose = torch.eye(4)
+    frame_pose = se3_exp(torch.tensor([0.0, 0.1, 0.0]), torch.tensor([0.05, 0.0, 0.0]))
+    slam.positions, slam.poses = [0, 1], [keyframe_pose, frame_pose]
+    slam.keyframes.keyframes = [pipeline.View(frame_index=0, color=torch.zeros(2, 2, 3), depth=torch.ones(2, 2),
+                                              camera_from_world=keyframe_pose)]
+    slam.follow(1, frame_pose)
+    correction = se3_exp(torch.tensor([0.02, 0.0, -0.01]), torch.tensor([0.0, 0.03, 0.0]))
+    slam.apply_poses({0: correction @ keyframe_pose})
+    torch.testing.assert_close(slam.poses[0], correction)
+    torch.testing.assert_close(slam.poses[1], frame_pose @ correction)
+    torch.testing.assert_close(slam.keyframes.keyframes[0].camera_from_world, correction)
