@@ -44,6 +44,8 @@ class Timers:
     #: copies from host memory, and densification.
     window_s: float = 0.0
     densify_s: float = 0.0
+    #: Loop closure (`loops.enabled`): describing each keyframe, looking for and verifying loops, closing them.
+    loop_closure_s: float = 0.0
     per_frame: list[dict] = field(default_factory=list)
     """One row per processed frame: position, tracking and mapping seconds and iterations, map size
     (the run folder's timings.csv)."""

@@ -29,6 +29,7 @@ from neds_slam.slam.map.gaussian_map import GaussianMap, RenderTensors
 from neds_slam.common.interrupts import DeferredInterrupt
 from neds_slam.slam.back_end.keyframes import KeyframeStore
 from neds_slam.slam.view import View
+from neds_slam.slam.back_end.loop_closure import LoopDetector, close_loop, move_gaussians
 from neds_slam.slam.back_end.mapping import Mapper
 from neds_slam.common.poses import invert_rigid, predict_constant_velocity
 from neds_slam.slam.map.pruning import default_rules
@@ -101,6 +102,8 @@ class Slam:
     world_is_ground_truth: bool = field(init=False, default=False)
     """Whether the map's world is the ground truth's (the first pose came from it): SplaTAM's ATE
     variant and ground-truth renders are meaningful only then."""
+    closed_loops: list[dict] = field(init=False, default_factory=list)
+    """Each loop closed: the two keyframes, the match and ICP figures, how many Gaussians moved, seconds."""
     followers: dict[int, tuple[int, torch.Tensor]] = field(init=False, default_factory=dict)
     """position of a non-keyframe -> (position of its reference keyframe, its camera_from_world relative to
     that keyframe's [4, 4]): when the back end moves the keyframe, the frame moves with it. Kept only while
@@ -112,6 +115,7 @@ class Slam:
         self.keyframes = KeyframeStore(cfg.keyframes, seed=cfg.run.seed)
         self.mapper = Mapper(cfg.mapping, cfg.densify, cfg.map, default_rules(cfg.pruning), seed=cfg.run.seed,
                              semantics=self.semantics, view_consistency=ViewConsistency(cfg.pruning.views))
+        self.loops = LoopDetector(cfg.loops, self.K) if cfg.loops.enabled else None
 
     @property
     def device(self) -> torch.device:
@@ -139,6 +143,32 @@ class Slam:
         for position, (reference, relative) in self.followers.items():
             if reference in camera_from_world and position not in camera_from_world and position in entry:
                 self.poses[entry[position]] = relative @ camera_from_world[reference].to(self.device)
+
+    def anchor_of(self, view: View, keyframe: bool) -> int | None:
+        """The keyframe whose frame index the frame's new Gaussians carry (loop closure moves them with
+        it): the frame itself when it becomes a keyframe, else the latest keyframe; None without loops."""
+        if self.loops is None:
+            return None
+        if keyframe or not self.keyframes.keyframes:
+            return view.frame_index
+        return self.keyframes.keyframes[-1].frame_index
+
+    def close_loops(self, view: View) -> None:
+        """Describe the new keyframe and look for a loop to an old one; a verified loop optimises the keyframe
+        pose graph, moves the Gaussians with their keyframes and the trajectory with its keyframes."""
+        start = synchronized_now(self.device)
+        self.loops.add(view)
+        keyframes = self.keyframes.keyframes
+        edge = self.loops.detect(view, keyframes)
+        if edge is not None:
+            before = {kf.frame_index: kf.camera_from_world for kf in keyframes}
+            after = close_loop(keyframes, edge, self.config.loops)
+            moved = move_gaussians(self.gmap, before, after)
+            self.apply_poses(after)
+            self.closed_loops.append({"old": edge.old, "new": edge.new, "matches": edge.matches,
+                                      "inlier_fraction": edge.inlier_fraction, "rms_m": edge.rms_m,
+                                      "gaussians_moved": moved, "seconds": synchronized_now(self.device) - start})
+        self.timers.loop_closure_s += synchronized_now(self.device) - start
 
     def follow(self, position: int, camera_from_world: torch.Tensor) -> None:
         """Tie a frame that is not a keyframe to the latest keyframe, at its pose relative to it now."""
@@ -274,7 +304,7 @@ class Slam:
             timing["semantic_s"] = synchronized_now(self.device) - start
             self.scene_radius_m = max(SCENE_RADIUS_PER_MAX_DEPTH * float(view.depth.max()), MIN_SCENE_RADIUS_M)
             initialise_map(self.gmap, view.color, view.depth, self.K, invert_rigid(view.camera_from_world),
-                           self.config.map, view.labels, view.codes)
+                           self.config.map, view.labels, view.codes, anchor=self.anchor_of(view, True))
         elif due:
             start = synchronized_now(self.device)
             view = self.with_semantics(view, frame, keyframe=keyframe)
@@ -283,6 +313,8 @@ class Slam:
             view = self._map(view, number, keyframe, frame, timing, on_densified)
         if mapped and keyframe:
             self.keyframes.add(view)
+            if self.loops is not None:
+                self.close_loops(view)
         elif number > 0:
             self.follow(tracked.position, view.camera_from_world)
         self.timers.tracking_s += timing["tracking_s"]
@@ -312,7 +344,7 @@ class Slam:
         fixed = {self.keyframes.keyframes[0].frame_index if self.keyframes.keyframes else view.frame_index}
         stats = self.mapper.map(self.gmap, window, self.K, self.scene_radius_m,
                                 iterations=first if number == 0 and first > 0 else None, keyframe=keyframe,
-                                on_densified=on_densified, fixed_frames=fixed)
+                                on_densified=on_densified, fixed_frames=fixed, anchor=self.anchor_of(view, keyframe))
         self.apply_poses(stats.moved_poses)
         if view.frame_index in stats.moved_poses:
             view = replace(view, camera_from_world=stats.moved_poses[view.frame_index])
@@ -333,7 +365,7 @@ class Slam:
                          world_is_ground_truth=self.world_is_ground_truth, timers=self.timers,
                          view_consistency_enabled=self.mapper.view_consistency.enabled,
                          divergences=self.divergences, recoveries=self.recoveries, skipped=self.skipped,
-                         keyframe_positions=self.keyframe_positions())
+                         keyframe_positions=self.keyframe_positions(), closed_loops=self.closed_loops)
 
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
@@ -351,6 +383,7 @@ class Slam:
                 "recoveries": list(self.recoveries), "skipped": list(self.skipped), "positions": list(self.positions),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
                 "world_is_ground_truth": self.world_is_ground_truth,
+                "closed_loops": list(self.closed_loops),
                 "followers": {position: (reference, relative.cpu()) for position, (reference, relative) in self.followers.items()},
                 "semantics": None if self.semantics is None else self.semantics.state_dict()}
 
@@ -368,6 +401,7 @@ class Slam:
         self.timers = Timers(**state["timers"])
         self.scene_radius_m = float(state["scene_radius_m"])
         self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))
+        self.closed_loops = list(state.get("closed_loops", []))
         self.followers = {int(position): (int(reference), relative.to(self.device))
                           for position, (reference, relative) in state.get("followers", {}).items()}
         self.mapper.generator.set_state(state["mapper_generator"])
@@ -378,6 +412,8 @@ class Slam:
             if self.semantics is not None:  # the head's labels only: its networks are restored already
                 view = replace(view, labels=torch.from_numpy(self.semantics.head.labels(frame)).to(self.device))
             self.keyframes.add(view)
+            if self.loops is not None:  # the descriptors are not saved: made again from the images
+                self.loops.add(view)
         self.keyframes.restore_generator(kf["generator"], kf.get("decision_generator"))
 
 
@@ -429,10 +465,12 @@ def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folde
 def new_map(config: SlamConfig, device: torch.device, semantics: SemanticSystem | None) -> GaussianMap:
     """An empty map with the run's per-Gaussian features: the semantic codes when semantics are on
     (their size and range come from the semantics section), else `map.feature_dim` plain features."""
+    # Loop closure moves each Gaussian with the keyframe it was made from: the map records it.
+    anchors = config.loops.enabled
     if semantics is None:
-        return GaussianMap(config.map.feature_dim, with_labels=config.map.with_labels, device=device)
+        return GaussianMap(config.map.feature_dim, with_labels=config.map.with_labels, device=device, with_anchors=anchors)
     return GaussianMap(semantics.gaussian_dim, with_labels=config.map.with_labels, device=device,
-                       feature_range=semantics.feature_range)
+                       feature_range=semantics.feature_range, with_anchors=anchors)
 
 
 

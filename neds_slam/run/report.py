@@ -236,6 +236,9 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
         "divergences": [{"frame": position, "reason": reason} for position, reason in run.divergences],
         "tracking_recoveries": [{"frame": position, "first_attempt": reason} for position, reason in run.recoveries],
         "skipped_frames": [{"frame": position, "reason": reason} for position, reason in run.skipped],
+        # The back end: how many keyframes, and each loop it closed (loops.enabled).
+        "keyframes": len(run.keyframe_positions),
+        "loops_closed": list(run.closed_loops), "loop_closure_seconds": timers.loop_closure_s,
     }
     files.write_json(folder.metrics, metrics)
     files.write_text(folder.timings, timings_csv(timers.per_frame))

@@ -47,6 +47,7 @@ class RunResult:
         recoveries: (position, the first attempt's reason) of each frame whose recovery was accepted.
         skipped: (position, reason) of each frame not processed.
         keyframe_positions: the dataset position of each keyframe, oldest first.
+        closed_loops: one record per loop closure (`Slam.closed_loops`).
     """
 
     gmap: "GaussianMap"
@@ -62,6 +63,7 @@ class RunResult:
     recoveries: list[tuple[int, str]]
     skipped: list[tuple[int, str]]
     keyframe_positions: list[int] = field(default_factory=list)
+    closed_loops: list[dict] = field(default_factory=list)
 
     @property
     def device(self) -> torch.device:

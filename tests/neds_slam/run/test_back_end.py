@@ -12,6 +12,7 @@ import torch
 
 from neds_slam import datasets
 from neds_slam.configs import load_config
+from neds_slam.datasets import synthetic
 from neds_slam.datasets.synthetic import write_synthetic_scene
 from neds_slam.evaluation.trajectory import ate
 from neds_slam.evaluation.trajectory_io import read_tum
@@ -95,3 +96,36 @@ def test_followers_move_with_their_keyframe():
     torch.testing.assert_close(slam.poses[0], correction)
     torch.testing.assert_close(slam.poses[1], frame_pose @ correction)
     torch.testing.assert_close(slam.keyframes.keyframes[0].camera_from_world, correction)
+
+
+def _out_and_back(frames: int, seed: int = 0) -> np.ndarray:
+    """world_from_camera [frames, 4, 4]: the room's first camera sliding 3 cm a frame sideways, then back to
+    where it started (the camera returns to its start: a loop)."""
+    base = ORIGINAL_PATH(1, seed=seed)[0]
+    poses = []
+    for k in range(frames):
+        step = np.eye(4)
+        step[0, 3] = 0.03 * (k if k <= frames // 2 else frames - 1 - k)
+        poses.append(base @ step)
+    return np.stack(poses)
+
+
+ORIGINAL_PATH = synthetic.camera_trajectory
+
+
+def test_a_loop_back_to_the_start_is_closed_in_the_run(tmp_path, monkeypatch):
+    """A camera that returns to its start: the run closes loops to the first keyframes (verified by ICP),
+    moves Gaussians with their keyframes, reports each loop, and ends within 3 mm of the truth."""
+    monkeypatch.setattr(synthetic, "camera_trajectory", lambda frames, seed=0: _out_and_back(frames, seed))
+    scene = synthetic.write_synthetic_scene(tmp_path / "loop", frames=24, width=160, height=120, seed=0)
+    overrides = {**TINY, "tracking": {"iterations": 20}, "mapping": {"iterations": 15},
+                 "loops": {"enabled": True, "min_separation": 4}}
+    config = load_config("synthetic", overrides=overrides)
+    dataset = datasets.open(scene, config.dataset)
+    metrics = pipeline.run(dataset, config, tmp_path / "run", device="cpu")
+    loops = metrics["loops_closed"]
+    assert loops and loops[-1]["new"] == 22 and loops[-1]["old"] == 0  # the last keyframe back at the first
+    assert all(loop["inlier_fraction"] > 0.6 and loop["gaussians_moved"] > 0 for loop in loops)
+    _, estimated = read_tum(tmp_path / "run" / "trajectory_est.txt")
+    end_error_cm = 100 * np.linalg.norm(estimated[-1][:3, 3] - dataset.gt_world_from_camera()[-1][:3, 3])
+    assert end_error_cm < 0.3
