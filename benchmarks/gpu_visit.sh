@@ -356,6 +356,14 @@ if has realdata; then
     [registered_60_noise]="::1|1|$REGISTERED;tracking:;  iterations: 60;  depth_noise_weighting: true"
     [icp_vcvp]="::1|1|$REGISTERED;$ICP;pruning:;  views: {method: vcvp}"
     [registered_vcvp]="::1|1|$REGISTERED;pruning:;  views: {method: vcvp}"
+    # Issue 37's back end, each part alone and together, at 320 x 240 (every 2nd frame) and 640 x 480.
+    [poses_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;  poses: {enabled: true}"
+    [poses_lr1e-3_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;  poses: {enabled: true, lr_rotation: 0.001, lr_translation: 0.001}"
+    [poses_lr3e-3_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;  poses: {enabled: true, lr_rotation: 0.003, lr_translation: 0.003}"
+    [covis_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;keyframes:;  mode: covisibility"
+    [loops_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;loops:;  enabled: true"
+    [backend_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;  poses: {enabled: true, lr_rotation: ${POSE_LR:-0.001}, lr_translation: ${POSE_LR:-0.001}};keyframes:;  mode: covisibility;loops:;  enabled: true"
+    [backend_60]="::1|1|$REGISTERED;tracking:;  iterations: 60;mapping:;  poses: {enabled: true, lr_rotation: ${POSE_LR:-0.001}, lr_translation: ${POSE_LR:-0.001}};keyframes:;  mode: covisibility;loops:;  enabled: true"
   )
   for name in ${RUNS:-registered plain}; do
     row=${TABLE[$name]:-}
