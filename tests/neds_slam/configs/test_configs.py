@@ -100,3 +100,14 @@ def test_range_bounds():
     assert 0 in Range(0) and -1e-9 not in Range(0)
     assert 0 not in Range(0, open_low=True) and 1 in Range(0, 1) and 1 not in Range(0, 1, open_high=True)
     assert float("inf") not in Range(0) and str(Range(0, 1, open_low=True)) == "(0, 1]"
+
+
+@pytest.mark.parametrize("key, section", [("mapping.poses.enabled", {"mapping": {"poses": {"enabled": True}}}),
+                                          ("loops.enabled", {"loops": {"enabled": True}})])
+def test_the_back_end_with_the_real_time_mode_is_refused_naming_the_key(key, section):
+    """The back end's pose corrections need the sequential loop: with run.concurrent the config is refused
+    in one line naming the back end's key; either alone is accepted."""
+    with pytest.raises(ConfigError, match=rf"^{key}: .*run.concurrent"):
+        load_config("tum", overrides={"run": {"concurrent": True}, **section})
+    assert load_config("tum", overrides=section) is not None
+    assert load_config("tum", overrides={"run": {"concurrent": True}}).run.concurrent
