@@ -161,10 +161,11 @@ class WindowPosesConfig:
     run's first keyframe (which fixes the world), each by a small se(3) step on its own Adam."""
 
     enabled: bool = False
-    #: Adam learning rate of each pose's rotation step (radians, about the camera's own axes).
-    lr_rotation: float = 0.0003
+    #: Adam learning rate of each pose's rotation step (radians, about the camera's own axes). 1e-3 is the
+    #: rate measured on redkitchen-dev (docs/benchmarks.md, "The back end"); 3e-3 did worse there.
+    lr_rotation: float = 0.001
     #: Adam learning rate of each pose's translation step (metres, in the camera's frame).
-    lr_translation: float = 0.0003
+    lr_translation: float = 0.001
 
 
 @dataclass(frozen=True)
