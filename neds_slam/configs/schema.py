@@ -574,8 +574,11 @@ class SlamConfig:
 
     def __post_init__(self) -> None:
         check_ranges(self)
-        if self.run.concurrent and (self.mapping.poses.enabled or self.loops.enabled):
-            # Tracking runs ahead of mapping there, from poses the back end would move under it.
-            key = "mapping.poses.enabled" if self.mapping.poses.enabled else "loops.enabled"
-            raise ConfigError(f"{key}: the back end's pose corrections need the sequential loop; "
-                              "turn off run.concurrent (--realtime) or this key")
+        back_end = {"mapping.poses.enabled": self.mapping.poses.enabled, "loops.enabled": self.loops.enabled,
+                    "keyframes.mode": self.keyframes.mode is KeyframeMode.COVISIBILITY}
+        if self.run.concurrent and any(back_end.values()):
+            # Tracking runs ahead of mapping there: from poses the back end would move under it, and it would
+            # judge covisibility against whichever keyframe the mapping thread has stored by then.
+            key = next(key for key, on in back_end.items() if on)
+            raise ConfigError(f"{key}: the back end needs the sequential loop; turn off run.concurrent "
+                              "(--realtime) or this key")

@@ -29,7 +29,7 @@ import torch
 
 from neds_slam.configs import IcpConfig, LoopClosureConfig
 from neds_slam.common.poses import invert_rigid
-from neds_slam.slam.back_end.pose_graph import PoseEdge, optimise_pose_graph
+from neds_slam.slam.back_end.pose_graph import PoseEdge, optimise_pose_graph, require_gtsam
 from neds_slam.slam.depth_icp import depth_pyramid, icp_pose
 from neds_slam.slam.map.gaussian_map import GaussianMap
 from neds_slam.slam.view import View
@@ -80,6 +80,10 @@ class _Features:
     points_camera: np.ndarray
 
 
+#: A keyframe whose pose changed by less than this (in any entry of camera_from_world) did not move.
+MOVE_TOLERANCE = 1e-7
+
+
 class LoopDetector:
     """Finds and verifies revisits among the keyframes of a run.
 
@@ -91,6 +95,7 @@ class LoopDetector:
     def __init__(self, config: LoopClosureConfig, K: torch.Tensor):
         if K.shape != (3, 3):
             raise ValueError(f"K: expected shape [3, 3], got {list(K.shape)}")
+        require_gtsam()  # before the first frame: a missing extra must not surface at the first loop
         self.config = config
         self.K = K.detach().to("cpu", torch.float64)
         self._orb = cv2.ORB_create(nfeatures=ORB_FEATURES)
@@ -294,7 +299,10 @@ def move_gaussians(gmap: GaussianMap, before: dict[int, torch.Tensor], after: di
     anchors = gmap.anchors
     if anchors is None:
         raise ValueError("gmap: records no anchors (make it with GaussianMap(with_anchors=True))")
-    frames = sorted(set(before) & set(after))
+    # Keyframes the closure left where they were (the fixed first one, any the graph did not move) keep their
+    # Gaussians and those Gaussians' Adam moments as they are.
+    frames = sorted(f for f in set(before) & set(after)
+                    if not torch.allclose(before[f].double(), after[f].to(before[f].device).double(), atol=MOVE_TOLERANCE, rtol=0))
     if not frames or gmap.num_gaussians == 0:
         return 0
     device = gmap.device

@@ -5,8 +5,8 @@ keyframe to one seen long before with the relative pose loop verification measur
 Pose3 spreads the loop's disagreement with the odometry over the chain, each edge weighted by its standard
 deviations; one node is held fixed, since relative poses leave the whole graph free to move.
 
-gtsam is an optional dependency (`pip install "wsplat-neds-slam[loops]"`): it is imported when a graph is
-optimised, so neds_slam imports without it.
+gtsam is an optional dependency (`pip install "wsplat-neds-slam[loops]"`): it is imported when a loop
+detector is made (before a run's first frame) and when a graph is optimised, so neds_slam imports without it.
 """
 
 from __future__ import annotations
@@ -16,11 +16,22 @@ from typing import Sequence
 
 import numpy as np
 
+from neds_slam.common.errors import UserError
+
 #: What a missing gtsam says: the one-line fix.
-GTSAM_MISSING = 'loop closure needs gtsam: pip install "wsplat-neds-slam[loops]"'
+GTSAM_MISSING = 'loops.enabled: loop closure needs gtsam: pip install "wsplat-neds-slam[loops]"'
 
 
-class LoopClosureError(RuntimeError):
+def require_gtsam():
+    """The gtsam module; LoopClosureError naming the extra to install when it is missing."""
+    try:
+        import gtsam
+    except ImportError:
+        raise LoopClosureError(GTSAM_MISSING) from None
+    return gtsam
+
+
+class LoopClosureError(UserError, RuntimeError):
     """Loop closure cannot run (its optional dependency is missing) or was given an impossible graph."""
 
 
@@ -58,10 +69,7 @@ def optimise_pose_graph(camera_from_world: dict[int, np.ndarray], edges: Sequenc
     Raises:
         LoopClosureError: gtsam is not installed, or an edge or `fixed` names a node that is not there.
     """
-    try:
-        import gtsam
-    except ImportError:
-        raise LoopClosureError(GTSAM_MISSING) from None
+    gtsam = require_gtsam()
     poses = {int(k): _checked_pose(f"camera_from_world[{k}]", v) for k, v in camera_from_world.items()}
     if fixed not in poses:
         raise LoopClosureError(f"fixed: node {fixed} is not in camera_from_world")

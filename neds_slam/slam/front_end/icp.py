@@ -19,7 +19,7 @@ import torch
 import wsplat
 from neds_slam.slam.map.gaussian_map import RenderTensors
 # The depth-only ICP lives at slam's shared level (loop verification uses it too); its names stay importable here.
-from neds_slam.slam.depth_icp import (DepthLevel, IcpResult, _judge, _rotation, _rows, _step, depth_pyramid,  # noqa: F401
+from neds_slam.slam.depth_icp import (DepthLevel, IcpResult, _judge, _rotation, _rows, _step, depth_level, depth_pyramid,  # noqa: F401
                                       icp_pose, vertex_normal_maps)
 
 

@@ -103,10 +103,11 @@ def test_range_bounds():
 
 
 @pytest.mark.parametrize("key, section", [("mapping.poses.enabled", {"mapping": {"poses": {"enabled": True}}}),
-                                          ("loops.enabled", {"loops": {"enabled": True}})])
+                                          ("loops.enabled", {"loops": {"enabled": True}}),
+                                          ("keyframes.mode", {"keyframes": {"mode": "covisibility"}})])
 def test_the_back_end_with_the_real_time_mode_is_refused_naming_the_key(key, section):
-    """The back end's pose corrections need the sequential loop: with run.concurrent the config is refused
-    in one line naming the back end's key; either alone is accepted."""
+    """The back end (pose corrections, covisibility keyframes) needs the sequential loop: with run.concurrent
+    the config is refused in one line naming the back end's key; either alone is accepted."""
     with pytest.raises(ConfigError, match=rf"^{key}: .*run.concurrent"):
         load_config("tum", overrides={"run": {"concurrent": True}, **section})
     assert load_config("tum", overrides=section) is not None

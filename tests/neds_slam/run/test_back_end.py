@@ -70,15 +70,39 @@ def test_the_window_optimisation_takes_out_a_drift_injected_into_tracking(scene,
     assert fixed["ate_rmse_cm"] == pytest.approx(fixed_ate, rel=1e-3)
 
 
-def test_keyframe_poses_are_written_and_followers_keep_their_offset(scene, tmp_path, monkeypatch):
-    """trajectory_keyframes.txt holds the keyframes' entries of the trajectory (every second frame here), and
-    a frame between keyframes sits at its tracked offset from its keyframe's final pose."""
-    _, estimated, _ = _run(scene, tmp_path / "run", monkeypatch, poses=True)
-    timestamps, keyframes = read_tum(tmp_path / "run" / "trajectory_keyframes.txt")
+def test_the_keyframes_file_lists_the_keyframes(scene, tmp_path, monkeypatch):
+    """trajectory_keyframes.txt holds exactly the keyframes' entries of the trajectory (every second frame
+    here), as many as metrics.json counts."""
+    metrics, _, _ = _run(scene, tmp_path / "run", monkeypatch, poses=True)
+    timestamps, _ = read_tum(tmp_path / "run" / "trajectory_keyframes.txt")
     all_timestamps, _ = read_tum(tmp_path / "run" / "trajectory_est.txt")
     kept = [int(np.argmin(np.abs(all_timestamps - t))) for t in timestamps]
-    assert kept == list(range(0, FRAMES, 2))
-    np.testing.assert_allclose(keyframes, estimated[kept], atol=1e-6)
+    assert kept == list(range(0, FRAMES, 2)) and metrics["keyframes"] == len(kept)
+
+
+def test_frames_between_keyframes_keep_their_offset_while_their_keyframe_moves(scene, monkeypatch):
+    """In the run loop with the window's poses on, each frame that is not a keyframe ends at the pose it had
+    relative to its keyframe when it was mapped, composed with that keyframe's final pose, though the
+    keyframes moved after it (so the check is not vacuous)."""
+    _drifting_tracker(monkeypatch)
+    window_poses = {"enabled": True, "lr_rotation": 2e-3, "lr_translation": 2e-3}
+    config = load_config("synthetic", overrides={**TINY, "mapping": {**TINY["mapping"], "poses": window_poses}})
+    dataset = datasets.open(scene, config.dataset)
+    slam = pipeline.Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32))
+    attached = {}
+    for position in range(len(dataset)):
+        slam.process(position, dataset[position])
+        if position in slam.followers and position not in attached:
+            reference, relative = slam.followers[position]
+            attached[position] = (reference, relative.clone(), slam.poses[slam.positions.index(reference)].clone())
+    assert sorted(attached) == [1, 3, 5, 7, 9]
+    moved_after = 0.0
+    for position, (reference, relative, reference_then) in attached.items():
+        reference_now = slam.poses[slam.positions.index(reference)]
+        torch.testing.assert_close(slam.poses[slam.positions.index(position)], relative @ reference_now,
+                                   atol=1e-6, rtol=0)
+        moved_after = max(moved_after, float((reference_now - reference_then).abs().max()))
+    assert moved_after > 1e-4
 
 
 def test_followers_move_with_their_keyframe():

@@ -190,3 +190,36 @@ def test_move_gaussians_moves_exactly_the_anchored_ones(device):
     assert (gmap._store["exp_avg/colors"][:6].abs().sum(dim=1) > 0).all()
     with pytest.raises(ValueError, match="anchors"):
         move_gaussians(GaussianMap(device=device), before, after)
+
+
+def test_a_keyframe_the_closure_left_in_place_keeps_its_gaussians_and_their_moments():
+    """A keyframe in both dicts with the same pose (the fixed first keyframe) moves nothing: its Gaussians
+    are not counted as moved and keep their Adam moments; a moved keyframe's are."""
+    gmap = GaussianMap(with_anchors=True)
+    gmap.append(torch.zeros(4, 3), torch.full((4,), 0.05), torch.full((4,), 0.5), torch.full((4, 3), 0.5),
+                anchors=torch.tensor([0, 0, 3, 3]))
+    gmap.adam_step({"means": torch.ones(4, 3)}, {"means": 0.01})
+    still = torch.eye(4)
+    moved = torch.from_numpy(_turn(2.0, (0.05, 0, 0))).float()
+    assert move_gaussians(gmap, {0: still, 3: still}, {0: still.clone(), 3: moved}) == 2
+    exp_avg = gmap._store["exp_avg/means"][:4]
+    assert (exp_avg[:2].abs().sum(dim=1) > 0).all() and exp_avg[2:].abs().sum() == 0
+
+
+def test_a_detector_without_gtsam_is_refused_before_any_frame(monkeypatch):
+    """Loop closure without gtsam fails when the detector is made (before a run's first frame), as a user
+    error naming loops.enabled and the extra, not at the first verified loop."""
+    import builtins
+
+    from neds_slam.common.errors import UserError
+
+    real_import = builtins.__import__
+
+    def no_gtsam(name, *args, **kwargs):
+        if name == "gtsam":
+            raise ImportError("No module named 'gtsam'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_gtsam)
+    with pytest.raises(UserError, match=r'^loops.enabled: .*pip install "wsplat-neds-slam\[loops\]"'):
+        LoopDetector(LoopClosureConfig(enabled=True), torch.eye(3))
