@@ -162,11 +162,13 @@ class Slam:
         edge = self.loops.detect(view, keyframes)
         if edge is not None:
             before = {kf.frame_index: kf.camera_from_world for kf in keyframes}
+            # Earlier loops are not passed on (close_loop's `earlier`): the graph starts from the poses they
+            # corrected, and keeping their edges too measured worse on the out-and-back test room.
             after = close_loop(keyframes, edge, self.config.loops)
             moved = move_gaussians(self.gmap, before, after)
             self.apply_poses(after)
-            self.closed_loops.append({"old": edge.old, "new": edge.new, "matches": edge.matches,
-                                      "inlier_fraction": edge.inlier_fraction, "rms_m": edge.rms_m,
+            self.closed_loops.append({"old": int(edge.old), "new": int(edge.new), "matches": int(edge.matches),
+                                      "inlier_fraction": float(edge.inlier_fraction), "rms_m": float(edge.rms_m),
                                       "gaussians_moved": moved, "seconds": synchronized_now(self.device) - start})
         self.timers.loop_closure_s += synchronized_now(self.device) - start
 

@@ -249,19 +249,25 @@ def _residuals(b_from_a: np.ndarray, points_a: np.ndarray, points_b: np.ndarray)
     return np.linalg.norm(points_a @ b_from_a[:3, :3].T + b_from_a[:3, 3] - points_b, axis=1)
 
 
-def loop_graph_edges(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureConfig) -> list[PoseEdge]:
+def loop_graph_edges(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureConfig,
+                     earlier: Sequence[LoopEdge] = ()) -> list[PoseEdge]:
     """The keyframe pose graph's edges: odometry between consecutive keyframes from their current poses (the
-    config's odometry sigmas), then the loop edge (its loop sigmas)."""
+    config's odometry sigmas), the loops closed before (`earlier`, whose keyframes are still there: their
+    measured relative poses keep holding after the next closure), then the new loop edge (loop sigmas)."""
     poses = [k.camera_from_world.detach().to("cpu", torch.float64).numpy() for k in keyframes]
     edges = [PoseEdge(a.frame_index, b.frame_index, pose_b @ np.linalg.inv(pose_a), config.odometry_sigma_rotation,
                       config.odometry_sigma_translation)
              for a, b, pose_a, pose_b in zip(keyframes, keyframes[1:], poses, poses[1:])]
-    edges.append(PoseEdge(loop.old, loop.new, np.asarray(loop.new_from_old, np.float64), config.loop_sigma_rotation,
-                          config.loop_sigma_translation))
+    present = {k.frame_index for k in keyframes}
+    for edge in [*earlier, loop]:
+        if edge.old in present and edge.new in present:
+            edges.append(PoseEdge(edge.old, edge.new, np.asarray(edge.new_from_old, np.float64),
+                                  config.loop_sigma_rotation, config.loop_sigma_translation))
     return edges
 
 
-def close_loop(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureConfig) -> dict[int, torch.Tensor]:
+def close_loop(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureConfig,
+               earlier: Sequence[LoopEdge] = ()) -> dict[int, torch.Tensor]:
     """The keyframes' poses after the pose graph with the loop edge is optimised, the run's first keyframe
     (keyframes[0]) fixed.
 
@@ -269,6 +275,7 @@ def close_loop(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureCon
         keyframes: the run's keyframes, oldest first; `loop.old` and `loop.new` among them.
         loop: the verified loop edge.
         config: the edges' standard deviations.
+        earlier: the loops closed before in the run, kept as edges of the graph.
 
     Returns:
         frame index -> new camera_from_world [4, 4] float32, on the views' device.
@@ -277,7 +284,8 @@ def close_loop(keyframes: Sequence[View], loop: LoopEdge, config: LoopClosureCon
         raise ValueError("keyframes: empty")
     device = keyframes[0].camera_from_world.device
     poses = {k.frame_index: k.camera_from_world.detach().to("cpu", torch.float64).numpy() for k in keyframes}
-    optimised = optimise_pose_graph(poses, loop_graph_edges(keyframes, loop, config), fixed=keyframes[0].frame_index)
+    optimised = optimise_pose_graph(poses, loop_graph_edges(keyframes, loop, config, earlier),
+                                    fixed=keyframes[0].frame_index)
     return {index: torch.as_tensor(pose, dtype=torch.float32).to(device) for index, pose in optimised.items()}
 
 

@@ -153,3 +153,4 @@ def test_a_loop_back_to_the_start_is_closed_in_the_run(tmp_path, monkeypatch):
     _, estimated = read_tum(tmp_path / "run" / "trajectory_est.txt")
     end_error_cm = 100 * np.linalg.norm(estimated[-1][:3, 3] - dataset.gt_world_from_camera()[-1][:3, 3])
     assert end_error_cm < 0.3
+

@@ -223,3 +223,25 @@ def test_a_detector_without_gtsam_is_refused_before_any_frame(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_gtsam)
     with pytest.raises(UserError, match=r'^loops.enabled: .*pip install "wsplat-neds-slam\[loops\]"'):
         LoopDetector(LoopClosureConfig(enabled=True), torch.eye(3))
+
+
+def test_a_second_closure_keeps_the_first_loop():
+    """Loops closed before stay edges of the graph: after a second closure the first loop's measured relative
+    pose still holds (within 2 mm), where a graph of the new loop alone lets it go."""
+    pytest.importorskip("gtsam")
+    views, truth = _chain(12, 2.0)
+    first = LoopEdge(0, 30, truth[6] @ np.linalg.inv(truth[0]), 100, 0.9, 0.001)
+    after_first = close_loop(views, first, CONFIG)
+    views = [replace(v, camera_from_world=after_first[v.frame_index]) for v in views]
+    second = LoopEdge(20, 55, truth[-1] @ np.linalg.inv(truth[4]), 100, 0.9, 0.001)
+
+    def first_loop_error(poses) -> float:
+        measured = poses[30].double().numpy() @ np.linalg.inv(poses[0].double().numpy())
+        return _errors(measured, first.new_from_old)[0]
+
+    assert first_loop_error(after_first) < 0.002
+    kept = close_loop(views, second, CONFIG, earlier=[first])
+    forgotten = close_loop(views, second, CONFIG)
+    assert first_loop_error(kept) < 0.002 < first_loop_error(forgotten)
+    edges = loop_graph_edges(views, second, CONFIG, earlier=[first])
+    assert [(e.first, e.second) for e in edges[-2:]] == [(0, 30), (20, 55)]
