@@ -102,6 +102,8 @@ class Slam:
     world_is_ground_truth: bool = field(init=False, default=False)
     """Whether the map's world is the ground truth's (the first pose came from it): SplaTAM's ATE
     variant and ground-truth renders are meaningful only then."""
+    loop_refusals: list[str] = field(init=False, default_factory=list)
+    """Why each verified loop candidate was refused (the detector's lines; retrieval misses left out)."""
     closed_loops: list[dict] = field(init=False, default_factory=list)
     """Each loop closed: the two keyframes, the match and ICP figures, how many Gaussians moved, seconds."""
     followers: dict[int, tuple[int, torch.Tensor]] = field(init=False, default_factory=dict)
@@ -160,6 +162,8 @@ class Slam:
         self.loops.add(view)
         keyframes = self.keyframes.keyframes
         edge = self.loops.detect(view, keyframes)
+        # The candidates that reached verification: a user asking why no loop closed reads these.
+        self.loop_refusals += [line for line in self.loops.last_refusals if "refused" in line]
         if edge is not None:
             before = {kf.frame_index: kf.camera_from_world for kf in keyframes}
             # Earlier loops are not passed on (close_loop's `earlier`): the graph starts from the poses they
@@ -367,7 +371,8 @@ class Slam:
                          world_is_ground_truth=self.world_is_ground_truth, timers=self.timers,
                          view_consistency_enabled=self.mapper.view_consistency.enabled,
                          divergences=self.divergences, recoveries=self.recoveries, skipped=self.skipped,
-                         keyframe_positions=self.keyframe_positions(), closed_loops=self.closed_loops)
+                         keyframe_positions=self.keyframe_positions(), closed_loops=self.closed_loops,
+                         loop_refusals=self.loop_refusals)
 
     def refine(self) -> None:
         """The optional final map refinement over all keyframes (`mapping.final_iterations`)."""
@@ -385,7 +390,7 @@ class Slam:
                 "recoveries": list(self.recoveries), "skipped": list(self.skipped), "positions": list(self.positions),
                 "timers": vars(self.timers).copy(), "scene_radius_m": self.scene_radius_m,
                 "world_is_ground_truth": self.world_is_ground_truth,
-                "closed_loops": list(self.closed_loops),
+                "closed_loops": list(self.closed_loops), "loop_refusals": list(self.loop_refusals),
                 "followers": {position: (reference, relative.cpu()) for position, (reference, relative) in self.followers.items()},
                 "semantics": None if self.semantics is None else self.semantics.state_dict()}
 
@@ -404,6 +409,7 @@ class Slam:
         self.scene_radius_m = float(state["scene_radius_m"])
         self.world_is_ground_truth = bool(state.get("world_is_ground_truth", False))
         self.closed_loops = list(state.get("closed_loops", []))
+        self.loop_refusals = list(state.get("loop_refusals", []))
         self.followers = {int(position): (int(reference), relative.to(self.device))
                           for position, (reference, relative) in state.get("followers", {}).items()}
         self.mapper.generator.set_state(state["mapper_generator"])

@@ -239,6 +239,7 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
         # The back end: how many keyframes, and each loop it closed (loops.enabled).
         "keyframes": len(run.keyframe_positions),
         "loops_closed": list(run.closed_loops), "loop_closure_seconds": timers.loop_closure_s,
+        "loop_refusals": list(run.loop_refusals),
     }
     files.write_json(folder.metrics, metrics)
     files.write_text(folder.timings, timings_csv(timers.per_frame))

@@ -48,6 +48,7 @@ class RunResult:
         skipped: (position, reason) of each frame not processed.
         keyframe_positions: the dataset position of each keyframe, oldest first.
         closed_loops: one record per loop closure (`Slam.closed_loops`).
+        loop_refusals: why each verified loop candidate was refused (`Slam.loop_refusals`).
     """
 
     gmap: "GaussianMap"
@@ -64,6 +65,7 @@ class RunResult:
     skipped: list[tuple[int, str]]
     keyframe_positions: list[int] = field(default_factory=list)
     closed_loops: list[dict] = field(default_factory=list)
+    loop_refusals: list[str] = field(default_factory=list)
 
     @property
     def device(self) -> torch.device:

@@ -154,3 +154,27 @@ def test_a_loop_back_to_the_start_is_closed_in_the_run(tmp_path, monkeypatch):
     end_error_cm = 100 * np.linalg.norm(estimated[-1][:3, 3] - dataset.gt_world_from_camera()[-1][:3, 3])
     assert end_error_cm < 0.3
 
+
+
+def test_refused_loop_candidates_are_kept_for_the_report():
+    """Each candidate refused at verification is kept (for metrics.json's loop_refusals); a keyframe that
+    found no candidate at all adds nothing."""
+    config = load_config("synthetic", overrides={**TINY, "loops": {"enabled": True}})
+    slam = pipeline.Slam(config, torch.tensor([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]]))
+
+    class Detector:
+        last_refusals: list = []
+
+        def add(self, view):
+            pass
+
+        def detect(self, view, keyframes):
+            self.last_refusals = ["keyframe 9 -> 0 (50 matches): refused by ICP, 20 % of the pixels matched (under 60 %)",
+                                  "keyframe 9: no old keyframe with 40 ORB matches (best: 2 with 12)"]
+            return None
+
+    slam.loops = Detector()
+    view = pipeline.View(frame_index=9, color=torch.zeros(2, 2, 3), depth=torch.ones(2, 2), camera_from_world=torch.eye(4))
+    slam.close_loops(view)
+    assert slam.loop_refusals == ["keyframe 9 -> 0 (50 matches): refused by ICP, 20 % of the pixels matched (under 60 %)"]
+    assert slam.result().loop_refusals == slam.loop_refusals and not slam.closed_loops
