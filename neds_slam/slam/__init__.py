@@ -4,10 +4,10 @@
   pyramids).
 - `map/`: the Gaussian map and what changes it: densification, pruning rules, virtual-view pruning (VCVP),
   the per-row Adam.
-- `back_end/`: mapping (optimising the map over a window of keyframes) and keyframe selection; the window's
-  pose optimisation and loop closure go here.
+- `back_end/`: mapping (optimising the map over a window of keyframes, with the window's poses when asked),
+  keyframe selection (on a clock or by covisibility), loop closure and its pose graph.
 - `view.py` (one frame as mapping sees it), `losses.py` and `fused.py` (the objectives and their fused Warp
-  forms) are shared by the three.
+  forms) and `depth_icp.py` (ICP of depth images) are shared by the three.
 
 `map` imports nothing of `front_end` or `back_end`, and those two import nothing of each other.
 """
