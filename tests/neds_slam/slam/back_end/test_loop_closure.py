@@ -206,21 +206,11 @@ def test_a_keyframe_the_closure_left_in_place_keeps_its_gaussians_and_their_mome
     assert (exp_avg[:2].abs().sum(dim=1) > 0).all() and exp_avg[2:].abs().sum() == 0
 
 
-def test_a_detector_without_gtsam_is_refused_before_any_frame(monkeypatch):
+def test_a_detector_without_gtsam_is_refused_before_any_frame(without_gtsam):
     """Loop closure without gtsam fails when the detector is made (before a run's first frame), as a user
     error naming loops.enabled and the extra, not at the first verified loop."""
-    import builtins
-
     from neds_slam.common.errors import UserError
 
-    real_import = builtins.__import__
-
-    def no_gtsam(name, *args, **kwargs):
-        if name == "gtsam":
-            raise ImportError("No module named 'gtsam'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_gtsam)
     with pytest.raises(UserError, match=r'^loops.enabled: .*pip install "wsplat-neds-slam\[loops\]"'):
         LoopDetector(LoopClosureConfig(enabled=True), torch.eye(3))
 

@@ -100,17 +100,7 @@ def test_a_graph_naming_a_missing_node_is_refused():
         optimise_pose_graph(poses, [PoseEdge(0, 5, 2 * np.eye(4), 0.01, 0.01)], fixed=0)
 
 
-def test_without_gtsam_the_error_names_the_extra(monkeypatch):
+def test_without_gtsam_the_error_names_the_extra(without_gtsam):
     """Where gtsam is not installed, optimising says in one line which extra to install."""
-    import builtins
-
-    real_import = builtins.__import__
-
-    def no_gtsam(name, *args, **kwargs):
-        if name == "gtsam":
-            raise ImportError("No module named 'gtsam'")
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_gtsam)
     with pytest.raises(LoopClosureError, match=r'pip install "wsplat-neds-slam\[loops\]"'):
         optimise_pose_graph({0: np.eye(4)}, [], fixed=0)
