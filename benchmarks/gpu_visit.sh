@@ -6,7 +6,7 @@
 # machine can be taken away mid-call), all the visit prints goes to $OUT/visit.log, and the benchmarks'
 # results records to $OUT/records/<stage>/ (BENCH_TREE=<commit> names the commit a carried working tree
 # is). Knobs, by stage: SIZES, VARIANTS (variants), NCU_N (ncu), SLAM_NO_WARMUP (slam), OLD, ROUNDS, SIZES
-# (ab), FRAMES (the synthetic room at 1200 x 680, default 20), RUNS, DATA, LIMIT (realdata).
+# (ab), FRAMES (the synthetic room at 1200 x 680, default 20), RUNS, ROWS_FILE, DATA, LIMIT (realdata).
 STAGE_LIST=(
   "quicktests:the wsplat CUDA tests that catch most (variants, forms, geometry-only, freed buffers, gradients)"
   "fusedtests:the launcher's and the SLAM's fused-kernel CUDA tests (tracking, map)"
@@ -365,6 +365,15 @@ if has realdata; then
     [backend_320_stride2]="::2|2|$REGISTERED;tracking:;  iterations: 40;mapping:;  iterations: 30;  poses: {enabled: true, lr_rotation: ${POSE_LR:-0.001}, lr_translation: ${POSE_LR:-0.001}};keyframes:;  mode: covisibility;loops:;  enabled: true"
     [backend_60]="::1|1|$REGISTERED;tracking:;  iterations: 60;mapping:;  poses: {enabled: true, lr_rotation: ${POSE_LR:-0.001}, lr_translation: ${POSE_LR:-0.001}};keyframes:;  mode: covisibility;loops:;  enabled: true"
   )
+  # ROWS_FILE adds rows from a file, one per line in the same form with the name first
+  # (name|frames|downscale|YAML lines); '#' lines are comments. $REGISTERED in a line is expanded.
+  if [ -n "${ROWS_FILE:-}" ]; then
+    while IFS= read -r line; do
+      case "$line" in ''|'#'*) continue ;; esac
+      TABLE[${line%%|*}]=${line#*|}
+      TABLE[${line%%|*}]=${TABLE[${line%%|*}]//\$REGISTERED/$REGISTERED}
+    done < "$ROWS_FILE"
+  fi
   for name in ${RUNS:-registered plain}; do
     row=${TABLE[$name]:-}
     [ -n "$row" ] || { echo "no run named $name (known: ${!TABLE[*]})"; continue; }
