@@ -4,32 +4,70 @@ PyYAML's safe loader still expands aliases: a few lines of `&a [*b, *b, ...]` (a
 value of billions of items once anything walks it (an error message printing it took 38 s and a
 MemoryError under 4 GB). No config, camera.yaml or sweep spec here needs an alias, so `BoundedLoader`
 refuses the first one, naming its line. A key given twice in one mapping is refused too: PyYAML keeps
-the last silently, so `iterations: 40` above `iterations: 4` ran with 4.
+the last silently, so `iterations: 40` above `iterations: 4` ran with 4. Nesting is bounded too
+(`MAX_DEPTH`): PyYAML composes nested collections recursively, so a file nested a few thousand levels
+deep was a RecursionError.
+
+Numbers such as `1e-3`, `1E5` and `-2e+4` are floats here: YAML 1.1 (PyYAML's) wants a dot and a signed
+exponent (`1.0e-3`) and read the rest as strings, so `lr: 1e-3` came back as "expected a float, got str".
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import yaml
 
 MERGE_TAG = "tag:yaml.org,2002:merge"
+#: The deepest nesting of mappings and lists accepted (a config is 4 deep; 64 is no real file's).
+MAX_DEPTH = 64
+#: A float with an exponent, with or without a dot or the exponent's sign: 1e-3, 1E5, -2e+4, .5e3, 2.e-2.
+EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
 class BoundedLoader(yaml.SafeLoader):
-    """The safe loader without aliases and without duplicate keys (errors are `yaml.MarkedYAMLError`s
-    with the line, so `neds_slam.common.errors.yaml_error_text` shows them like any syntax error)."""
+    """The safe loader without aliases, without duplicate keys and without nesting deeper than `MAX_DEPTH`
+    (errors are `yaml.MarkedYAMLError`s with the line, so `neds_slam.common.errors.yaml_error_text` shows
+    them like any syntax error), reading `EXPONENT_FLOAT` numbers as floats."""
+
+    _depth = 0  # collections open around the node being composed
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.composer.ComposerError(None, None, f"found an alias (*{event.anchor}); aliases are not "
                                               "accepted here, write the value out", event.start_mark)
-        return super().compose_node(parent, index)
+        if not self.check_event(yaml.CollectionStartEvent):
+            return super().compose_node(parent, index)
+        if self._depth >= MAX_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"nesting deeper than {MAX_DEPTH} levels",
+                                              self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):
         check_unique_keys(self, node)
         return super().construct_mapping(node, deep=deep)
+
+
+BoundedLoader.add_implicit_resolver("tag:yaml.org,2002:float", EXPONENT_FLOAT, list("-+0123456789."))
+
+
+class QuotingDumper(yaml.SafeDumper):
+    """The safe dumper quoting the strings `BoundedLoader` would read as floats (a config named `1e5`), so
+    what it writes loads back as it was."""
+
+
+QuotingDumper.add_implicit_resolver("tag:yaml.org,2002:float", EXPONENT_FLOAT, list("-+0123456789."))
+
+
+def dump_yaml(data: Any, **options: Any) -> str:
+    """`data` as YAML text that `load_yaml` reads back equal (`yaml.safe_dump`'s options)."""
+    return yaml.dump(data, Dumper=QuotingDumper, **options)
 
 
 def check_unique_keys(loader: yaml.SafeLoader, node: yaml.MappingNode) -> None:
@@ -54,7 +92,8 @@ def load_yaml(text: str) -> Any:
     """The single document in `text`, loaded by `BoundedLoader`.
 
     Raises:
-        yaml.YAMLError: invalid YAML, an alias, a duplicate key (the message says where).
+        yaml.YAMLError: invalid YAML, an alias, a duplicate key, nesting deeper than `MAX_DEPTH` (the
+            message says where).
     """
     loader = BoundedLoader(text)
     try:

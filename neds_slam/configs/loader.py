@@ -17,7 +17,7 @@ from typing import Any, TypeVar
 import yaml
 
 from neds_slam.common.errors import UserError, brief, yaml_error_text
-from neds_slam.common.safe_yaml import load_yaml
+from neds_slam.common.safe_yaml import dump_yaml as dump_yaml_text, load_yaml
 from neds_slam.common.text_files import read_text
 
 PRESET_DIR = Path(__file__).resolve().parent
@@ -200,4 +200,4 @@ def to_tree(config: Any) -> Any:
 
 def dump_yaml(config: Any) -> str:
     """The resolved config as YAML text (loadable again by `load_config`)."""
-    return yaml.safe_dump(to_tree(config), sort_keys=False, default_flow_style=False)
+    return dump_yaml_text(to_tree(config), sort_keys=False, default_flow_style=False)

@@ -80,3 +80,72 @@ def test_a_duplicate_key_in_a_sweep_spec_names_file_and_line(tmp_path):
     spec.write_text("datasets:\n  - synthetic: {frames: 2}\nconfigs:\n  - name: a\n    name: b\n")
     with pytest.raises(SpecError, match=rf"^{spec}:5: not valid YAML: found the key 'name' twice"):
         read_spec(spec)
+
+
+@pytest.mark.parametrize("text", ["a: " + "[" * 3000 + "]" * 3000 + "\n",
+                                  "".join(" " * i + f"k{i}:\n" for i in range(3000)) + " " * 3000 + "v: 1\n",
+                                  "a:\n" + "".join(" " * (2 * i) + "- \n" for i in range(1, 3000))],
+                         ids=["flow", "block-mappings", "block-lists"])
+def test_nesting_a_few_thousand_levels_deep_is_refused_at_its_line(text):
+    """A config nested 3000 levels deep (flow, block mappings, block lists) raised RecursionError; now it is
+    a YAML error naming the depth limit and the line where it was passed."""
+    with pytest.raises(yaml.YAMLError) as error:
+        load_yaml(text)
+    message = yaml_error_text(error.value)
+    assert message.startswith("nesting deeper than 64 levels") and "at line " in message
+
+
+def test_nesting_up_to_the_limit_loads():
+    """64 levels of nesting load as the safe loader loads them."""
+    text = "a: " + "[" * 63 + "1" + "]" * 63 + "\n"
+    assert load_yaml(text) == yaml.safe_load(text)
+
+
+def test_a_deep_config_is_one_line_naming_the_file(tmp_path, capsys):
+    """The issue's case through the CLI: one line naming the config file and the line, exit 2."""
+    config = tmp_path / "deep.yaml"
+    config.write_text("base: ci\ntracking: " + "{a: " * 3000 + "1" + "}" * 3000 + "\n")
+    code = main(["run", "--data", str(tmp_path), "--config", str(config), "--out", str(tmp_path / "o"), "--device", "cpu"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "deep.yaml" in err and "nesting deeper than 64 levels" in err
+
+
+@pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("1E5", 1e5), ("-2e+4", -2e4), ("+3e2", 300.0), (".5e3", 500.0),
+                                         ("2.e-2", 0.02), ("1_000e-3", 1.0)])
+def test_exponent_floats_without_a_dot_are_floats(text, value):
+    """YAML 1.1 read `1e-3` as the string '1e-3' (a config then said 'expected a float, got str'); our loader
+    reads such numbers as floats."""
+    loaded = load_yaml(f"x: {text}\n")["x"]
+    assert isinstance(loaded, float) and loaded == value
+
+
+@pytest.mark.parametrize("text", ["e5", "1e", "1e-", "abc1e5", "'1e-3'", "0x1e3"])
+def test_what_is_no_exponent_float_stays_as_it_was(text):
+    """Words that merely contain an e, a quoted number and hex keep the safe loader's reading."""
+    assert load_yaml(f"x: {text}\n") == yaml.safe_load(f"x: {text}\n")
+
+
+def test_an_exponent_float_in_a_config_camera_yaml_and_sweep_spec(tmp_path):
+    """`1e-3` is a float in a config (tracking.lr_translation), camera.yaml (depth_scale) and a sweep spec's
+    override alike: the three readers share the loader."""
+    from neds_slam.configs import load_config
+    from neds_slam.datasets.camera import read_camera_yaml
+    from neds_slam.sweeps.yaml_lines import load_lined
+
+    config = tmp_path / "c.yaml"
+    config.write_text("base: ci\ntracking:\n  lr_translation: 1e-3\n")
+    assert load_config(str(config)).tracking.lr_translation == 1e-3
+    camera = tmp_path / "camera.yaml"
+    camera.write_text("fx: 2e1\nfy: 20.0\ncx: 7.5\ncy: 5.5\nwidth: 16\nheight: 12\ndepth_scale: 1e3\n")
+    assert read_camera_yaml(camera).depth_scale == 1000.0 and read_camera_yaml(camera).fx == 20.0
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("configs:\n  - name: a\n    overrides: {tracking.lr_translation: 1e-3}\n")
+    assert load_lined(spec).data["configs"][0]["overrides"]["tracking.lr_translation"] == 1e-3
+
+
+def test_a_string_that_looks_like_an_exponent_float_round_trips():
+    """dump_yaml quotes the string '1e5' (safe_dump wrote it bare, which now loads as a float)."""
+    from neds_slam.common.safe_yaml import dump_yaml
+
+    data = {"name": "1e5", "lr": 1e-3, "n": 3}
+    assert load_yaml(dump_yaml(data)) == data
