@@ -3,23 +3,26 @@
 from __future__ import annotations
 
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 _launched_once: set = set()
 _cpu_pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
-"""Guards the pool's replacement: two rendering threads may ask for a larger pool at once."""
+"""Guards the pool's replacement and every submission to it: a thread that got the pool must not find
+it shut down (replaced by another thread's larger one) when it submits."""
 
 
-def _pool(workers: int) -> ThreadPoolExecutor:
-    """The shared pool, with at least `workers` threads (an older, smaller one finishes its tasks)."""
+def _submit_parts(parts: int, launch) -> list[Future]:
+    """launch(part) for parts 1 to parts - 1 submitted to the shared pool, first grown to parts - 1
+    threads if smaller. Getting the pool and submitting happen under one lock: a replaced pool is shut
+    down (wait=False: it still runs what it was given) only when no thread is between the two."""
     global _cpu_pool
     with _pool_lock:
-        if _cpu_pool is None or _cpu_pool._max_workers < workers:
+        if _cpu_pool is None or _cpu_pool._max_workers < parts - 1:
             if _cpu_pool is not None:
                 _cpu_pool.shutdown(wait=False)
-            _cpu_pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="wsplat-cpu")
-        return _cpu_pool
+            _cpu_pool = ThreadPoolExecutor(max_workers=parts - 1, thread_name_prefix="wsplat-cpu")
+        return [_cpu_pool.submit(launch, part) for part in range(1, parts)]
 
 
 def run_in_parts(kernel, device, parts: int, launch) -> None:
@@ -33,8 +36,7 @@ def run_in_parts(kernel, device, parts: int, launch) -> None:
             launch(part)
         _launched_once.add(key)
         return
-    pool = _pool(parts - 1)
-    futures = [pool.submit(launch, part) for part in range(1, parts)]
+    futures = _submit_parts(parts, launch)
     try:
         launch(0)
     finally:  # every part has finished writing before anything (an error included) leaves
