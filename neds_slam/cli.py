@@ -8,11 +8,22 @@ import importlib
 import sys
 from typing import Callable
 
+from neds_slam.common import locks
 from neds_slam.common.errors import UserError
 from neds_slam.common.interrupts import Terminated, TerminateRaises
 
 # Each module defines `register(subparsers)`, which adds its parser and sets `func(args) -> int`.
 COMMAND_MODULES = ("synth", "run", "export", "render", "ablate", "sweep", "view", "calibrate_color")
+
+#: The top-level modules of dependencies a machine may lack (pyproject.toml's extras, and usd-core, which
+#: has no wheel for some platforms): a sub-command whose import misses one of them is "unavailable".
+OPTIONAL_MODULES = frozenset({"pxr", "viser", "ray", "gtsam", "transformers"})
+
+
+def is_missing_optional_dependency(error: ImportError) -> bool:
+    """Whether `error` says an optional dependency is not installed (or fails to load), rather than that
+    neds_slam's own code imports something wrong, which is a bug and keeps its traceback."""
+    return error.name is not None and error.name.partition(".")[0] in OPTIONAL_MODULES
 
 
 def _register_unavailable(subparsers, name: str, error: ImportError) -> None:
@@ -47,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             module = importlib.import_module(f"neds_slam.commands.{name}")
         except ImportError as error:
+            if not is_missing_optional_dependency(error):
+                raise
             _register_unavailable(subparsers, name, error)
             continue
         module.register(subparsers)
@@ -79,7 +92,8 @@ def split_debug_flag(argv: list[str]) -> tuple[list[str], bool]:
 def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
     """Call `body` and return its exit code, reporting user errors as one line (exit 2); see `main`."""
     try:
-        with TerminateRaises():
+        # The outputs a command claims stay locked until it ends, however it ends (common/locks.py).
+        with TerminateRaises(), locks.scope():
             return int(body() or 0)
     except (UserError, OSError) as error:
         if debug:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import signal
 
+import pytest
+
 from neds_slam.cli import run_guarded
 
 
@@ -31,3 +33,44 @@ def test_ctrl_c_is_one_line_and_exit_130(capsys):
 
     assert run_guarded(interrupted) == 130
     assert capsys.readouterr().err == "neds-slam: interrupted\n"
+
+
+def _import_failing(monkeypatch, command: str, error: ImportError):
+    """Makes importing neds_slam.commands.<command> raise `error`; the other commands import as usual."""
+    import importlib
+
+    real = importlib.import_module
+
+    def import_module(name, *args, **kwargs):
+        if name == f"neds_slam.commands.{command}":
+            raise error
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", import_module)
+
+
+def test_a_missing_optional_dependency_makes_its_command_unavailable(monkeypatch, capsys):
+    """Without usd-core (`pxr`) the export command still parses and says in one line why it can't run."""
+    from neds_slam.cli import build_parser
+
+    _import_failing(monkeypatch, "export", ModuleNotFoundError("No module named 'pxr'", name="pxr"))
+    args = build_parser().parse_args(["export", "anything"])
+    assert args.func(args) == 2
+    assert "neds-slam export: unavailable on this machine: No module named 'pxr'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("error", [
+    ImportError("cannot import name 'write_usd' from 'neds_slam.export'", name="neds_slam.export"),
+    ModuleNotFoundError("No module named 'numpyy'", name="numpyy"),
+    ImportError("libfoo.so: cannot open shared object file"),
+])
+def test_an_import_error_of_our_own_code_is_a_bug_with_its_traceback(monkeypatch, error):
+    """An ImportError that is not a missing optional dependency (a broken import inside neds_slam, a
+    misspelt module, a failing library without a name) is not reported as 'unavailable': it reaches
+    the caller with its traceback."""
+    from neds_slam.cli import build_parser
+
+    _import_failing(monkeypatch, "export", error)
+    with pytest.raises(ImportError) as raised:
+        build_parser()
+    assert raised.value is error
