@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 import yaml
 
 from neds_slam.common.errors import UserError, brief, yaml_error_text
+from neds_slam.common.keys import unknown_key
 from neds_slam.common.safe_yaml import dump_yaml as dump_yaml_text, load_yaml
 from neds_slam.common.text_files import read_text
 
@@ -108,8 +109,8 @@ def from_tree(cls: type[T], data: Any, *, path: str = "", source: str = "") -> T
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - names)
     if unknown:
-        key = _join(path, unknown[0])
-        raise ConfigError(f"{where}unknown key {key!r} (known at {path or '<root>'}: {', '.join(sorted(names))})")
+        raise ConfigError(where + unknown_key(unknown[0], names, shown=_join(path, unknown[0]),
+                                              known_at=f" at {path or '<root>'}"))
     required = [f.name for f in dataclasses.fields(cls) if f.init and f.default is dataclasses.MISSING
                 and f.default_factory is dataclasses.MISSING]
     missing = [name for name in required if name not in data]

@@ -12,11 +12,17 @@ from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
 from neds_slam.datasets.files import read_dataset_text
 from neds_slam.datasets.registration import ColorCameraConfig
 from neds_slam.common.errors import yaml_error_text
+from neds_slam.common.keys import unknown_key
 from neds_slam.common.safe_yaml import load_yaml
+from neds_slam.common.value_range import DEPTH_SCALE, FOCAL_PX, IMAGE_SIDE, out_of_range
 
 CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
 #: The keys of camera.yaml's optional `color:` block (a colour camera apart from the depth camera).
 COLOR_CAMERA_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "translation_m", "rotation")
+#: Every top-level key camera.yaml may have; any other is refused (a misspelt `colr:` was dropped).
+CAMERA_FILE_KEYS = CAMERA_KEYS + ("color",)
+#: The range of each depth camera value (cx, cy: on the image, `principal_point_problem`).
+CAMERA_RANGES = {"fx": FOCAL_PX, "fy": FOCAL_PX, "depth_scale": DEPTH_SCALE, "width": IMAGE_SIDE, "height": IMAGE_SIDE}
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,9 @@ def _camera_mapping(path: Path) -> dict:
         raise DatasetError(path, f"not valid YAML ({yaml_error_text(error)})") from None
     if not isinstance(data, dict):
         raise DatasetError(path, "expected a mapping with keys " + ", ".join(CAMERA_KEYS))
+    for key in data:
+        if key not in CAMERA_FILE_KEYS:
+            raise DatasetError(path, unknown_key(key, CAMERA_FILE_KEYS))
     return data
 
 
@@ -77,11 +86,12 @@ def read_color_camera(path: str | Path) -> ColorCameraConfig | None:
         return None
     if not isinstance(block, dict):
         raise DatasetError(path, f"color: expected a mapping with keys {', '.join(COLOR_CAMERA_KEYS)}, got {block!r}")
-    unknown = sorted(set(block) - set(COLOR_CAMERA_KEYS))
+    for key in block:
+        if key not in COLOR_CAMERA_KEYS:
+            raise DatasetError(path, unknown_key(key, COLOR_CAMERA_KEYS, shown=f"color.{key}", known_at=" at color"))
     missing = [key for key in ("fx", "fy", "cx", "cy") if key not in block]
-    if unknown or missing:
-        problem = f"unknown keys {', '.join(unknown)}" if unknown else f"missing keys {', '.join(missing)}"
-        raise DatasetError(path, f"color: {problem} (known: {', '.join(COLOR_CAMERA_KEYS)})")
+    if missing:
+        raise DatasetError(path, f"color: missing keys {', '.join(missing)} (known: {', '.join(COLOR_CAMERA_KEYS)})")
     values = dict(block)
     for key in ("width", "height"):  # 640.0 is 640, as for the depth camera's keys
         if isinstance(values.get(key), float) and values[key].is_integer():
@@ -112,12 +122,13 @@ def read_camera_yaml(path: str | Path) -> CameraIntrinsics:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
             raise DatasetError(path, f"{key}: expected a finite number, got {value!r}")
         values[key] = float(value)
-    for key in ("fx", "fy", "depth_scale"):
-        if values[key] <= 0:
-            raise DatasetError(path, f"{key}: must be positive, got {data[key]!r}")
     for key in ("width", "height"):
-        if values[key] < 1 or not values[key].is_integer():
+        if not values[key].is_integer():
             raise DatasetError(path, f"{key}: must be a positive integer, got {data[key]!r}")
+    for key, allowed in CAMERA_RANGES.items():
+        problem = out_of_range(key, data[key], allowed)
+        if problem:
+            raise DatasetError(path, problem)
     for key, size in (("cx", "width"), ("cy", "height")):
         problem = principal_point_problem(values[key], int(values[size]), size)
         if problem:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from neds_slam.common.value_range import DEPTH_SCALE, FOCAL_PX, out_of_range
 from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.registration import ColorCameraConfig
 
@@ -61,5 +62,10 @@ class DatasetConfig:
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise DatasetError(None, f"dataset.{name}: must be positive, got {value}")
+        for name, allowed in (("fx", FOCAL_PX), ("fy", FOCAL_PX), ("depth_scale", DEPTH_SCALE)):
+            value = getattr(self, name)
+            problem = None if value is None else out_of_range(f"dataset.{name}", value, allowed)
+            if problem:
+                raise DatasetError(None, problem)
         if not self.max_time_difference_s > 0:
             raise DatasetError(None, f"dataset.max_time_difference_s: must be positive, got {self.max_time_difference_s}")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from neds_slam.common.value_range import FOCAL_PX, out_of_range
 from neds_slam.datasets.errors import DatasetError
 
 #: How far from orthonormal (largest |R^T R - I| entry) a given rotation may be: a calibration's printed
@@ -60,6 +61,9 @@ class ColorCameraConfig:
         for name in ("fx", "fy"):
             if not getattr(self, name) > 0:
                 raise DatasetError(None, f"dataset.color_camera.{name}: must be positive, got {getattr(self, name)}")
+            problem = out_of_range(f"dataset.color_camera.{name}", getattr(self, name), FOCAL_PX)
+            if problem:
+                raise DatasetError(None, problem)
         for name in ("width", "height"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):

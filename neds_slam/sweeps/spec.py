@@ -34,6 +34,7 @@ from typing import Any
 
 from neds_slam.configs import SlamConfig
 from neds_slam.common.errors import UserError, brief
+from neds_slam.common.keys import close_match, unknown_key
 from neds_slam.sweeps.yaml_lines import LinedDocument, YamlSyntaxError, load_lined
 
 TOP_LEVEL_KEYS = ("description", "datasets", "configs", "overrides")
@@ -128,7 +129,7 @@ def _fail(document: LinedDocument, where: tuple, message: str) -> typing.NoRetur
 def _check_keys(document: LinedDocument, where: tuple, mapping: dict, known: tuple[str, ...]) -> None:
     for key in mapping:
         if key not in known:
-            _fail(document, where + (key,), f"unknown key {key!r} (known here: {', '.join(known)})")
+            _fail(document, where + (key,), unknown_key(key, known, known_at=" here"))
 
 
 def _list(document: LinedDocument, root: dict, key: str) -> list:
@@ -305,7 +306,9 @@ def _is_leaf(dotted: str) -> bool:
 def _check_config_key(document: LinedDocument, where: tuple, dotted: str) -> None:
     if _resolve(dotted) is None:
         known = _known_at(dotted)
-        _fail(document, where, f"unknown config key {dotted!r}" + (f" (known there: {', '.join(known)})" if known else ""))
+        match = close_match(dotted.rsplit(".", 1)[-1], known)
+        hint = f"did you mean {match!r}? " if match else ""
+        _fail(document, where, f"unknown config key {dotted!r}" + (f" ({hint}known there: {', '.join(known)})" if known else ""))
     if _dataclass_of(_resolve(dotted)) is not None:
         _fail(document, where, f"{dotted!r} is a section; override its keys ({dotted}.KEY: value)")
 

@@ -42,6 +42,15 @@ def test_unknown_key_is_reported_with_its_path(tmp_path):
         load_config(path)
 
 
+def test_an_unknown_key_suggests_the_close_match(tmp_path):
+    """A misspelt key names the key it resembles (the message camera.yaml and sweep specs share)."""
+    path = tmp_path / "bad.yaml"
+    path.write_text("base: synthetic\nmapping:\n  lr:\n    colours: 0.01\n")
+    with pytest.raises(ConfigError, match=r"unknown key 'mapping\.lr\.colours' \(did you mean 'colors'\? known at "
+                                          r"mapping\.lr: colors, features"):
+        load_config(path)
+
+
 def test_bad_type_is_reported_with_its_path():
     """A value of the wrong type raises ConfigError naming the key's path and the expected type."""
     with pytest.raises(ConfigError, match=r"tracking\.iterations: expected an int"):

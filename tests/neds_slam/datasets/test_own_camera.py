@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -149,3 +150,60 @@ def test_depth_units_off_by_a_thousand_are_warned_about(tmp_path: Path, capsys):
     warn_on_depth_units(datasets.open(root, DatasetConfig(depth_scale=1.0)))
     err = capsys.readouterr().err
     assert err.startswith("warning: ") and "median depth of frame 0" in err and "dataset.depth_scale" in err
+
+
+@pytest.mark.parametrize("key, match", [("colr", "color"), ("depth_scal", "depth_scale"), ("distortion", None)])
+def test_an_unknown_camera_yaml_key_is_refused_with_the_close_match(tmp_path: Path, key, match):
+    """A misspelt `colr:` block was dropped (the colour camera not applied), as was any unknown key; now
+    one line names camera.yaml, the key, the close match and the known keys."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12, **{key: {"fx": 20.0} if key == "colr" else 1.0})
+    with pytest.raises(DatasetError) as error:
+        datasets.open(root)
+    message = str(error.value)
+    assert message.startswith(f"{root / 'camera.yaml'}: unknown key {key!r} (")
+    assert (f"did you mean {match!r}?" in message) == (match is not None) and "known: color, cx" in message
+
+
+def test_an_unknown_key_in_the_color_block_names_the_block(tmp_path: Path):
+    """`color: {colr_fx: ...}` is refused as `color.colr_fx`, suggesting nothing it does not resemble."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12, color={"fx": 20.0, "fy": 20.0, "cx": 7.5, "cy": 5.5, "f_x": 3})
+    with pytest.raises(DatasetError, match=r"camera.yaml: unknown key 'color.f_x' \(did you mean 'fx'\? known at "
+                                           r"color: cx, cy, fx, fy, height, rotation, translation_m, width\)"):
+        datasets.open(root)
+
+
+@pytest.mark.parametrize("key, value, allowed", [("fx", 1e30, "(0, 1000000]"), ("depth_scale", 1e12, "(0, 1000000]"),
+                                                 ("width", 100000, "[1, 16384]"), ("fy", 0.0, "(0, 1000000]")])
+def test_an_absurd_camera_value_is_out_of_range_with_the_range(tmp_path: Path, key, value, allowed):
+    """`fx: 1e30` (read as a string by YAML 1.1) was "not finite"; now it is out of range, naming the range."""
+    root = make_own(tmp_path / "cam")
+    sizes = {"width": 16, "height": 12}
+    changes = {key: value} if key not in sizes else {}
+    sizes.update({key: value} if key in sizes else {})
+    write_camera(root / "camera.yaml", sizes["width"], sizes["height"], **changes)
+    with pytest.raises(DatasetError, match=re.escape(f"camera.yaml: {key}: {value!r} is out of range; allowed: {allowed}")):
+        datasets.open(root)
+
+
+def test_fx_written_1e30_is_out_of_range(tmp_path: Path):
+    """The issue's spelling, `fx: 1e30` in the file itself: a float out of range, not 'not finite'."""
+    root = make_own(tmp_path / "cam")
+    write_camera(root / "camera.yaml", 16, 12)
+    text = (root / "camera.yaml").read_text()
+    (root / "camera.yaml").write_text("\n".join("fx: 1e30" if line.startswith("fx:") else line for line in text.splitlines()))
+    with pytest.raises(DatasetError, match=r"camera.yaml: fx: 1e\+30 is out of range; allowed: \(0, 1000000\]"):
+        datasets.open(root)
+
+
+@pytest.mark.parametrize("changes, message", [({"fx": 1e30}, "dataset.fx: 1e+30 is out of range; allowed: (0, 1000000]"),
+                                              ({"depth_scale": 1e9}, "dataset.depth_scale: 1000000000.0 is out of range"),
+                                              ({"color_camera": {"fx": 1e7, "fy": 20.0, "cx": 7.5, "cy": 5.5}},
+                                               "dataset.color_camera.fx: 10000000.0 is out of range")])
+def test_absurd_camera_overrides_in_a_config_are_out_of_range(changes, message):
+    """dataset.fx, dataset.depth_scale and a colour camera's fx share camera.yaml's ranges."""
+    from neds_slam.configs import load_config
+
+    with pytest.raises(DatasetError, match=re.escape(message)):
+        load_config("ci", overrides={"dataset": changes})

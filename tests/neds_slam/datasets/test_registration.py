@@ -88,7 +88,7 @@ def test_camera_yaml_color_block_registers_on_loading(tmp_path):
 
 @pytest.mark.parametrize("block, message", [
     ({"fx": 135.0, "fy": 136.0, "cx": 81.0}, "missing keys cy"),
-    ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "baseline": 0.02}, "unknown keys baseline"),
+    ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "baseline": 0.02}, "unknown key 'color.baseline'"),
     ({"fx": -1.0, "fy": 136.0, "cx": 81.0, "cy": 58.0}, "color.fx: must be positive"),
     ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "rotation": [1, 0, 0, 0, 2, 0, 0, 0, 1]}, "not a rotation"),
     ({"fx": 135.0, "fy": 136.0, "cx": 81.0, "cy": 58.0, "translation_m": "2 cm"}, "list of numbers"),

@@ -47,6 +47,8 @@ def test_a_good_spec_plans_its_runs(tmp_path):
 @pytest.mark.parametrize(("text", "line", "words"), [
     (GOOD + "extra: 1\n", 9, "unknown key 'extra'"),
     (GOOD.replace("    synthetic:", "    colour: red\n    synthetic:"), 3, "unknown key 'colour'"),
+    (GOOD.replace("    synthetic:", "    synthetc:"), 3, "unknown key 'synthetc' (did you mean 'synthetic'? known here:"),
+    (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "did you mean 'iterations'?"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "unknown config key 'tracking.iterationz'"),
     (GOOD.replace("tracking.iterations: 3", "tracking:\n        iterationz: 3"), 9,
      "unknown config key 'tracking.iterationz'"),
