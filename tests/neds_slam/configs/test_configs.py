@@ -1,6 +1,7 @@
 """Config loading: presets, `base:` inheritance, errors naming the key's path, resolved-config round trip."""
 
 import dataclasses
+import re
 
 import pytest
 
@@ -91,8 +92,8 @@ def test_every_numeric_key_has_a_range():
 
 
 @pytest.mark.parametrize("overrides, message", [
-    ({"tracking": {"iterations": -1}}, r"tracking\.iterations: -1 is out of range; allowed: \[0, inf\)"),
-    ({"mapping": {"every": 0}}, r"mapping\.every: 0 is out of range; allowed: \[1, inf\)"),
+    ({"tracking": {"iterations": -1}}, r"tracking\.iterations: -1 is out of range; allowed: \[0, 1000000\]"),
+    ({"mapping": {"every": 0}}, r"mapping\.every: 0 is out of range; allowed: \[1, 10000000\]"),
     ({"map": {"initial_opacity": 1.5}}, r"map\.initial_opacity: 1\.5 is out of range; allowed: \(0, 1\)"),
     ({"tracking": {"lr_translation": float("nan")}}, r"tracking\.lr_translation: nan is out of range"),
     ({"pruning": {"views": {"theta_deg": 95.0}}}, r"pruning\.views\.theta_deg"),
@@ -101,6 +102,45 @@ def test_every_numeric_key_has_a_range():
 def test_out_of_range_values_name_the_key_value_and_range(overrides, message):
     with pytest.raises(ValueError, match=message):
         load_config("replica", overrides=overrides)
+
+
+def test_every_count_key_has_an_upper_bound():
+    """No int key of the schema is unbounded above: `tracking.iterations: 1e29` ran forever, a dimension of
+    10^9 allocated first (the seeds' bound is 2^63 - 1)."""
+    from neds_slam.configs.ranges import RANGES
+
+    ints = [key for key, value in numeric_fields_of_type(int)]
+    assert ints and [key for key in ints if RANGES[key].high is None] == []
+
+
+def numeric_fields_of_type(kind: type) -> list[tuple[str, object]]:
+    import typing
+
+    from neds_slam.configs.ranges import SELF_CHECKED, numeric_fields
+
+    def annotation(key: str):
+        node, hint = SlamConfig, None
+        for part in key.split("."):
+            hint = typing.get_type_hints(node)[part]
+            node = hint
+        return typing.get_args(hint) or (hint,)
+
+    return [(key, value) for key, value in numeric_fields(SlamConfig())
+            if not key.startswith(SELF_CHECKED) and kind in annotation(key)]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("tracking:\n  iterations: 100000000000000000000000000000\n",
+     "tracking.iterations: 100000000000000000000000000000 is out of range; allowed: [0, 1000000]"),
+    ("map:\n  feature_dim: 1000000000\n", "map.feature_dim: 1000000000 is out of range; allowed: [0, 4096]"),
+    ("semantics:\n  num_classes: 100000000\n", "semantics.num_classes: 100000000 is out of range; allowed: [2, 65536]"),
+])
+def test_an_absurd_count_in_a_config_file_is_refused_with_its_bound(tmp_path, text, message):
+    """The issue's `tracking.iterations` of 10^29, and absurd sizes, are refused with the key and range."""
+    path = tmp_path / "big.yaml"
+    path.write_text("base: ci\n" + text)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_config(path)
 
 
 def test_range_bounds():
