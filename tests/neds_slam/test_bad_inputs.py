@@ -167,8 +167,8 @@ def test_outputs_follow_the_umask(workspace, tmp_path, capsys):
 
 # ------------------------------------------------------------------------------- config and arguments
 @pytest.mark.parametrize("yaml_text, names", [
-    ("base: ci\ntracking:\n  iterations: -1\n", ["tracking.iterations", "-1", "[0, inf)"]),
-    ("base: ci\nmapping:\n  every: 0\n", ["mapping.every", "0", "[1, inf)"]),
+    ("base: ci\ntracking:\n  iterations: -1\n", ["tracking.iterations", "-1", "[0, 1000000]"]),
+    ("base: ci\nmapping:\n  every: 0\n", ["mapping.every", "0", "[1, 10000000]"]),
     ("base: ci\nmap:\n  initial_opacity: 2\n", ["map.initial_opacity"]),
     ("base: ci\ntracking:\n  iterationz: 3\n", ["iterationz", "tracking"]),
     ("base: ci\ntracking:\n  iterations: many\n", ["tracking.iterations", "expected an int"]),
