@@ -27,7 +27,7 @@ from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
 from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
 from neds_slam.common.poses import world_from_camera_looking_at
-from neds_slam.common.value_range import AT_LEAST_ONE, IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
+from neds_slam.common.value_range import IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
 
 DEPTH_SCALE = 6553.5
 CLASSES = {
@@ -184,18 +184,25 @@ def default_intrinsics(width: int = 320, height: int = 240) -> CameraIntrinsics:
 #: The room's up direction (world z): it appears upwards in every synthetic image, before the roll.
 Z_UP = np.array([0.0, 0.0, 1.0])
 
-def camera_trajectory(frames: int, *, seed: int = 0) -> np.ndarray:
+def camera_trajectory(frames: int, *, seed: int = 0, start: int = 0, stop: int | None = None) -> np.ndarray:
     """A smooth hand-held orbit around the table: ~3 cm and ~1 degree per frame.
 
     The camera circles the room centre (one turn per 360 frames, so long sequences stay inside the room)
     at 1.6-1.8 m, head height ~1.45 m, looking at the table, with seeded low-frequency wobble of position,
     gaze and roll like a hand-held camera.
 
+    Args:
+        frames: the trajectory's length.
+        seed: seeds the wobble.
+        start: the first pose wanted; `stop` one past the last (default `frames`): a part of the trajectory
+            is the same bits as that part of the whole (`write_synthetic_scene` makes it part by part).
+
     Returns:
-        float64 [frames, 4, 4] world_from_camera (OpenCV axes).
+        float64 [stop - start, 4, 4] world_from_camera (OpenCV axes).
     """
+    stop = frames if stop is None else min(stop, frames)
     rng = np.random.default_rng(seed + 7919)
-    i = np.arange(frames, dtype=np.float64)
+    i = np.arange(start, stop, dtype=np.float64)
     angle = rng.uniform(0, 2 * np.pi) + 2 * np.pi * i / 360.0
 
     def wobble(amplitude: float) -> np.ndarray:
@@ -209,8 +216,12 @@ def camera_trajectory(frames: int, *, seed: int = 0) -> np.ndarray:
     target = np.stack([wobble(0.25), wobble(0.25), 0.75 + wobble(0.15)], axis=-1)
     roll = wobble(np.deg2rad(4.0))
     # Frame by frame with a scalar roll each, as the trajectories were first made: the same bits.
-    return np.stack([world_from_camera_looking_at(eye[k], target[k], Z_UP, roll_rad=roll[k])
-                     for k in range(frames)])
+    poses = [world_from_camera_looking_at(eye[k], target[k], Z_UP, roll_rad=roll[k]) for k in range(len(i))]
+    return np.stack(poses) if poses else np.zeros((0, 4, 4))
+
+
+#: Poses made at a time while a scene is written (a long scene never holds its whole trajectory).
+TRAJECTORY_CHUNK = 1024
 
 
 # --- ray casting --------------------------------------------------------------------------------------
@@ -497,9 +508,12 @@ def _corrupt_depth(depth: np.ndarray, rng: np.random.Generator, depth_noise_m: f
     return np.maximum(out, 0.0)
 
 
+#: The most frames a synthetic scene has: an hour at 30 fps, about 100000 files (a `--frames 100000000`
+#: would have run for months and, as it was, allocated its 13 GB trajectory first).
+MAX_FRAMES = 100_000
 #: The range of each numeric argument of `write_synthetic_scene` (the synth command and sweep specs name
 #: them their own way: `--depth-noise`, `synthetic.depth_noise_m`). A NaN depth noise added no noise.
-SCENE_ARGUMENT_RANGES = {"frames": AT_LEAST_ONE, "width": Range(8, IMAGE_SIDE.high), "height": Range(8, IMAGE_SIDE.high),
+SCENE_ARGUMENT_RANGES = {"frames": Range(1, MAX_FRAMES), "width": Range(8, IMAGE_SIDE.high), "height": Range(8, IMAGE_SIDE.high),
                          "seed": SEED, "depth_noise_m": NON_NEGATIVE, "hole_fraction": Range(0, 1, open_high=True)}
 
 
@@ -548,20 +562,24 @@ def write_synthetic_scene(
     (out / "instance").mkdir(exist_ok=True)
     scene = build_room(seed)
     camera = default_intrinsics(width, height)
-    poses = camera_trajectory(frames, seed=seed)
     rng = np.random.default_rng(seed + 104729)
     # Its own stream, so that a scene without the artefacts draws exactly what it drew before them.
     sensor_rng = np.random.default_rng(seed + 15485863)
-    if kinect is not None:
-        poses = jitter_poses(poses, kinect, sensor_rng)
-    for i, world_from_camera in enumerate(poses):
-        view = ray_cast_view(scene, camera.K, world_from_camera, width, height)
-        depth = view.depth if kinect is None else corrupt_depth(view.depth, kinect, sensor_rng)
-        write_color(out / "results" / f"frame{i:06d}.jpg", view.color, jpeg_quality=98)
-        write_depth(out / "results" / f"depth{i:06d}.png", _corrupt_depth(depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)
-        write_labels(out / "semantic" / f"semantic{i:06d}.png", view.labels)
-        write_labels(out / "instance" / f"instance{i:06d}.png", view.instances)
-    np.savetxt(out / "traj.txt", poses.reshape(frames, 16), fmt="%.12f")
+    with open(out / "traj.txt", "w", encoding="utf-8") as trajectory:
+        # Part by part, each frame written as it is made: memory does not grow with the frame count.
+        for first in range(0, frames, TRAJECTORY_CHUNK):
+            poses = camera_trajectory(frames, seed=seed, start=first, stop=first + TRAJECTORY_CHUNK)
+            if kinect is not None:
+                poses = jitter_poses(poses, kinect, sensor_rng)
+            for i, world_from_camera in enumerate(poses, start=first):
+                view = ray_cast_view(scene, camera.K, world_from_camera, width, height)
+                depth = view.depth if kinect is None else corrupt_depth(view.depth, kinect, sensor_rng)
+                write_color(out / "results" / f"frame{i:06d}.jpg", view.color, jpeg_quality=98)
+                write_depth(out / "results" / f"depth{i:06d}.png",
+                            _corrupt_depth(depth, rng, depth_noise_m, hole_fraction), DEPTH_SCALE)
+                write_labels(out / "semantic" / f"semantic{i:06d}.png", view.labels)
+                write_labels(out / "instance" / f"instance{i:06d}.png", view.instances)
+            np.savetxt(trajectory, poses.reshape(len(poses), 16), fmt="%.12f")
     sim = {"model": SIM_FEATURES_MODEL, "seed": seed,
            "instance_classes": {str(k): v for k, v in instance_classes(scene).items()}}
     (out / SIM_FEATURES_FILE).write_text(json.dumps(sim, indent=1))

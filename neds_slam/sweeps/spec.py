@@ -41,6 +41,9 @@ TOP_LEVEL_KEYS = ("description", "datasets", "configs", "overrides")
 DATASET_KEYS = ("name", "path", "synthetic", "type", "frames", "downscale")
 SYNTHETIC_KEYS = ("frames", "width", "height", "seed", "kinect", "depth_noise_m", "hole_fraction")
 CONFIG_KEYS = ("name", "config", "overrides", "grid")
+#: The most runs (configurations x datasets) one sweep may have: each is a run folder and a line of the
+#: summary, and a grid of 10^6 configurations was expanded (and every config built) before anything ran.
+MAX_RUNS = 10_000
 
 
 class SpecError(UserError, ValueError):
@@ -115,8 +118,11 @@ def read_spec(path: Path) -> SweepSpec:
     _check_keys(document, (), root, TOP_LEVEL_KEYS)
     shared, shared_lines = _overrides(document, ("overrides",), root.get("overrides") or {})
     datasets = tuple(_dataset(document, index, entry) for index, entry in enumerate(_list(document, root, "datasets")))
-    configs = tuple(config for index, entry in enumerate(_list(document, root, "configs"))
-                    for config in _configs(document, index, entry, shared, shared_lines))
+    configs: list[ConfigEntry] = []
+    for index, entry in enumerate(_list(document, root, "configs")):
+        configs += _configs(document, index, entry, shared, shared_lines, runs_before=len(configs) * len(datasets),
+                            datasets=len(datasets))
+    configs = tuple(configs)
     for kind, entries in (("datasets", datasets), ("configs", configs)):
         _check_unique(document, kind, entries)
     return SweepSpec(path, str(root.get("description") or ""), datasets, configs)
@@ -235,7 +241,9 @@ def _overrides(document: LinedDocument, where: tuple, value: Any) -> tuple[dict[
     return flat, lines
 
 
-def _configs(document: LinedDocument, index: int, entry: Any, shared: dict, shared_lines: dict) -> list[ConfigEntry]:
+def _configs(document: LinedDocument, index: int, entry: Any, shared: dict, shared_lines: dict, *,
+             runs_before: int = 0, datasets: int = 1) -> list[ConfigEntry]:
+    """The configurations of one entry (a grid's, counted before they are made: `MAX_RUNS` in all)."""
     where = ("configs", index)
     if not isinstance(entry, dict) or "name" not in entry:
         _fail(document, where, "a configuration is a mapping with a 'name'")
@@ -258,6 +266,12 @@ def _configs(document: LinedDocument, index: int, entry: Any, shared: dict, shar
         if not isinstance(values, list) or not values:
             _fail(document, where + ("grid", key), f"grid: {key}: expected a non-empty list of values")
     line = document.line_of(where)
+    count = math.prod(len(values) for values in grid.values())
+    if runs_before + count * datasets > MAX_RUNS:
+        what = f"its grid makes {count} configurations" if grid else "this configuration"
+        _fail(document, where + (("grid",) if grid else ()),
+              f"{what} x {datasets} dataset(s) {'bring' if runs_before else 'make'} the sweep to "
+              f"{runs_before + count * datasets} runs, over the limit of {MAX_RUNS}; split it into several sweeps")
     base_overrides = {**shared, **own}
     base_lines = {**shared_lines, **own_lines}
     if not grid:

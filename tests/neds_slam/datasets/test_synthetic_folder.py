@@ -86,3 +86,48 @@ def test_an_interrupted_synth_leaves_no_dataset(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         main(["synth", str(tmp_path / "room"), "--frames", "5", *TINY, "--debug"])
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("frames", ["100000000", "100001"])
+def test_an_absurd_frame_count_is_refused_before_anything_is_made(tmp_path, capsys, frames):
+    """`synth --frames 100000000` allocated its whole trajectory (13 GB) first; now it is one line with the
+    bound (100000 frames, about an hour at 30 fps), and nothing is written."""
+    out = tmp_path / "room"
+    assert main(["synth", str(out), *TINY, "--frames", frames]) == 2
+    err = capsys.readouterr().err
+    assert err == f"neds-slam: error: --frames: {frames} is out of range; allowed: [1, 100000]\n"
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_a_scene_is_made_part_by_part(tmp_path, monkeypatch):
+    """The trajectory is made TRAJECTORY_CHUNK poses at a time while frames are written (memory does not
+    grow with --frames), and traj.txt is the same as the whole trajectory's, frame for frame."""
+    import numpy as np
+
+    from neds_slam.datasets import synthetic
+
+    asked = []
+    real = synthetic.camera_trajectory
+
+    def recording(frames, *, seed=0, start=0, stop=None):
+        asked.append((start, stop))
+        return real(frames, seed=seed, start=start, stop=stop)
+
+    monkeypatch.setattr(synthetic, "TRAJECTORY_CHUNK", 2)
+    monkeypatch.setattr(synthetic, "camera_trajectory", recording)
+    synthetic.write_synthetic_scene(tmp_path / "room", frames=5, width=16, height=12, seed=2)
+    assert asked == [(0, 2), (2, 4), (4, 6)]
+    written = np.loadtxt(tmp_path / "room" / "traj.txt").reshape(5, 4, 4)
+    np.testing.assert_allclose(written, real(5, seed=2), atol=1e-12)
+    assert len(list((tmp_path / "room" / "results").glob("frame*.jpg"))) == 5
+
+
+def test_a_part_of_the_trajectory_is_that_part_of_the_whole():
+    """camera_trajectory(start=, stop=) gives the very bits of those poses in the whole trajectory."""
+    import numpy as np
+
+    from neds_slam.datasets.synthetic import camera_trajectory
+
+    whole = camera_trajectory(50, seed=3)
+    parts = np.concatenate([camera_trajectory(50, seed=3, start=a, stop=a + 7) for a in range(0, 50, 7)])
+    assert np.array_equal(parts, whole) and camera_trajectory(50, seed=3, start=48, stop=60).shape == (2, 4, 4)

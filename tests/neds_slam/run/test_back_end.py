@@ -140,7 +140,8 @@ ORIGINAL_PATH = synthetic.camera_trajectory
 def test_a_loop_back_to_the_start_is_closed_in_the_run(tmp_path, monkeypatch):
     """A camera that returns to its start: the run closes loops to the first keyframes (verified by ICP),
     moves Gaussians with their keyframes, reports each loop, and ends within 3 mm of the truth."""
-    monkeypatch.setattr(synthetic, "camera_trajectory", lambda frames, seed=0: _out_and_back(frames, seed))
+    monkeypatch.setattr(synthetic, "camera_trajectory",
+                        lambda frames, seed=0, start=0, stop=None: _out_and_back(frames, seed)[start:stop])
     scene = synthetic.write_synthetic_scene(tmp_path / "loop", frames=24, width=160, height=120, seed=0)
     overrides = {**TINY, "tracking": {"iterations": 20}, "mapping": {"iterations": 15},
                  "loops": {"enabled": True, "min_separation": 4}}

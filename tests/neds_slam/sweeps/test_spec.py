@@ -47,6 +47,7 @@ def test_a_good_spec_plans_its_runs(tmp_path):
 @pytest.mark.parametrize(("text", "line", "words"), [
     (GOOD + "extra: 1\n", 9, "unknown key 'extra'"),
     (GOOD.replace("    synthetic:", "    colour: red\n    synthetic:"), 3, "unknown key 'colour'"),
+    (GOOD.replace("frames: 4", "frames: 1000000"), 3, "synthetic.frames: 1000000 is out of range; allowed: [1, 100000]"),
     (GOOD.replace("    synthetic:", "    synthetc:"), 3, "unknown key 'synthetc' (did you mean 'synthetic'? known here:"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "did you mean 'iterations'?"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "unknown config key 'tracking.iterationz'"),
@@ -114,3 +115,30 @@ def test_the_shipped_sweeps_are_the_ablation_tables():
         assert [(c.name, nested(c.overrides)) for c in spec.configs] == \
                [(row.name, row.overrides) for row in ablation.TABLES[table]]
     assert len(read_spec(spec_path("vcvp")).datasets) == 2  # clean and Kinect-like
+
+
+def test_a_grid_of_a_million_configurations_is_refused_before_it_is_expanded(tmp_path, monkeypatch):
+    """A grid of 10^6 configurations was expanded (and each config built) first; now it is counted and
+    refused at its line, naming the count and the limit, without making one of them."""
+    from neds_slam.sweeps import spec as spec_module
+
+    grid = "".join(f"      tracking.{key}: [{', '.join(str(v) for v in range(1, 11))}]\n"
+                   for key in ("iterations", "recovery_iterations", "log_every", "converge_window",
+                               "coarse_iterations", "coarse_factor"))
+    text = GOOD.replace("    overrides:\n      tracking.iterations: 3\n", "    grid:\n" + grid)
+    made = []
+    monkeypatch.setattr(spec_module, "ConfigEntry", lambda *a: made.append(a))
+    message = _error(tmp_path, text)
+    assert message == (f"{tmp_path / 'spec.yaml'}:7: its grid makes 1000000 configurations x 1 dataset(s) make the "
+                       "sweep to 1000000 runs, over the limit of 10000; split it into several sweeps")
+    assert made == []
+
+
+def test_the_run_limit_counts_every_configuration_and_dataset(tmp_path):
+    """Entries under the limit alone but over it together are refused at the entry that passes it."""
+    values = ", ".join(str(v) for v in range(1, 101))
+    text = GOOD.replace("    overrides:\n      tracking.iterations: 3\n",
+                        f"    grid:\n      tracking.iterations: [{values}]\n      mapping.iterations: [{values}]\n")
+    assert len(read_spec(_spec(tmp_path, text)).configs) == 10_000
+    message = _error(tmp_path, text + "  - name: one more\n    config: ci\n")
+    assert message.startswith(f"{tmp_path / 'spec.yaml'}:10: this configuration x 1 dataset(s) bring the sweep to 10001 runs")
