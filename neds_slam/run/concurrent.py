@@ -20,12 +20,18 @@ Ordering that cannot corrupt anything:
   and the loop's stream waits for the tracked frame before using it; tensors crossing between the two
   are recorded on the stream that uses them, so the caching allocator does not hand out their memory
   while the other stream may still read it.
+- A KeyboardInterrupt, SystemExit or other stop (a BaseException that is not an Exception) raised while a
+  frame is tracked ahead reaches the loop's thread before that frame begins (`frame`), so the run stops
+  as on Ctrl-C: at the end of the frame before, with a checkpoint. An ordinary error there is raised by
+  the frame's step, and one of a tracking dropped by `close` is dropped with it (a resume tracks the frame
+  again), while a stop never is.
 The renderer is safe for the two threads (docs/wsplat.md, "Two threads at once").
 """
 
 from __future__ import annotations
 
 import dataclasses
+import sys
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import torch
@@ -71,6 +77,13 @@ def _tensors_of(tracked) -> list[torch.Tensor]:
     return found
 
 
+def _stop_raised(future: Future) -> BaseException | None:
+    """What `future` raised if it is a stop (a BaseException that is not an Exception: KeyboardInterrupt,
+    SystemExit, Terminated), else None; waits for it to finish."""
+    error = future.exception()
+    return None if error is None or isinstance(error, Exception) else error
+
+
 class ConcurrentSteps:
     """Frame t+1 tracked in a second thread while frame t is mapped (see the module docstring)."""
 
@@ -83,7 +96,12 @@ class ConcurrentSteps:
         self.ahead: tuple[int, object, Future] | None = None  # (position, frame, its tracking)
 
     def frame(self, position: int):
+        """The frame at `position`; raises a stop its tracking ahead raised, before the frame begins."""
         if self.ahead is not None and self.ahead[0] == position:
+            stop = _stop_raised(self.ahead[2])
+            if stop is not None:
+                self.ahead = None
+                raise stop
             return self.ahead[1]
         return self.dataset[position]
 
@@ -143,18 +161,20 @@ class ConcurrentSteps:
             return self.slam.track(position, frame, snapshot)
 
     def _drain(self) -> None:
-        """Waits for a tracking in flight and drops it (it is tracked again when its frame comes)."""
+        """Waits for a tracking in flight and drops it (it is tracked again when its frame comes); a stop it
+        raised is raised here, unless another exception is already on its way out (the run stops anyway)."""
         if self.ahead is not None:
             _, _, future = self.ahead
             self.ahead = None
-            try:
-                future.result()
-            except BaseException:  # noqa: BLE001 - its frame is tracked again, and fails there if it must
-                pass
+            stop = _stop_raised(future)  # an ordinary error is dropped: its frame fails again if it must
+            if stop is not None and sys.exc_info()[1] is None:
+                raise stop
 
     def close(self) -> None:
-        self._drain()
-        self.pool.shutdown(wait=True)
+        try:
+            self._drain()
+        finally:
+            self.pool.shutdown(wait=True)
 
 
 def frame_steps(slam, dataset, concurrent: bool):

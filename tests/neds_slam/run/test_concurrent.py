@@ -118,3 +118,66 @@ def test_an_error_between_frames_checkpoints_exactly_the_frames_done_and_resumes
     assert metrics["frames"] == FRAMES and metrics["ate_frames"] == FRAMES
     _, est = read_tum(out / "trajectory_est.txt")
     assert est.shape == (FRAMES, 4, 4) and np.isfinite(est).all()
+
+
+class _Slam:
+    """Just what ConcurrentSteps reads of a Slam before it tracks anything."""
+
+    device = torch.device("cpu")
+
+
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, SystemExit])
+def test_closing_passes_on_a_stop_raised_in_the_tracking_thread(stop):
+    """A KeyboardInterrupt or SystemExit of a frame tracked ahead is not swallowed when the steps close:
+    it reaches the loop's thread. An ordinary error there is dropped (its frame is tracked again)."""
+    steps = ConcurrentSteps(_Slam(), dataset=[])
+
+    def raising(error):
+        raise error
+
+    steps.ahead = (1, None, steps.pool.submit(raising, stop()))
+    with pytest.raises(stop):
+        steps.close()
+    steps = ConcurrentSteps(_Slam(), dataset=[])
+    steps.ahead = (1, None, steps.pool.submit(raising, RuntimeError("tracked again later")))
+    steps.close()
+    assert steps.ahead is None
+
+
+def test_a_keyboard_interrupt_in_the_tracking_thread_stops_the_run_like_ctrl_c(tmp_path, monkeypatch):
+    """Tracking frame 2 ahead raises KeyboardInterrupt in the tracking thread: the run stops with it, as
+    Ctrl-C stops it, at the end of frame 1 with a checkpoint of frames 0-1 (which --resume continues, as
+    test_an_error_between_frames_checkpoints_exactly_the_frames_done_and_resumes shows)."""
+    small = write_synthetic_scene(tmp_path / "scene", frames=4, width=32, height=24, seed=0)
+    track = pipeline.Slam.track
+
+    def tracking(slam, position, frame, gaussians=None):
+        if position == 2 and threading.current_thread().name.startswith("neds-tracking"):
+            raise KeyboardInterrupt
+        return track(slam, position, frame, gaussians)
+
+    monkeypatch.setattr(pipeline.Slam, "track", tracking)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        _run(small, out, concurrent=True)
+    state = checkpoint.load_checkpoint(out / "checkpoint.pt")
+    assert state["next_position"] == 2 and state["slam"]["positions"] == [0, 1]
+
+
+def test_a_keyboard_interrupt_in_mapping_stops_the_run_with_the_tracking_thread(tmp_path, monkeypatch):
+    """Mapping frame 1 raises KeyboardInterrupt while frame 2 is tracked ahead: the run stops with it, and
+    no tracking thread is left running."""
+    small = write_synthetic_scene(tmp_path / "scene", frames=3, width=32, height=24, seed=0)
+    map_tracked = pipeline.Slam.map_tracked
+
+    def mapping(slam, tracked, on_densified=None):
+        def densified(gmap):
+            on_densified(gmap)
+            raise KeyboardInterrupt
+
+        return map_tracked(slam, tracked, densified if tracked.position == 1 else on_densified)
+
+    monkeypatch.setattr(pipeline.Slam, "map_tracked", mapping)
+    with pytest.raises(KeyboardInterrupt):
+        _run(small, tmp_path / "run", concurrent=True)
+    assert not [t for t in threading.enumerate() if t.name.startswith("neds-tracking")]
