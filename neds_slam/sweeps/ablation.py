@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import re
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -160,9 +159,9 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
         metrics = [_run_row(*job) for job in jobs]
     else:
         os.environ.setdefault("WSPLAT_CPU_THREADS", str(threads))  # read by each worker's wsplat import
-        import multiprocessing
+        from neds_slam.sweeps.processes import worker_pool
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with worker_pool(workers) as pool:  # they die with the ablation, even a SIGKILLed one
             metrics = list(pool.map(_run_row, *zip(*jobs)))
     text = FORMATTERS[table](list(zip(rows, metrics)))
     path = files.write_text(out / f"ablation_{table}.md", text)

@@ -6,12 +6,12 @@ same for either. Ray is optional (the `ray` extra); nothing else imports it.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 
 from neds_slam.common.errors import UserError
 from neds_slam.sweeps.plan import SweepRun
+from neds_slam.sweeps.processes import worker_pool
 from neds_slam.sweeps.worker import run_one
 
 
@@ -26,7 +26,7 @@ class LocalBackend:
         self.devices = _local_devices(device)
         self.busy = {d: 0 for d in self.devices}
         self.threads = max(1, (os.cpu_count() or 1) // workers)
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        self.pool = worker_pool(workers)  # they die with the sweep, even a SIGKILLed one
 
     @property
     def slots(self) -> int:
