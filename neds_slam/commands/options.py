@@ -3,13 +3,17 @@
 argparse checks that `--sigma-k` is a float; `nan`, `-1` and `inf` are floats too, and went on to write NaN
 scales, all-black renders and tracebacks. Each command lists its options' ranges and calls
 `check_options` first; a value outside is one line, `--sigma-k: nan is out of range; allowed: (0, inf)`.
+`pick_device` is the one check of `--device` (run, ablate, sweep, render): a device the machine lacks is one
+line before anything is read.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from neds_slam.common.errors import UserError
+import torch
+
+from neds_slam.common.errors import DeviceError, UserError
 from neds_slam.common.value_range import Range, out_of_range
 
 
@@ -25,3 +29,28 @@ def check_options(args: argparse.Namespace, ranges: dict[str, Range]) -> None:
         problem = None if value is None else out_of_range(flag, value, allowed)
         if problem:
             raise OptionError(problem)
+
+
+def pick_device(name: str | None) -> torch.device:
+    """The requested device, or CUDA when available, else the CPU.
+
+    Raises:
+        DeviceError: a name torch does not know, CUDA on a machine without it, or a GPU index beyond the
+            machine's (checked before anything is created).
+    """
+    if not name:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise DeviceError(f"--device: unknown device {name!r} (expected cpu, cuda or cuda:N)") from None
+    if device.type not in ("cpu", "cuda"):
+        raise DeviceError(f"--device: {name!r} is not supported (expected cpu, cuda or cuda:N)")
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            reason = "torch is a CPU-only build" if torch.version.cuda is None else "no GPU or driver found"
+            raise DeviceError(f"--device: no CUDA device on this machine ({reason}); use --device cpu")
+        count = torch.cuda.device_count()
+        if device.index is not None and device.index >= count:
+            raise DeviceError(f"--device: {name!r} does not exist; this machine has {count} CUDA device(s)")
+    return device

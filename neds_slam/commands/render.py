@@ -26,10 +26,11 @@ import torch
 
 from neds_slam.commands.export import (INTRINSICS_FILE, inputs_of, load_semantics, load_splats, load_trajectory,
                                       resolve_world_up)
-from neds_slam.commands.options import check_options
+from neds_slam.commands.options import check_options, pick_device
 from neds_slam.commands.render_folder import RenderFolder
 from neds_slam.export import CameraIntrinsics, ExportError, GaussianSplats, WorldUp
 from neds_slam.export.atomic import write_bytes_atomic
+from neds_slam.export.run_inputs import check_semantics_match
 from neds_slam.common.outputs import check_distinct, check_output_file
 from neds_slam.common.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
@@ -64,17 +65,21 @@ def register(subparsers) -> None:
     parser.add_argument("--world-up", choices=["auto"] + [w.value for w in WorldUp], default="auto",
                         help="up direction of the world frame, for the orbit: auto (guessed from the run's "
                              "estimated trajectory, else -y) or an axis, written as --world-up=-y")
-    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the render in --out (or write into a non-empty folder that is not one), and "
                              "existing --video files")
     parser.set_defaults(func=run)
 
 
+#: An orbit of 100,000 views is 55 minutes of video at 30 fps; 10^8 (a typo, or a test of the limits) was
+#: accepted and would have taken days, its poses alone 12.8 GB. Views are written one by one, as rendered.
+ORBIT_FRAMES = Range(1, 100_000)
+
 #: The range of each numeric option. The orbit's height is radius x tan(elevation): at 90 degrees there is
 #: no circle, and past 80 the cameras are over 5.7 radii up (at 89.999, 57,000), looking at a speck.
 OPTION_RANGES = {"--width": IMAGE_SIDE, "--height": IMAGE_SIDE, "--fps": POSITIVE, "--every": AT_LEAST_ONE,
-                 "--orbit-frames": AT_LEAST_ONE, "--orbit-radius": POSITIVE,
+                 "--orbit-frames": ORBIT_FRAMES, "--orbit-radius": POSITIVE,
                  "--orbit-elevation": Range(-80, 80)}
 
 
@@ -84,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         print("neds-slam: error: without RUN_DIR, give --map and --trajectory orbit", file=sys.stderr)
         return 2
     check_options(args, OPTION_RANGES)
+    device = str(pick_device(args.device))  # the check run, ablate and sweep make, before anything is read
     folder = RenderFolder.claim(args.out, overwrite=args.overwrite)
     check_distinct({"--video": args.video, "--semantic-video": args.semantic_video})
     for flag, path in (("--video", args.video), ("--semantic-video", args.semantic_video)):
@@ -91,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             check_output_file(path, flag, inputs=inputs_of(args.run_dir, args.map), overwrite=args.overwrite,
                               created=args.out)
     try:
-        splats = load_splats(args.run_dir, args.map, device=args.device)
+        splats = load_splats(args.run_dir, args.map, device=device, purpose="render")
         intrinsics = load_intrinsics(args.run_dir, args.width, args.height)
         if args.trajectory == "orbit":
             world_from_camera = orbit_poses(scene_centre(splats), args.orbit_radius or default_orbit_radius(splats),
@@ -101,15 +107,17 @@ def run(args: argparse.Namespace) -> int:
             world_from_camera = load_trajectory(args.run_dir, args.trajectory)[1][:: args.every]
         semantics = None
         if args.semantic or args.semantic_video:
-            semantics = load_semantics(args.run_dir, args.device)
+            semantics = load_semantics(args.run_dir, device)
             if semantics is None:
                 where = f"{args.run_dir}/semantics.pt" if args.run_dir else "no RUN_DIR, so no semantics.pt"
                 raise ExportError(f"--semantic: {where} not found (run with semantics.enabled: true)")
-        folder.start({"run_dir": _text(args.run_dir), "map": _text(args.map), "trajectory": args.trajectory,
-                      "views": len(world_from_camera), "width": intrinsics.width, "height": intrinsics.height})
-        written = render_sequence(splats, world_from_camera, intrinsics, args.out, video=args.video, fps=args.fps,
-                                  semantics=semantics, semantic_video=args.semantic_video)
-        folder.finish()
+            check_semantics_match(semantics, splats, args.run_dir, args.map)
+        made_from = {"run_dir": _text(args.run_dir), "map": _text(args.map), "trajectory": args.trajectory,
+                     "views": len(world_from_camera), "width": intrinsics.width, "height": intrinsics.height}
+        # Into a hidden folder beside --out: the old render is replaced only once the new one is whole.
+        with folder.staged(made_from) as staging:
+            written = render_sequence(splats, world_from_camera, intrinsics, staging, video=args.video,
+                                      fps=args.fps, semantics=semantics, semantic_video=args.semantic_video)
     except (ExportError, FileNotFoundError) as error:
         print(f"neds-slam: error: {error}", file=sys.stderr)
         return 2

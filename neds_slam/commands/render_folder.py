@@ -3,15 +3,25 @@
 A render into a folder used to replace a user's `color/000000.png` without asking, and a second render
 with fewer views left the first one's later frames mixed in with the new ones. Now the folder is marked
 (`.neds-render.json`: what was rendered, and whether it finished); a render into a non-empty folder is
-refused unless `--overwrite`, which first removes every frame file (`NNNNNN.png` in color/, depth/,
-semantic/, features/) so that none of the old stays beside the new.
+refused unless `--overwrite`, which removes every frame file (`NNNNNN.png` in color/, depth/, semantic/,
+features/) so that none of the old stays beside the new.
+
+An interrupted `render --overwrite` had already removed the old render. The frames are now rendered into a
+hidden folder beside the output (`.<name>.render-<pid>`, `staged`), and the old frames are replaced by the
+new only once every view is written; an interrupted or failed render leaves the old one as it was (and its
+staging folder is removed, or, after a SIGKILL, by the next render into the same folder).
 """
 
 from __future__ import annotations
 
+import contextlib
+import glob
+import os
 import re
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 from neds_slam.common.errors import OutputError
 from neds_slam.common.outputs import FolderClaim
@@ -49,15 +59,72 @@ class RenderFolder:
         return [p for sub in FRAME_FOLDERS if (self.root / sub).is_dir()
                 for p in (self.root / sub).iterdir() if _FRAME_NAME.fullmatch(p.name)]
 
-    def start(self, made_from: dict) -> None:
-        """Remove the frames there (allowed by `claim`), then mark the folder as this unfinished render."""
-        if self.found.entries:
-            for path in self.frame_files():
-                path.unlink()
-        self.root.mkdir(parents=True, exist_ok=True)
+    def staging_folder(self) -> Path:
+        """The hidden folder beside the output that this process renders into."""
+        return self.root.parent / f".{self.root.name}.render-{os.getpid()}"
+
+    @contextlib.contextmanager
+    def staged(self, made_from: dict) -> Iterator[Path]:
+        """Yield a fresh staging folder to render into; on success the render replaces the folder's frames
+        (`publish`), on any error or interrupt the staging folder goes and the output is as it was."""
+        self._remove_stale_staging()
+        staging = self.staging_folder()
+        if staging.exists():
+            shutil.rmtree(staging)
+        made_root = not self.root.exists()
+        self.root.mkdir(parents=True, exist_ok=True)  # a --video inside it is written there directly
+        staging.mkdir()
+        try:
+            yield staging
+            self.publish(staging, made_from)
+        except BaseException:
+            if made_root:
+                with contextlib.suppress(OSError):
+                    self.root.rmdir()  # only while still empty: what was not there before is not left
+            raise
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+
+    def publish(self, staging: Path, made_from: dict) -> None:
+        """Put the render in `staging` in place of the folder's frames (allowed by `claim`), marked complete.
+
+        An empty output folder is replaced by the staging folder in one rename. Otherwise the
+        marker says "unfinished" while the old frames are removed and the new moved in (renames only)."""
         self.made_from = made_from
+        if not any(self.root.iterdir()):
+            self.found.write_marker({**made_from, "complete": True}, staging)
+            os.replace(staging, self.root)  # onto an empty folder too (rename(2) replaces an empty directory)
+            return
         self.found.write_marker({**made_from, "complete": False})
+        for path in self.frame_files():
+            path.unlink()
+        for sub in FRAME_FOLDERS:
+            if (staging / sub).is_dir():
+                (self.root / sub).mkdir(exist_ok=True)
+                for path in (staging / sub).iterdir():
+                    os.replace(path, self.root / sub / path.name)
+        self.finish()
+
+    def _remove_stale_staging(self) -> None:
+        """Remove staging folders of this output left by renders whose process is gone (a SIGKILL)."""
+        for path in self.root.parent.glob(f".{glob.escape(self.root.name)}.render-*"):
+            pid = path.name.rsplit("-", 1)[-1]
+            if path.is_dir() and pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(path, ignore_errors=True)
 
     def finish(self) -> None:
         """Mark the render complete."""
         self.found.write_marker({**(self.made_from or {}), "complete": True})
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process `pid` exists (one of another user counts as alive)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -12,7 +12,7 @@ import torch
 from neds_slam import datasets
 from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
-from neds_slam.common.errors import DeviceError
+from neds_slam.commands.options import pick_device  # noqa: F401  (kept importable from here)
 from neds_slam.run import sequence
 
 #: The preset used when --config is not given, by detected dataset layout.
@@ -97,31 +97,6 @@ def resolve_config(args: argparse.Namespace, data: Path) -> SlamConfig:
     if getattr(args, "realtime", False):
         overrides.setdefault("run", {})["concurrent"] = True
     return load_config(name, overrides=overrides)
-
-
-def pick_device(name: str | None) -> torch.device:
-    """The requested device, or CUDA when available, else the CPU.
-
-    Raises:
-        DeviceError: a name torch does not know, CUDA on a machine without it, or a GPU index beyond the
-            machine's (checked before anything is created).
-    """
-    if not name:
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        device = torch.device(name)
-    except RuntimeError:
-        raise DeviceError(f"--device: unknown device {name!r} (expected cpu, cuda or cuda:N)") from None
-    if device.type not in ("cpu", "cuda"):
-        raise DeviceError(f"--device: {name!r} is not supported (expected cpu, cuda or cuda:N)")
-    if device.type == "cuda":
-        if not torch.cuda.is_available():
-            reason = "torch is a CPU-only build" if torch.version.cuda is None else "no GPU or driver found"
-            raise DeviceError(f"--device: no CUDA device on this machine ({reason}); use --device cpu")
-        count = torch.cuda.device_count()
-        if device.index is not None and device.index >= count:
-            raise DeviceError(f"--device: {name!r} does not exist; this machine has {count} CUDA device(s)")
-    return device
 
 
 def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch.device, resume: bool,

@@ -23,9 +23,15 @@ INTRINSICS_FILE = "intrinsics.json"
 TRAJECTORY_FILES = {"est": "trajectory_est.txt", "gt": "trajectory_gt.txt"}
 
 
-def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu") -> GaussianSplats:
-    """The map to export or render: `map_path` (.ply read as splats, anything else as a GaussianMap
-    checkpoint) when given, else RUN_DIR/map.pt."""
+def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu", *,
+                purpose: str = "export") -> GaussianSplats:
+    """The map to export, render or view: `map_path` (.ply read as splats, anything else as a GaussianMap
+    checkpoint) when given, else RUN_DIR/map.pt; checked by `check_map` (every command reads it here).
+
+    Args:
+        purpose: what the command does with the map ("export", "render", "show"), for the message of an
+            empty map.
+    """
     if map_path is None:
         if run_dir is None:
             raise ExportError("no map: give RUN_DIR or --map")
@@ -34,7 +40,7 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
         map_path = run_dir / MAP_FILE
     map_path = Path(map_path)
     if map_path.suffix.lower() == ".ply":
-        return read_ply(map_path, device=device)  # refuses non-finite values itself
+        return check_map(read_ply(map_path, device=device), map_path, purpose)  # read_ply refuses non-finite values
     if not map_path.is_file():
         raise ExportError(f"{map_path}: no such map file")
     from neds_slam.slam.map.gaussian_map import GaussianMap
@@ -47,13 +53,33 @@ def load_splats(run_dir: Path | None, map_path: Path | None, device: str = "cpu"
         splats = GaussianSplats.from_map(GaussianMap.from_state_dict(state, device))
     except AttributeError:  # not even a mapping of tensors (a list, a number): nothing to name
         raise ExportError(f"{map_path}: not a map neds-slam wrote (expected its dict of tensors)") from None
-    except (KeyError, ValueError, TypeError) as error:
-        raise ExportError(f"{map_path}: not a map neds-slam wrote ({brief(error)})") from None
+    except KeyError as error:
+        raise ExportError(f"{map_path}: not a map neds-slam wrote (no {brief(error.args[0])} entry)") from None
+    except (ValueError, TypeError) as error:  # from_state_dict names the tensor and its shape
+        raise ExportError(f"{map_path}: not a map neds-slam wrote, or a damaged one: {_cut(error)}") from None
+    return check_map(splats, map_path, purpose)
+
+
+def check_map(splats: GaussianSplats, map_path: Path, purpose: str = "export") -> GaussianSplats:
+    """`splats` when they can be used; the one check of a loaded map that `export`, `render` and `view` share.
+
+    Raises:
+        ExportError: naming `map_path`: the map has no Gaussians (a run whose map emptied), or a NaN or
+            infinite value (a NaN Gaussian turns every pixel it touches NaN, and a render black, silently).
+    """
+    if splats.num_gaussians == 0:
+        raise ExportError(f"{map_path}: the map has no Gaussians; nothing to {purpose}")
     bad = splats.first_non_finite()
-    if bad is not None:  # the same refusal for export and render: a NaN Gaussian renders black, silently
+    if bad is not None:
         raise ExportError(f"{map_path}: {bad[0]} is not finite at Gaussian {bad[1]} of {splats.num_gaussians}; "
                           "the map is damaged (a diverged run?)")
     return splats
+
+
+def _cut(error: Exception, limit: int = 200) -> str:
+    """An exception's text on one line, cut to `limit` characters."""
+    text = " ".join(str(error).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def load_semantics(run_dir: Path | None, device: str = "cpu"):
@@ -75,12 +101,25 @@ def with_semantic_classes(splats: GaussianSplats, run_dir: Path | None) -> Gauss
     saved = load_semantics(run_dir, str(splats.device))
     if saved is None or splats.features is None:  # the decoder's classes win over labels kept per Gaussian
         return splats
-    if splats.features.shape[1] != saved.gaussian_dim:
-        raise ExportError(f"{Path(run_dir) / SEMANTICS_FILE}: decodes {saved.gaussian_dim}-d codes, the map has "
-                          f"{splats.features.shape[1]} feature channels")
+    check_semantics_match(saved, splats, run_dir)
     from dataclasses import replace
 
     return replace(splats, labels=saved.decode(splats.features).to(torch.int64))
+
+
+def check_semantics_match(saved, splats: GaussianSplats, run_dir: Path | None, map_path: Path | None = None) -> None:
+    """Refuse a semantics.pt that cannot decode this map's codes (another run's, or a map given with --map).
+
+    Raises:
+        ExportError: naming RUN_DIR/semantics.pt (and the map): the map has no codes, or codes of another size.
+    """
+    where = Path(run_dir) / SEMANTICS_FILE if run_dir is not None else Path(SEMANTICS_FILE)
+    the_map = Path(map_path) if map_path is not None else (Path(run_dir) / MAP_FILE if run_dir is not None else "the map")
+    if splats.features is None:
+        raise ExportError(f"{where}: {the_map} holds no semantic codes to decode (a map without features)")
+    if splats.features.shape[1] != saved.gaussian_dim:
+        raise ExportError(f"{where}: decodes {saved.gaussian_dim}-d codes, but {the_map} has "
+                          f"{splats.features.shape[1]} feature channels; it is not this map's semantics")
 
 
 def resolve_world_up(choice: str, run_dir: Path | None, trajectory: np.ndarray | None) -> WorldUp:

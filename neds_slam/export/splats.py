@@ -91,7 +91,7 @@ class GaussianSplats:
         (one NaN Gaussian turns every pixel it touches NaN, and a render black)."""
         for name in ("means", "log_scales", "quats", "opacity_logits", "colors", "features"):
             tensor = getattr(self, name)
-            if tensor is None:
+            if tensor is None or tensor.numel() == 0:
                 continue
             bad = ~torch.isfinite(tensor.detach().reshape(len(tensor), -1)).all(dim=1)
             if bool(bad.any()):

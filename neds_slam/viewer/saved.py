@@ -55,7 +55,7 @@ def load_saved_scene(path: Path) -> SavedScene:
     run_dir = path if path.is_dir() else None
     if run_dir is None and not path.is_file():
         raise ExportError(f"{path}: no such run folder or map file")
-    splats = load_splats(run_dir, None if run_dir else path)
+    splats = load_splats(run_dir, None if run_dir else path, purpose="show")
     colorings: dict[str, np.ndarray] = {}
     legend = ""
     estimated = gt = None

@@ -383,17 +383,32 @@ class GaussianMap:
             raise ValueError(f"unsupported GaussianMap format_version {state.get('format_version')!r}")
         tensors = state["tensors"]
         n = int(state["num_gaussians"])
+        if n < 0 or not isinstance(tensors, Mapping):
+            raise ValueError(f"num_gaussians: {n} and tensors of type {type(tensors).__name__}: not a map's state")
         device = torch.device(device) if device is not None else torch.device("cpu")
         feature_range = state.get("feature_range")
+        layout = dict(feature_range=None if feature_range is None else tuple(feature_range),
+                      with_labels=bool(state["with_labels"]), with_anchors=bool(state.get("with_anchors", False)))
+        # Every row's shape is checked (on a one-row map of the same layout) before anything is allocated or
+        # copied: a file of the wrong shapes (hand-made, or another tool's) is a ValueError naming the
+        # tensor, not a broadcasting RuntimeError, nor a huge allocation for a wrong num_gaussians.
+        shapes = cls(int(state["feature_dim"]), capacity=1, **layout)
+        required = set(shapes._param_shapes()) | ({"labels"} if shapes._with_labels else set())
+        missing = sorted(required - set(tensors))
+        if missing:
+            raise ValueError(f"tensors: no {', '.join(map(repr, missing))} (a map of {n} Gaussians has them)")
+        for name, rows in shapes._store.items():
+            tensor = tensors.get(name)
+            if tensor is None:
+                continue
+            if not isinstance(tensor, torch.Tensor) or tuple(tensor.shape) != (n, *rows.shape[1:]):
+                got = list(tensor.shape) if isinstance(tensor, torch.Tensor) else type(tensor).__name__
+                raise ValueError(f"tensors[{name!r}]: expected shape {[n, *rows.shape[1:]]}, got {got}")
         # A state written before anchors existed (or by a map without them) loads as a map without them.
-        gmap = cls(int(state["feature_dim"]), with_labels=bool(state["with_labels"]), device=device,
-                   dtype=tensors["means"].dtype, capacity=max(n, 1),
-                   feature_range=None if feature_range is None else tuple(feature_range),
-                   with_anchors=bool(state.get("with_anchors", False)))
+        gmap = cls(int(state["feature_dim"]), device=device, dtype=_float_dtype_of(tensors.get("means")),
+                   capacity=max(n, 1), **layout)
         for name, rows in gmap._store.items():
             if name in tensors:
-                if tensors[name].shape[0] != n:
-                    raise ValueError(f"tensors[{name!r}]: expected {n} rows, got {tensors[name].shape[0]}")
                 rows[:n] = tensors[name].to(device=device, dtype=rows.dtype)
         gmap._num = n
         return gmap
@@ -411,6 +426,11 @@ class GaussianMap:
     def __repr__(self) -> str:
         return (f"GaussianMap(num_gaussians={self._num}, capacity={self.capacity}, feature_dim={self._feature_dim}, "
                 f"labels={self._with_labels}, device={self.device})")
+
+
+def _float_dtype_of(tensor) -> torch.dtype:
+    """The dtype a loaded map keeps: its means' when they are floats, else float32."""
+    return tensor.dtype if isinstance(tensor, torch.Tensor) and tensor.is_floating_point() else torch.float32
 
 
 def _check_rows(name: str, tensor: torch.Tensor, row_shape: tuple[int, ...], rows: int | None = None) -> int:

@@ -59,14 +59,56 @@ def test_an_existing_video_is_kept_without_overwrite(run_dir, tmp_path, capsys):
 @pytest.mark.parametrize("option, value, allowed", [
     ("--orbit-radius", "nan", "(0, inf)"), ("--orbit-elevation", "nan", "[-80, 80]"),
     ("--orbit-elevation", "90", "[-80, 80]"), ("--orbit-elevation", "-89.999", "[-80, 80]"),
-    ("--width", "-5", "[1, 16384]"), ("--width", "0", "[1, 16384]"), ("--orbit-frames", "0", "[1, inf)"),
+    ("--width", "-5", "[1, 16384]"), ("--width", "0", "[1, 16384]"), ("--orbit-frames", "0", "[1, 100000]"),
+    ("--orbit-frames", "100000000", "[1, 100000]"),
     ("--fps", "0", "(0, inf)"), ("--every", "0", "[1, inf)"),
 ])
 def test_numeric_options_out_of_range_are_one_line(run_dir, tmp_path, capsys, option, value, allowed):
-    """NaN orbits rendered black images with exit 0, elevation 90 was a traceback, --width -5 too; each is
-    now one line naming the option and its range, and nothing is written."""
+    """NaN orbits rendered black images with exit 0, elevation 90 was a traceback, --width -5 too, 10^8 orbit
+    views were accepted (days of rendering); each is now one line naming the option and its range, and
+    nothing is written."""
     out = tmp_path / "r"
     args = ["render", str(run_dir), "--out", str(out), "--trajectory", "orbit", "--device", "cpu", option, value]
     assert main(args) == 2
     one_line_error(capsys, f"{option}: ", "out of range", allowed)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, OSError])
+def test_an_interrupted_overwrite_keeps_the_old_render(run_dir, tmp_path, capsys, monkeypatch, stop):
+    """An interrupted (or failed) `render --overwrite` had already removed the old frames; now the new render
+    is written beside the folder and replaces the old only when whole, so the old is left as it was."""
+    from neds_slam.commands import render as render_command
+    from tests.neds_slam.test_bad_inputs import checksums
+
+    out = tmp_path / "renders"
+    assert main(["render", str(run_dir), "--out", str(out), *SMALL]) == 0
+    before = checksums(out)
+    real, calls = render_command.render_splats_view, []
+
+    def second_view_fails(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise stop("stopped at the second view")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(render_command, "render_splats_view", second_view_fails)
+    assert main(["render", str(run_dir), "--out", str(out), "--every", "2", "--overwrite", *SMALL]) in (2, 130)
+    assert len(calls) == 2 and checksums(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["renders", "run"]  # no staging folder left
+    monkeypatch.setattr(render_command, "render_splats_view", real)
+    assert main(["render", str(run_dir), "--out", str(out), "--every", "2", "--overwrite", *SMALL]) == 0
+    assert frames(out) == ["000000.png", "000001.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["renders", "run"]
+
+
+def test_a_render_into_a_new_folder_that_fails_leaves_nothing(run_dir, tmp_path, monkeypatch):
+    """A render into a new --out that fails midway leaves no folder (nor a staging folder) behind."""
+    from neds_slam.commands import render as render_command
+
+    def fails(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(render_command, "render_splats_view", fails)
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "new"), *SMALL]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
