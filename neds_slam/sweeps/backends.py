@@ -72,8 +72,7 @@ class RayBackend:
             try:
                 ray.init(address=address, **(init_kwargs or {}))
             except (ConnectionError, RuntimeError, ValueError) as error:
-                raise UserError(f"--ray {address}: no Ray cluster could be reached ({str(error).splitlines()[0]}); "
-                                "start one with `ray start --head` (docs/sweeps.md)") from None
+                raise UserError(ray_connect_problem(address, error)) from None
         resources = ray.cluster_resources()
         self.gpus = int(resources.get("GPU", 0))
         self.cpus_per_run = max(1, cpus_per_run)
@@ -95,6 +94,24 @@ class RayBackend:
 
     def shutdown(self, cancel: bool = False) -> None:
         pass  # the cluster is the user's: it is left running
+
+
+#: What Ray's errors say when the cluster and this machine disagree on authentication (Ray >= 2.52 has
+#: tokens; 2.61, what the `ray` extra installs, starts every cluster with them).
+AUTHENTICATION_WORDS = ("authentication", "auth token", "invalidauthtoken", "unauthenticated")
+
+
+def ray_connect_problem(address: str, error: BaseException) -> str:
+    """The one line `--ray ADDRESS` prints when `ray.init` fails with `error`: the fix for authentication
+    (a missing or wrong token, or mismatched RAY_AUTH_MODE), else how to start a cluster."""
+    text = str(error)
+    first = (text.splitlines() or [type(error).__name__])[0]
+    if type(error).__name__ == "AuthenticationError" or any(word in text.lower() for word in AUTHENTICATION_WORDS):
+        return (f"--ray {address}: the Ray cluster refused the connection: this machine has no authentication "
+                "token or not the cluster's (Ray 2.61 starts clusters with token authentication); copy the "
+                "token that `ray get-auth-token` prints on the head machine to ~/.ray/auth_token here, or set "
+                "RAY_AUTH_TOKEN to it (docs/sweeps.md, \"On a Ray cluster\")")
+    return f"--ray {address}: no Ray cluster could be reached ({first}); start one with `ray start --head` (docs/sweeps.md)"
 
 
 def _ray_run_one(run: SweepRun, out: str, threads: int) -> dict:
