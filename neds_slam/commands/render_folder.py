@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from neds_slam.common.errors import OutputError
+from neds_slam.common.errors import OutputError, UserError
 from neds_slam.common.outputs import FolderClaim
 
 MARKER = ".neds-render.json"
@@ -75,7 +75,13 @@ class RenderFolder:
         self.root.mkdir(parents=True, exist_ok=True)  # a --video inside it is written there directly
         staging.mkdir()
         try:
-            yield staging
+            try:
+                yield staging
+            except (UserError, OSError) as error:  # a full disk: name the user's folder, not the hidden one
+                renamed = _renamed(error, staging, self.root)
+                if renamed is error:
+                    raise
+                raise renamed from error
             self.publish(staging, made_from)
         except BaseException:
             if made_root:
@@ -115,6 +121,15 @@ class RenderFolder:
     def finish(self) -> None:
         """Mark the render complete."""
         self.found.write_marker({**(self.made_from or {}), "complete": True})
+
+
+def _renamed(error: Exception, staging: Path, root: Path) -> Exception:
+    """`error` with the staging folder's path in its message (or file name) replaced by the output's."""
+    if isinstance(error, OSError) and error.filename is not None and str(staging) in str(error.filename):
+        return type(error)(error.errno, error.strerror, str(error.filename).replace(str(staging), str(root)))
+    if isinstance(error, UserError) and str(staging) in str(error):
+        return type(error)(str(error).replace(str(staging), str(root)))
+    return error
 
 
 def _alive(pid: int) -> bool:

@@ -43,10 +43,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             raise ExportError(f"{path}: the writer produced no data")
         os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp's 0600 would outlive the rename
         os.replace(tmp, path)
+    except OSError as error:  # a full disk, a quota: named by the user's path, never the temporary one
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise write_failure(path, error.strerror or str(error)) from error
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def write_failure(path: str | os.PathLike, reason: str) -> ExportError:
+    """The error of an export that could not be written: `PATH: cannot write: <reason>` (PLY and USD alike)."""
+    return ExportError(f"{path}: cannot write: {reason}")
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:

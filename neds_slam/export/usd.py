@@ -15,13 +15,15 @@ Arrays are authored from numpy through `Vt.*Array.FromNumpy`; nothing loops over
 from __future__ import annotations
 
 import enum
+import errno
 import os
+import re
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdVol, Vt
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdVol, Vt
 
-from neds_slam.export.atomic import atomic_path
+from neds_slam.export.atomic import atomic_path, write_failure
 from neds_slam.export.camera_conventions import CameraIntrinsics, usd_lens, world_from_usd_camera
 from neds_slam.export.errors import ExportError
 from neds_slam.export.splats import SH_C0, GaussianSplats, as_splats
@@ -145,13 +147,30 @@ def write_usd(map_or_splats, path: str | os.PathLike, *, trajectory: np.ndarray 
         stage.SetStartTimeCode(0.0)
         stage.SetEndTimeCode(0.0)
 
-    try:
-        with atomic_path(path) as tmp:
-            if not stage.GetRootLayer().Export(str(tmp)):
-                raise ExportError(f"{path}: USD could not write the layer")
-    except OSError as error:
-        raise ExportError(f"{path}: cannot write: {error.strerror or error}") from error
+    with atomic_path(path) as tmp:
+        try:
+            written = stage.GetRootLayer().Export(str(tmp))
+        except Tf.ErrorException as error:  # a full disk: USD's C++ errors, naming the temporary file
+            raise write_failure(path, usd_write_problem(error)) from None
+        if not written:
+            raise write_failure(path, "USD could not write the layer")
     return path
+
+
+#: The reasons of a failed write as the C library words them, looked for in USD's error text.
+_OS_REASONS = tuple(os.strerror(code) for code in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS,
+                                                   errno.EACCES, errno.EIO))
+
+
+def usd_write_problem(error: Exception) -> str:
+    """What a `Tf.ErrorException` from `Sdf.Layer.Export` says went wrong, in one line: the system's reason
+    (`No space left on device`) where USD names one, else its first error's own words."""
+    text = str(error)
+    for reason in _OS_REASONS:
+        if reason in text:
+            return reason
+    comments = re.findall(r" : '([^'\n]*)'", text)
+    return comments[0] if comments else " ".join(text.split())[:200] or "USD could not write the layer"
 
 
 def validate_usd(path: str | os.PathLike) -> list[str]:

@@ -96,3 +96,33 @@ def test_a_torch_file_that_is_no_map_is_one_plain_line(run_dir, tmp_path, capsys
     assert main(["export", str(run_dir), "--map", str(tmp_path / "list.pt"), "--ply", str(tmp_path / "x.ply")]) == 2
     message = one_line_error(capsys, "not a map neds-slam wrote")
     assert "AttributeError" not in (message or "")
+
+
+@pytest.fixture
+def small_file_limit():
+    """Writes past 2 KB fail with EFBIG in this process (RLIMIT_FSIZE, SIGXFSZ ignored): a disk that fills
+    midway through an export, for real, in USD's C++ writer as in Python's."""
+    import resource
+    import signal
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old_handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (2048, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old_handler)
+
+
+@pytest.mark.parametrize("flag, name", [("--usd", "x.usdc"), ("--usd", "x.usda"), ("--ply", "x.ply")])
+def test_a_disk_that_fills_during_an_export_is_one_line_naming_the_file(run_dir, tmp_path, capsys, flag, name,
+                                                                        small_file_limit):
+    """A USD export that hit a full disk was a traceback of USD's C++ errors (naming the temporary file), the
+    PLY one a line without the file; both now say `OUT: cannot write: <reason>`, and leave no file behind."""
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["export", str(run_dir), flag, str(out / name)]) == 2
+    line = one_line_error(capsys, f"{out / name}: cannot write: File too large")
+    assert ".tmp" not in line
+    assert list(out.iterdir()) == []

@@ -197,8 +197,8 @@ def test_failed_write_leaves_no_temporary(tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(os, "fsync", fail)
-    with pytest.raises(OSError):
-        write_ply(make_map(8), path)
+    with pytest.raises(ExportError, match=r"m\.ply: cannot write: No space left on device"):
+        write_ply(make_map(8), path)  # named by the user's path, not the temporary one
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["m.ply"]
 
 

@@ -102,13 +102,22 @@ def test_an_interrupted_overwrite_keeps_the_old_render(run_dir, tmp_path, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["renders", "run"]
 
 
-def test_a_render_into_a_new_folder_that_fails_leaves_nothing(run_dir, tmp_path, monkeypatch):
-    """A render into a new --out that fails midway leaves no folder (nor a staging folder) behind."""
-    from neds_slam.commands import render as render_command
+def test_a_render_into_a_new_folder_that_fails_leaves_nothing(run_dir, tmp_path, capsys, monkeypatch):
+    """A render into a new --out whose disk fills midway is one line naming --out's frame (not the hidden
+    folder it was written in), and leaves no folder (nor a staging folder) behind."""
+    import os
 
-    def fails(*args, **kwargs):
-        raise OSError(28, "No space left on device")
+    calls = []
+    real = os.fsync
 
-    monkeypatch.setattr(render_command, "render_splats_view", fails)
+    def disk_fills(fd):
+        calls.append(fd)
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device")
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", disk_fills)
     assert main(["render", str(run_dir), "--out", str(tmp_path / "new"), *SMALL]) == 2
+    line = one_line_error(capsys, f"{tmp_path / 'new'}/", ".png: cannot write: No space left on device")
+    assert ".render-" not in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
