@@ -53,8 +53,9 @@ def atomic_write(path: str | os.PathLike, write: Callable[[io.BufferedWriter], N
     except BaseException as error:
         if os.path.exists(tmp_name):
             os.unlink(tmp_name)
-        if isinstance(error, OSError) and error.filename is None:
-            # A failed write (a full disk) names no file; the one-line error must say which.
+        if isinstance(error, OSError) and error.filename in (None, tmp_name):
+            # A failed write (a full disk) names no file, a failed rename the temporary one: the one-line
+            # error must say which of the user's files it was.
             raise OSError(error.errno, error.strerror or str(error), str(path)) from error
         raise
     return path
