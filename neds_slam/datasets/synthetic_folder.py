@@ -74,8 +74,25 @@ def make_scene_folder(out: Path, arguments: dict, *, overwrite: bool = False) ->
         write_synthetic_scene(staged, kinect=KinectNoise() if kinect else None, **values)
         claim.write_marker(arguments, staged)
         install_folder(staged, out, remove=scene_files(out) + [out / MARKER])
+    except OSError as error:
+        shutil.rmtree(staged, ignore_errors=True)
+        raise in_place_of(error, staged, out) from None
     except BaseException:
         shutil.rmtree(staged, ignore_errors=True)
         raise
     return True
+
+
+def in_place_of(error: OSError, staged: Path, out: Path) -> OSError:
+    """`error` naming the file under `out` that a file of `staged` (the hidden folder the scene is built
+    in) would have become: the user knows `out`, never the staging folder."""
+    names = []
+    for name in (error.filename, error.filename2):
+        try:
+            names.append(str(out / Path(name).relative_to(staged)) if name is not None else None)
+        except ValueError:
+            names.append(name)  # not in the staging folder: already the user's path
+    if names == [error.filename, error.filename2]:
+        return error
+    return type(error)(error.errno, error.strerror, names[0], None, names[1])
 

@@ -131,3 +131,22 @@ def test_a_part_of_the_trajectory_is_that_part_of_the_whole():
     whole = camera_trajectory(50, seed=3)
     parts = np.concatenate([camera_trajectory(50, seed=3, start=a, stop=a + 7) for a in range(0, 50, 7)])
     assert np.array_equal(parts, whole) and camera_trajectory(50, seed=3, start=48, stop=60).shape == (2, 4, 4)
+
+
+def test_a_full_disk_names_the_users_folder_not_the_staging_one(tmp_path, capsys, monkeypatch):
+    """A write failing in the hidden staging folder (a full disk at frame 1) named `.room.partial-PID/...`;
+    now the one line names the file under the user's OUT_DIR, and nothing is left."""
+    import errno
+
+    from neds_slam.datasets import synthetic
+
+    def full(path, labels):
+        if "000001" in str(path):
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(synthetic, "write_labels", full)
+    out = tmp_path / "room"
+    assert main(["synth", str(out), "--frames", "2", *TINY]) == 2
+    err = capsys.readouterr().err
+    assert err == f"neds-slam: error: {out / 'semantic' / 'semantic000001.png'}: No space left on device\n"
+    assert list(tmp_path.iterdir()) == []
