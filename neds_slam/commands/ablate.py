@@ -7,7 +7,7 @@ from pathlib import Path
 
 from neds_slam.commands.options import check_options
 from neds_slam.commands.run import parse_frames, pick_device
-from neds_slam.common.value_range import AT_LEAST_ONE
+from neds_slam.common.value_range import WORKERS
 
 
 def register(subparsers) -> None:
@@ -33,7 +33,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from neds_slam.sweeps.ablation import run_table
 
-    check_options(args, {"--workers": AT_LEAST_ONE})
+    check_options(args, {"--workers": WORKERS})
 
     extra: dict = {"run": {"progress": False}}
     if args.frames is not None:

@@ -41,14 +41,14 @@ def spec_path(text: str) -> Path:
 def run(args: argparse.Namespace) -> int:
     from neds_slam.commands.options import check_options
     from neds_slam.commands.run import pick_device
-    from neds_slam.common.value_range import AT_LEAST_ONE
+    from neds_slam.common.value_range import WORKERS
     from neds_slam.common.errors import UserError
     from neds_slam.sweeps.backends import LocalBackend, RayBackend
     from neds_slam.sweeps.runner import run_sweep
 
     if args.ray is not None and args.workers != 1:
         raise UserError("--workers and --ray: choose one (Ray places the runs on its cluster itself)")
-    check_options(args, {"--workers": AT_LEAST_ONE})
+    check_options(args, {"--workers": WORKERS})
     if args.out.exists() and not args.out.is_dir():  # as render, synth and ablate say it
         raise UserError(f"{args.out}: exists and is not a folder; choose another --out")
     if args.ray is None:

@@ -46,6 +46,8 @@ UNIT_POSITIVE = Range(0, 1, open_low=True)
 SEED = Range(0, 2**63 - 1)
 #: Image sides a command makes (render, synth): a 100000 px side would be a memory error, not an image.
 IMAGE_SIDE = Range(1, 16384)
+#: Worker processes of a sweep or ablation: each its own torch and Warp; 1024 is beyond any one host.
+WORKERS = Range(1, 1024)
 #: Focal lengths in pixels (camera.yaml, dataset.fx / fy, a colour camera's): a 16384 px telephoto image is
 #: about 1e5; 1e30 is a typo.
 FOCAL_PX = Range(0, 1e6, open_low=True)

@@ -13,8 +13,9 @@ from neds_slam.common.value_range import POSITIVE, Range
 
 
 @pytest.mark.parametrize("args, flag, allowed", [
-    (["ablate", "scff", "--data", "D", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
-    (["sweep", "vcvp", "--out", "O", "--workers", "0"], "--workers", "[1, inf)"),
+    (["ablate", "scff", "--data", "D", "--out", "O", "--workers", "0"], "--workers", "[1, 1024]"),
+    (["sweep", "vcvp", "--out", "O", "--workers", "0"], "--workers", "[1, 1024]"),
+    (["sweep", "vcvp", "--out", "O", "--workers", "1000000"], "--workers", "[1, 1024]"),
     (["calibrate-color", "D", "--count", "0"], "--count", "[1, inf)"),
     (["view", "D", "--max-splats", "0"], "--max-splats", "[1, inf)"),
     (["export", "R", "--ply", "x.ply", "--sigma-k", "-1"], "--sigma-k", "(0, 100]"),
