@@ -7,6 +7,9 @@ An output file that exists is refused without `--overwrite`; an input is refused
 the PLY over the run's map.pt left a run every later command failed on); so is a file of a run folder
 other than the command's own output. An output folder is the command's own (a marker file it wrote, with
 what it was made from), empty, or refused; see `FolderClaim`.
+
+Each output checked here is also claimed for this writer (neds_slam/common/locks.py): a second process
+writing the same file or folder at the same time is refused in one line naming the one that holds it.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
-from neds_slam.common import files
+from neds_slam.common import files, locks
 from neds_slam.common.errors import OutputError
 from neds_slam.common.files import describe_entries, folder_entries
 
@@ -44,6 +47,7 @@ def check_output_file(path: Path, flag: str, *, inputs: Iterable[Path] = (), ove
 
     Raises:
         OutputError: `path` is an input, a folder, in a missing folder, or exists without `overwrite`.
+        LockedError: another live process writes `path` now (`locks.claim`).
     """
     path = Path(path)
     for source in inputs:
@@ -62,6 +66,7 @@ def check_output_file(path: Path, flag: str, *, inputs: Iterable[Path] = (), ove
         if not os.access(path, os.W_OK):
             # A read-only file is replaced only when asked, as rm -f and cp -f do.
             print(f"{path}: read-only; replacing it (--overwrite)")
+    locks.claim(path, f"writer of {flag}")
     return path
 
 
@@ -93,10 +98,17 @@ class FolderClaim:
 
     @classmethod
     def of(cls, root: Path, marker: str) -> "FolderClaim":
-        """Look at `root` (nothing is changed)."""
+        """Look at `root` (nothing is changed) and claim it for this writer (`locks.claim`: a command's
+        lock, named after the marker, lasts until the command ends).
+
+        Raises:
+            OutputError: `root` is not a folder.
+            LockedError: another live process writes into `root` now.
+        """
         root = Path(root)
         if root.exists() and not root.is_dir():
             raise OutputError(f"{root}: exists and is not a folder; choose another")
+        locks.claim(root, marker.strip(".").removeprefix("neds-").removesuffix(".json"))
         saved = None
         if (root / marker).is_file():
             try:

@@ -194,8 +194,17 @@ def _rename_lpips_key(key: str) -> str:
 
 @functools.lru_cache(maxsize=2)
 def _load_lpips(path: str, mtime: float) -> _AlexLpips:
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    state = {_rename_lpips_key(k): v for k, v in state.items()}
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch.load raises many kinds (UnpicklingError, EOFError, ...) for other files
+        raise ValueError(f"not a torch weights file ({type(error).__name__})") from None
+    if not isinstance(state, dict):
+        raise ValueError(f"holds a {type(state).__name__}, not a state dict")
+    state = {_rename_lpips_key(str(k)): v for k, v in state.items()}
+    needed = [f"features.{i}.{p}" for i in _ALEX_CONVS for p in ("weight", "bias")] + [f"lin{k}.model.1.weight" for k in range(5)]
+    missing = [key for key in needed if not isinstance(state.get(key), torch.Tensor)]
+    if missing:
+        raise ValueError(f"no tensor {missing[0]}" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
     model = _AlexLpips()
     for i in _ALEX_CONVS:
         model.convs[str(i)].weight.data.copy_(state[f"features.{i}.weight"])
@@ -203,6 +212,19 @@ def _load_lpips(path: str, mtime: float) -> _AlexLpips:
     for k, lin in enumerate(model.lins):
         lin.data.copy_(state[f"lin{k}.model.1.weight"])
     return model.eval()
+
+
+def lpips_weights_problem(weights_path: str | Path) -> str | None:
+    """Why `weights_path` cannot serve as LPIPS weights (missing, not a torch file, missing or misshapen
+    tensors), or None when it can: a run checks its `run.lpips_weights` with this before its first frame."""
+    path = Path(weights_path)
+    if not path.is_file():
+        return "not found" if not path.exists() else "not a file"
+    try:
+        _load_lpips(str(path), path.stat().st_mtime)
+    except (KeyError, RuntimeError, OSError, ValueError) as error:
+        return str(error) or type(error).__name__
+    return None
 
 
 def lpips(pred: ArrayLike, target: ArrayLike, *, weights_path: str | Path | None = None) -> float | None:

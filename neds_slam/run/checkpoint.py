@@ -16,7 +16,7 @@ import torch
 
 from neds_slam.common import files
 from neds_slam.common.errors import UserError
-from neds_slam.run.folder import config_differences
+from neds_slam.run.folder import NON_RESULT_KEYS, REPORT_KEYS, config_differences
 
 FORMAT_VERSION = 1
 
@@ -37,7 +37,8 @@ def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None
     Args:
         path: the checkpoint file.
         expected_config_yaml: when given, the resolved config the run is resumed under; a checkpoint written
-            under a different one is refused (continuing it would mix two experiments).
+            under a different one is refused (continuing it would mix two experiments), but for
+            `NON_RESULT_KEYS` and `REPORT_KEYS` (the report is made after the loop).
         expected_dataset: when given, the identity of the sequence being resumed (see `dataset_identity`);
             a checkpoint of another sequence is refused.
 
@@ -58,8 +59,8 @@ def load_checkpoint(path: str | os.PathLike, *, expected_config_yaml: str | None
                               "resume from frame 0, or pass --overwrite to start the run again")
     if state.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(f"{path}: unsupported checkpoint format {state.get('format_version')!r}")
-    differences = [] if expected_config_yaml is None else config_differences(state.get("config_yaml") or "",
-                                                                             expected_config_yaml)
+    differences = [] if expected_config_yaml is None else config_differences(
+        state.get("config_yaml") or "", expected_config_yaml, ignore=NON_RESULT_KEYS + REPORT_KEYS)
     if differences:
         raise CheckpointError(f"{path}: written under a different config than this run's ({'; '.join(differences[:4])}); "
                               "resume with the same --config/--frames/--downscale, or start a new --out folder")

@@ -135,9 +135,16 @@ class RunFolder:
           `config_yaml` (up to `NON_RESULT_KEYS`), whether or not a checkpoint exists. With `overwrite`
           the state says to remove the previous run's files first, so nothing of it can mix into the new one.
 
+        - `resume` and `overwrite` together are refused: one continues the run, the other replaces it.
+        - A resume from a checkpoint may differ in `REPORT_KEYS` too (the report is made after the loop:
+          a run that failed in its report is resumed into it with a corrected value).
+
         Raises:
             RunFolderError: naming the folder (or its config.yaml), what is there and the flag that allows it.
         """
+        if resume and overwrite:
+            raise RunFolderError("--resume and --overwrite: choose one (--resume continues the run in "
+                                 f"{self.root}, --overwrite replaces it)")
         if self.root.exists() and not self.root.is_dir():
             raise RunFolderError(f"{self.root}: exists and is not a folder; choose another --out")
         entries = folder_entries(self.root)
@@ -156,7 +163,8 @@ class RunFolder:
             raise RunFolderError(f"{self.root}: holds {what}; --resume {'reuses' if complete else 'continues'} it, "
                                  "--overwrite replaces it, or choose another --out")
         try:
-            differences = config_differences(read_text(self.config), config_yaml)
+            ignored = NON_RESULT_KEYS + (REPORT_KEYS if self.checkpoint.is_file() else ())
+            differences = config_differences(read_text(self.config), config_yaml, ignore=ignored)
         except (yaml.YAMLError, TextFileError) as error:
             reason = yaml_error_text(error) if isinstance(error, yaml.YAMLError) else error.problem
             raise RunFolderError(f"{self.config}: not a readable run config ({reason}); "
@@ -181,10 +189,14 @@ class FolderState:
 #: Config keys that change no result (display, start-up and bookkeeping): a resume may differ in them.
 NON_RESULT_KEYS = ("run.progress", "run.warmup", "run.check_frames", "run.checkpoint_every_keyframes")
 
+#: Config keys that change only the report made after the SLAM loop: a resume from a checkpoint may
+#: differ in them (a completed run's metrics were made under them, so its resume may not).
+REPORT_KEYS = ("run.lpips_weights", "run.eval_stride", "run.grid_frames")
 
-def config_differences(saved_yaml: str, new_yaml: str) -> list[str]:
+
+def config_differences(saved_yaml: str, new_yaml: str, *, ignore: tuple[str, ...] = NON_RESULT_KEYS) -> list[str]:
     """The dotted keys whose values differ between two resolved configs, as 'key: saved -> new', ignoring
-    `NON_RESULT_KEYS`."""
+    `ignore` (default `NON_RESULT_KEYS`)."""
     def flat(tree: Any, prefix: str = "") -> dict[str, Any]:
         if not isinstance(tree, dict):
             return {prefix: tree}
@@ -194,5 +206,5 @@ def config_differences(saved_yaml: str, new_yaml: str) -> list[str]:
         return out
 
     saved, new = flat(load_yaml(saved_yaml) or {}), flat(load_yaml(new_yaml) or {})
-    keys = sorted((set(saved) | set(new)) - set(NON_RESULT_KEYS))
+    keys = sorted((set(saved) | set(new)) - set(ignore))
     return [f"{key}: {saved.get(key)!r} -> {new.get(key)!r}" for key in keys if saved.get(key) != new.get(key)]

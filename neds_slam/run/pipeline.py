@@ -23,8 +23,11 @@ from neds_slam.run import folder as run_folder
 from neds_slam.run.concurrent import frame_steps
 from neds_slam.configs import KeyframeMode, RunConfig, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
+from neds_slam.configs.loader import ConfigError
+from neds_slam.evaluation import image as image_metrics
+from neds_slam.common.locks import FolderLock
 from neds_slam.slam.map.densify import initialise_map
-from neds_slam.common.errors import RunFolderError
+from neds_slam.common.errors import RunFolderError, UserError
 from neds_slam.slam.map.gaussian_map import GaussianMap, RenderTensors
 from neds_slam.common.interrupts import DeferredInterrupt
 from neds_slam.slam.back_end.keyframes import KeyframeStore
@@ -448,6 +451,10 @@ def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folde
                 inside_frame = True
                 frame_report = steps.process(position, frame)
                 inside_frame, completed = False, position + 1
+                if frame_report.skipped is None and frame_report.num_gaussians == 0:
+                    raise DegenerateRunError(f"{folder.root}: the map is empty after frame {position}: pruning "
+                                             "(pruning.min_opacity, max_radius_scene_fraction, views) or the map's "
+                                             "settings removed every Gaussian; stopped, nothing left to track against")
                 if observer is not None:  # inside the timed loop: what the viewer costs shows in the FPS
                     observer(slam, frame_report, frame)
                 slam.timers.loop_s += time.perf_counter() - tick
@@ -458,13 +465,14 @@ def run_loop(slam: Slam, dataset, start_position: int, config: SlamConfig, folde
                     saved_at, keyframes_at_last_save = completed, len(slam.keyframes)
                 if interrupt.requested:
                     raise KeyboardInterrupt
-    except BaseException:
+    except BaseException as error:
         progress.close()
         steps.close()  # a frame tracked ahead is dropped: a resume tracks it again
         if not inside_frame and saved_at < completed < len(dataset):
             save(completed)
-            print(f"{folder.checkpoint}: saved after frame {completed - 1}; --resume continues at frame {completed}",
-                  file=sys.stderr)
+            if not isinstance(error, DegenerateRunError):  # its own line names the checkpoint kept
+                print(f"{folder.checkpoint}: saved after frame {completed - 1}; --resume continues at frame "
+                      f"{completed}", file=sys.stderr)
         raise
     steps.close()
     progress.close()
@@ -542,9 +550,52 @@ def check_same_sequence(folder: run_folder.RunFolder, metrics: dict, dataset) ->
                              "--overwrite replaces it, or choose another --out")
 
 
+class DegenerateRunError(UserError):
+    """The run's map emptied or degenerated (`degenerate_map`): the run stops without reporting success;
+    what it has is kept (the checkpoint, the trajectory so far, the map)."""
+
+
+#: A finished map is degenerate when it holds fewer Gaussians than this fraction of one frame's pixels: it
+#: cannot explain even 1% of a single view (48 x 32 frames: fewer than 16; 640 x 480: fewer than 3,072). An
+#: empty map (pruning removed every Gaussian) stops the run at once; frames with one valid depth pixel each
+#: end with a handful of Gaussians, and are caught by this bound.
+MIN_GAUSSIANS_PER_FRAME_PIXEL = 0.01
+
+
+def degenerate_map(num_gaussians: int, width: int, height: int) -> str | None:
+    """What is wrong with a finished map of `num_gaussians` for `width` x `height` frames, or None when it
+    is not degenerate (see `MIN_GAUSSIANS_PER_FRAME_PIXEL`)."""
+    least = max(1, int(np.ceil(MIN_GAUSSIANS_PER_FRAME_PIXEL * width * height)))
+    if num_gaussians >= least:
+        return None
+    return (f"the map is degenerate: {num_gaussians} Gaussians, fewer than {least} (1% of one {width} x {height} "
+            "frame's pixels); too few valid depth pixels (check dataset.depth_scale, dataset.max_depth_m and the "
+            "depth images) or pruning removed them")
+
+
+def check_report_inputs(config: RunConfig) -> None:
+    """What the report after the loop reads, checked before the first frame (a bad `run.lpips_weights`
+    crashed the run after the whole SLAM loop, with no metrics).
+
+    Raises:
+        ConfigError: `run.lpips_weights` names a file that is not LPIPS weights.
+    """
+    if config.lpips_weights is not None:
+        problem = image_metrics.lpips_weights_problem(config.lpips_weights)
+        if problem:
+            raise ConfigError(f"run.lpips_weights: {config.lpips_weights}: {problem}; it must be the LPIPS "
+                              "(AlexNet) weights file docs/datasets.md describes, or null for no LPIPS")
+
+
 def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.device | str = "cpu",
         resume: bool = False, overwrite: bool = False, observer: Callable | None = None) -> dict:
     """Run SLAM over `dataset`, writing the run folder `out_dir`; returns the metrics dict.
+
+    The folder is locked for this run while it runs (neds_slam/common/locks.py): a second run, resume or
+    overwrite into it meanwhile is refused. A run whose map empties or degenerates (`degenerate_map`)
+    keeps its checkpoint and trajectory and raises DegenerateRunError instead of reporting success. Before
+    the report a checkpoint of the finished loop is saved, so a run that fails in its report is resumed
+    into its report (`--resume`, with a corrected `REPORT_KEYS` value if need be), not run again.
 
     Args:
         dataset: an opened `neds_slam.datasets.RGBDDataset` (already ranged/strided/downscaled by config.dataset).
@@ -558,22 +609,36 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
     Raises:
         RunFolderError: out_dir holds a run (or other files) and neither flag allows using it, or a resume
             whose config differs from the run's (see `RunFolder.prepare`).
+        LockedError: another live process writes out_dir.
+        DegenerateRunError: the map emptied or degenerated.
     """
     folder = run_folder.RunFolder(Path(out_dir))
+    with FolderLock(folder.root, "run"):
+        return _run_locked(dataset, config, folder, device=device, resume=resume, overwrite=overwrite,
+                           observer=observer)
+
+
+def _run_locked(dataset, config: SlamConfig, folder: run_folder.RunFolder, *, device, resume: bool,
+                overwrite: bool, observer: Callable | None) -> dict:
+    """`run`'s body, with the folder locked."""
     config_yaml = dump_yaml(config)
     found = folder.prepare(config_yaml, resume=resume, overwrite=overwrite)
     check_dataset(dataset, config.run)
     check_frame_size(config.tracking, dataset.width, dataset.height)
+    check_report_inputs(config.run)
     device = torch.device(device)
     semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)
-    start_position = 0
+    start_position, refined = 0, False
     if resume and found.checkpoint:
         state = checkpoint.load_checkpoint(folder.checkpoint, expected_config_yaml=config_yaml,
                                            expected_dataset=checkpoint.dataset_identity(dataset))
         slam.load_state_dict(state["slam"], dataset)
-        start_position = int(state["next_position"])
-        print(f"{folder.root}: resuming at frame {start_position} of {len(dataset)}")
+        start_position, refined = int(state["next_position"]), bool(state.get("refined", False))
+        if refined:
+            print(f"{folder.root}: every frame was processed; resuming at the report")
+        else:
+            print(f"{folder.root}: resuming at frame {start_position} of {len(dataset)}")
     elif resume and found.complete:
         metrics = folder.read_metrics()
         check_same_sequence(folder, metrics, dataset)
@@ -591,8 +656,25 @@ def run(dataset, config: SlamConfig, out_dir: str | Path, *, device: torch.devic
         # Per process, not per run: a resumed run pays it again, and its time adds to the total.
         slam.timers.warmup_s += warm_up(config, device)
     progress = report.Progress(len(dataset), start_position, enabled=config.run.progress)
-    run_loop(slam, dataset, start_position, config, folder, config_yaml, progress, observer)
-    slam.refine()
+    try:
+        run_loop(slam, dataset, start_position, config, folder, config_yaml, progress, observer)
+    except DegenerateRunError as error:
+        report.write_trajectories(slam.result(), dataset, folder)
+        raise DegenerateRunError(f"{error}; kept {folder.checkpoint.name} and {folder.trajectory_est.name} "
+                                 "so far (--overwrite with another config runs it again)") from None
+    if not refined:
+        slam.refine()
+        # The finished loop, kept until the report is written: a report that fails (a full disk, a bad
+        # file) is resumed from here, not run again from the last keyframe checkpoint.
+        checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": len(dataset),
+                                                       "refined": True, "config_yaml": config_yaml,
+                                                       "dataset": checkpoint.dataset_identity(dataset)})
+    problem = degenerate_map(slam.gmap.num_gaussians, dataset.width, dataset.height)
+    if problem:
+        report.write_trajectories(slam.result(), dataset, folder)
+        slam.gmap.save(folder.map)
+        raise DegenerateRunError(f"{folder.root}: {problem}; no metrics written; kept {folder.checkpoint.name}, "
+                                 f"{folder.map.name} and the trajectories")
     metrics = report.finish_run(slam.result(), dataset, folder, config.run)
     folder.checkpoint.unlink(missing_ok=True)
     report.print_metrics(metrics)

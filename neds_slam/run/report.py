@@ -186,11 +186,18 @@ def device_memory(device: torch.device) -> dict | None:
     return summarise_cuda_memory(torch.cuda.memory_stats(device))
 
 
-def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
-    """Write trajectories, map, metrics.json and figures into the run folder; returns the metrics."""
-    estimated = estimated_world_from_camera(run)
+def write_trajectories(run: RunResult, dataset, folder: run_folder.RunFolder) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Write trajectory_est.txt, trajectory_keyframes.txt and (with ground truth) trajectory_gt.txt of the
+    frames processed so far.
+
+    Returns:
+        (estimated world_from_camera [N, 4, 4], ground truth [M, 4, 4] or None, the tracked mask [N]).
+    """
+    estimated = estimated_world_from_camera(run) if run.camera_from_world else np.zeros((0, 4, 4))
     timestamps = np.asarray(run.timestamps, dtype=np.float64)
     gt = dataset.gt_world_from_camera() if dataset.has_poses else None
+    if gt is not None:  # the frames processed (all of them, but for a run stopped early)
+        gt = gt[np.asarray(run.positions, dtype=np.int64)]
     tracked = np.isfinite(estimated).all(axis=(1, 2))  # skipped frames have no pose
     _write_tum(folder.trajectory_est, timestamps[tracked], estimated[tracked])
     # The keyframes' poses alone: which poses are keyframes, and with the back end on, the ones it optimised.
@@ -201,6 +208,12 @@ def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: Ru
     if gt is not None:
         valid = np.isfinite(gt).all(axis=(1, 2))
         _write_tum(folder.trajectory_gt, timestamps[valid], gt[valid])
+    return estimated, gt, tracked
+
+
+def finish_run(run: RunResult, dataset, folder: run_folder.RunFolder, config: RunConfig) -> dict:
+    """Write trajectories, map, metrics.json and figures into the run folder; returns the metrics."""
+    estimated, gt, tracked = write_trajectories(run, dataset, folder)
     run.gmap.save(folder.map)
     if run.semantics is not None:
         files.torch_save(folder.semantics, run.semantics.file_state())

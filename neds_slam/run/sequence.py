@@ -11,6 +11,7 @@ import torch
 
 from neds_slam import datasets
 from neds_slam.configs import SlamConfig
+from neds_slam.common.locks import FolderLock
 
 #: Makes the observer a run reports to, given the opened dataset and the run folder; a context manager, so
 #: that what it opened (a viewer's server) is closed however the run ends.
@@ -36,6 +37,7 @@ def run_sequence(data: Path, config: SlamConfig, out: Path | None, device: torch
           f"{config.name!r}, device {device}, run folder {out}")
     if observe is None:
         return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite)
-    with observe(dataset, out) as observer:
+    # Locked before the viewer starts: a second writer is refused before it opens a port (run locks again).
+    with FolderLock(out, "run"), observe(dataset, out) as observer:
         return pipeline.run(dataset, config, out, device=device, resume=resume, overwrite=overwrite,
                             observer=observer)

@@ -325,3 +325,76 @@ def test_a_full_disk_or_a_permission_error_is_one_line(capsys):
 
     with pytest.raises(KeyError):
         run_guarded(bug)
+
+
+# ------------------------------------------------------------------- one writer, empty results, the report
+def test_a_second_writer_into_a_live_run_folder_is_refused_and_changes_nothing(workspace, tmp_path, capsys):
+    """While another process holds a run folder's lock, `run`, `run --resume` and `run --overwrite` into it
+    exit 2 naming the folder and the holder's pid, and the first run's files stay as they are."""
+    from tests.neds_slam.common.test_locks import Holder
+
+    out = tmp_path / "live"
+    shutil.copytree(workspace["run"], out)
+    before = checksums(out)
+    holder = Holder(out)
+    try:
+        for extra in ((), ("--resume",), ("--overwrite",)):
+            code, err = run_cli(run_args(workspace, out, *extra), capsys)
+            assert_one_line_error(code, err, str(out), "in use by the run", f"pid {holder.pid}")
+    finally:
+        holder.release()
+    assert checksums(out) == before
+
+
+def test_resume_and_overwrite_together_are_refused(workspace, capsys):
+    """`--resume --overwrite` replaced a finished run; now it is one line and the run is kept."""
+    before = checksums(workspace["run"])
+    code, err = run_cli(run_args(workspace, workspace["run"], "--resume", "--overwrite"), capsys)
+    assert_one_line_error(code, err, "--resume and --overwrite", "choose one")
+    assert checksums(workspace["run"]) == before
+
+
+def test_a_run_whose_map_prunes_to_nothing_fails_and_keeps_its_trajectory(workspace, tmp_path, capsys):
+    """An in-range pruning threshold above the new Gaussians' opacity empties the map: the run stops with one
+    line and exit 2 (it exited 0 with 0 Gaussians and PSNR 7 dB), keeping the trajectory so far."""
+    config = tmp_path / "prune_all.yaml"
+    config.write_text(TINY_CONFIG + "pruning:\n  min_opacity: 0.99\n")
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, config=config), capsys)
+    assert_one_line_error(code, err, str(out), "the map is empty after frame 0", "pruning")
+    assert not (out / "metrics.json").exists()
+    assert len((out / "trajectory_est.txt").read_text().split("\n")) >= 2
+
+
+def test_a_run_with_one_valid_depth_pixel_per_frame_is_degenerate(workspace, tmp_path, capsys):
+    """Frames with a single valid depth pixel each give a map of a few Gaussians: exit 2, 'degenerate', no
+    metrics, and the map, trajectories and checkpoint kept."""
+    from neds_slam.datasets.image_io import read_depth_raw, write_depth
+
+    scene = copied_scene(workspace, tmp_path)
+    for png in sorted((scene / "results").glob("depth*.png")):
+        depth = read_depth_raw(png).astype(np.float64)
+        single = np.zeros_like(depth)
+        single[16, 24] = depth[16, 24]
+        write_depth(png, single, 1.0)
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, data=scene), capsys)
+    assert_one_line_error(code, err, str(out), "the map is degenerate", "Gaussians, fewer than 16", "depth")
+    assert not (out / "metrics.json").exists()
+    assert all((out / name).is_file() for name in ("map.pt", "trajectory_est.txt", "checkpoint.pt"))
+
+
+def test_lpips_weights_that_are_not_lpips_weights_stop_the_run_before_its_first_frame(workspace, tmp_path, capsys):
+    """A `run.lpips_weights` file that exists but holds something else crashed the run after its whole loop;
+    now it is one line naming the key and file, and no run folder is made."""
+    weights = tmp_path / "alex.pth"
+    torch.save({"features.0.weight": torch.zeros(2)}, weights)
+    for content in (None, b"not a torch file"):
+        if content is not None:
+            weights.write_bytes(content)
+        config = tmp_path / "lpips.yaml"
+        config.write_text(TINY_CONFIG + f"  lpips_weights: {weights}\n")
+        out = tmp_path / "run"
+        code, err = run_cli(run_args(workspace, out, config=config), capsys)
+        assert_one_line_error(code, err, "run.lpips_weights", str(weights))
+        assert not out.exists()

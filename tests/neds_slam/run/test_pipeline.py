@@ -316,3 +316,41 @@ def test_ctrl_c_inside_a_frame_stops_after_it_with_a_checkpoint(scene, tmp_path,
     assert mapped[-1] == 5  # frame 5 was mapped to the end
     state = checkpoint.load_checkpoint(out / "checkpoint.pt")
     assert state["next_position"] == 6
+
+
+def test_a_run_that_failed_in_its_report_resumes_into_it_with_a_corrected_config(tmp_path, monkeypatch):
+    """A report that fails after the loop (its plot here, as a full disk would) keeps a checkpoint of the
+    finished loop; a resume with a corrected report key (run.grid_frames) writes the report without
+    processing a frame again."""
+    import errno
+
+    from neds_slam.run import report
+
+    scene = write_synthetic_scene(tmp_path / "scene", frames=3, width=48, height=32, seed=2)
+    tiny = {"dataset": {"downscale": 1.0}, "tracking": {"iterations": 3}, "mapping": {"iterations": 3},
+            "run": {"progress": False, "warmup": False, "checkpoint_every_keyframes": 0}}
+    config = load_config("ci", overrides=tiny)
+    dataset = datasets.open(scene, config.dataset)
+
+    def full_disk(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    with monkeypatch.context() as patch:
+        patch.setattr(report.plots, "plot_trajectory", full_disk)
+        with pytest.raises(OSError, match="No space left"):
+            pipeline.run(dataset, config, tmp_path / "run", device="cpu")
+    assert (tmp_path / "run" / "checkpoint.pt").is_file()
+    _, before = read_tum(tmp_path / "run" / "trajectory_est.txt")
+
+    def no_frame(*args, **kwargs):
+        raise AssertionError("a frame was processed again")
+
+    monkeypatch.setattr(pipeline.Slam, "process", no_frame)
+    corrected = load_config("ci", overrides={**tiny, "run": {**tiny["run"], "grid_frames": 2}})
+    metrics = pipeline.run(dataset, corrected, tmp_path / "run", device="cpu", resume=True)
+    assert metrics["frames"] == 3 and metrics["num_gaussians"] > 0
+    assert (tmp_path / "run" / "metrics.json").is_file() and (tmp_path / "run" / "trajectory.png").is_file()
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+    _, after = read_tum(tmp_path / "run" / "trajectory_est.txt")
+    np.testing.assert_array_equal(after, before)
+    assert "grid_frames: 2" in (tmp_path / "run" / "config.yaml").read_text()

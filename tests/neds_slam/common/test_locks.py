@@ -1,0 +1,103 @@
+"""One writer per output (neds_slam/common/locks.py): a live holder refuses the second, a dead one's lock is
+taken over, and every exit gives the lock back."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from neds_slam.common import locks
+
+HOLDER = ("import sys; from neds_slam.common.locks import FolderLock\n"
+          "with FolderLock(sys.argv[1], 'run'):\n"
+          "    print('held', flush=True)\n"
+          "    sys.stdin.read()\n")
+
+
+class Holder:
+    """A second process holding the lock of `target` until `release()` (it waits on its stdin, no sleep)."""
+
+    def __init__(self, target: Path) -> None:
+        root = Path(__file__).resolve().parents[3]
+        self.process = subprocess.Popen([sys.executable, "-c", HOLDER, str(target)], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, text=True, cwd=root)
+        assert self.process.stdout.readline().strip() == "held"
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def release(self) -> None:
+        self.process.stdin.close()
+        assert self.process.wait(timeout=60) == 0
+
+
+@pytest.fixture
+def holder():
+    """Start a Holder on a path; each is released at the end of the test."""
+    started = []
+
+    def start(target: Path) -> Holder:
+        started.append(Holder(target))
+        return started[-1]
+
+    yield start
+    for process in started:
+        if process.process.poll() is None:
+            process.release()
+
+
+def test_a_lock_held_by_another_live_process_is_refused_naming_it(tmp_path, holder):
+    """The second writer gets a LockedError naming the output and the holder's pid; after the holder ends, it
+    gets the lock."""
+    out = tmp_path / "run"
+    first = holder(out)
+    with pytest.raises(locks.LockedError, match=rf"{out}: in use by the run of pid {first.pid} .*kill {first.pid}"):
+        locks.FolderLock(out, "run").acquire()
+    first.release()
+    with locks.FolderLock(out, "run"):
+        info = json.loads(locks.lock_file(out).read_text())
+        assert info["pid"] != first.pid
+    assert not locks.lock_file(out).exists()
+
+
+def test_a_stale_lock_of_a_dead_process_is_taken_over_with_a_line(tmp_path, capsys):
+    """A lock file left by a killed process (no flock on it) is taken over, and the user is told whose it was."""
+    out = tmp_path / "run"
+    out.mkdir()
+    locks.lock_file(out).write_text(json.dumps({"pid": 2 ** 22 + 12345, "host": "elsewhere", "what": "run"}))
+    with locks.FolderLock(out, "run"):
+        assert json.loads(locks.lock_file(out).read_text())["pid"] != 2 ** 22 + 12345
+    err = capsys.readouterr().err
+    assert f"{out}: taking over the lock left by the run of pid {2 ** 22 + 12345} on elsewhere" in err
+    assert not locks.lock_file(out).exists()
+
+
+def test_the_lock_is_released_on_an_exception_and_its_made_folders_removed(tmp_path):
+    """An error inside the lock gives it back: its file and the parent folders made for it are gone."""
+    out = tmp_path / "a" / "b" / "run"
+    with pytest.raises(RuntimeError):
+        with locks.FolderLock(out, "run"):
+            assert locks.lock_file(out).is_file()
+            raise RuntimeError("boom")
+    assert not (tmp_path / "a").exists()
+
+
+def test_claim_keeps_the_lock_for_its_scope_only(tmp_path, holder):
+    """Inside a scope a claimed output stays locked for others until the scope ends; outside one, claim only
+    checks (and refuses a live holder)."""
+    out = tmp_path / "render"
+    with locks.scope():
+        locks.claim(out, "render")
+        locks.claim(out, "render")  # re-entrant within one process
+        assert json.loads(locks.lock_file(out).read_text())["what"] == "render"
+    assert not locks.lock_file(out).exists()
+    locks.claim(out, "render")
+    assert not locks.lock_file(out).exists()
+    other = holder(out)
+    with pytest.raises(locks.LockedError, match=str(other.pid)):
+        locks.claim(out, "render")
