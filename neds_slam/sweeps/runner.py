@@ -10,6 +10,7 @@ from pathlib import Path
 
 from neds_slam.datasets.synthetic_folder import MARKER
 from neds_slam.common.errors import OutputError
+from neds_slam.common.locks import FolderLock
 from neds_slam.common.outputs import same_file
 from neds_slam.common.files import describe_entries, folder_entries
 from neds_slam.sweeps.changes import check_unchanged
@@ -102,6 +103,15 @@ def claim_folder(out: Path, spec_path: Path, overwrite: bool) -> None:
 
 def run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool = False,
               progress: bool = True, overwrite: bool = False) -> SweepResult:
+    """`_run_sweep` with `out` locked for this sweep while it runs (neds_slam/common/locks.py): a second
+    sweep into the same folder is refused in one line naming the first one's pid (LockedError)."""
+    with FolderLock(Path(out).resolve(), "sweep"):
+        return _run_sweep(spec_path, out, backend_factory, retry_failed=retry_failed, progress=progress,
+                          overwrite=overwrite)
+
+
+def _run_sweep(spec_path: Path, out: Path, backend_factory, *, retry_failed: bool = False,
+               progress: bool = True, overwrite: bool = False) -> SweepResult:
     """Runs every run of the spec that is not done yet, `backend_factory()` giving the backend (made only
     once the spec has been checked, so a bad spec starts no worker and no Ray connection).
 

@@ -143,3 +143,21 @@ def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and "exists and is not a folder" in err[0], err
     assert out.read_text() == "mine"
+
+
+def test_a_second_sweep_into_a_live_sweeps_folder_is_refused(sweep):
+    """While another process holds the sweep folder (a live sweep), a second sweep into it is refused
+    naming the folder and that process's pid, before it reads or writes anything there."""
+    from neds_slam.common.locks import LockedError
+    from tests.neds_slam.common.test_locks import Holder
+
+    spec, out = sweep
+    finish_by_hand(spec, out)
+    before = sorted((p.relative_to(out), p.read_bytes()) for p in out.rglob("*") if p.is_file())
+    holder = Holder(out.resolve())
+    try:
+        with pytest.raises(LockedError, match=rf"{out.resolve()}: in use by the run of pid {holder.pid}"):
+            run_sweep(spec, out, no_backend, progress=False)
+    finally:
+        holder.release()
+    assert sorted((p.relative_to(out), p.read_bytes()) for p in out.rglob("*") if p.is_file()) == before
