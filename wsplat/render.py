@@ -7,34 +7,58 @@ from dataclasses import dataclass
 
 import torch
 
-from .launcher import stream_key
 from .torch_bridge import RenderFunction, render_without_grad
 from .types import RenderOutput
-from .validation import check_batched, check_image_size, check_intrinsics, check_same_device, check_tensor
+from .validation import (check_background, check_batched, check_clip_distances, check_counts, check_image_size,
+                         check_intrinsics, check_poses, check_same_device, check_tensor, host_values)
 
 
 _INTRINSICS_CACHE_SIZE = 8
-_intrinsics_cache: dict[tuple[int, int], tuple[torch.Tensor, int, torch.Tensor]] = {}
+_intrinsics_cache: dict[tuple, torch.Tensor] = {}
 _cache_lock = threading.Lock()
 """Guards the caches' eviction (two threads may render at once)."""
 _zero_backgrounds: dict[tuple[str, int], torch.Tensor] = {}
+_intrinsics_columns: dict[torch.device, torch.Tensor] = {}
+_PACKED_ENTRIES = (0, 4, 2, 5)
+"""fx, fy, cx, cy: their places in a flattened 3 x 3 K (the CUDA gather)."""
 
 
-def _packed_intrinsics(K_given: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
-    """[C, 4] (fx, fy, cx, cy) of K ([C, 3, 3], built from the caller's K_given), remembered per K_given
-    tensor while it is unchanged: a SLAM loop passes one K thousands of times, and packing it costs nine
-    small device operations per render. The entry holds K_given, so its id is not reused while cached,
-    and its version counter tells an in-place change apart; each CUDA stream has entries of its own."""
-    key = (id(K_given), stream_key(K.device))
-    entry = _intrinsics_cache.get(key)
-    if entry is not None and entry[0] is K_given and entry[1] == K_given._version and entry[2].shape[0] == K.shape[0]:
-        return entry[2]
-    intrinsics = torch.stack([K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]], dim=-1).contiguous()
+def _packed_intrinsics(K_given: torch.Tensor, num_cameras: int, batched: bool) -> torch.Tensor:
+    """[num_cameras, 4] (fx, fy, cx, cy) of the caller's K ([3, 3] or [C, 3, 3]), its values checked.
+
+    On the CPU the packed tensor is cached by K's values, not by the tensor (its id and version): a K
+    changed in place through the numpy array behind it or through `K.data` keeps its version counter,
+    and must not render with the old values. A SLAM loop passes one K thousands of times, so its values are checked
+    and packed once. A CUDA K is not read back (that would wait for its stream on every render): it is
+    packed on the device by one gather per render, so any change is seen, in stream order, and its
+    values are not checked."""
+    values = host_values(K_given)
+    if values is None:
+        return _gathered_intrinsics(K_given, num_cameras)
+    cameras = values if K_given.dim() == 3 else [values]
+    key = (tuple(v for k in cameras for row in k for v in row), len(cameras), num_cameras)
+    intrinsics = _intrinsics_cache.get(key)
+    if intrinsics is not None:
+        return intrinsics
+    check_intrinsics(cameras, batched)
+    packed = torch.tensor([[k[0][0], k[1][1], k[0][2], k[1][2]] for k in cameras], dtype=torch.float32)
+    intrinsics = packed if packed.shape[0] == num_cameras else packed.expand(num_cameras, 4).contiguous()
     with _cache_lock:
         if len(_intrinsics_cache) >= _INTRINSICS_CACHE_SIZE:
             _intrinsics_cache.pop(next(iter(_intrinsics_cache)))
-        _intrinsics_cache[key] = (K_given, K_given._version, intrinsics)
+        _intrinsics_cache[key] = intrinsics
     return intrinsics
+
+
+def _gathered_intrinsics(K_given: torch.Tensor, num_cameras: int) -> torch.Tensor:
+    """[num_cameras, 4] (fx, fy, cx, cy) of K ([3, 3] or [C, 3, 3]) gathered on its device: one small
+    kernel, no host read (a GPU K's packing)."""
+    flat = K_given.detach().reshape(-1, 9)
+    columns = _intrinsics_columns.get(flat.device)
+    if columns is None:
+        columns = _intrinsics_columns[flat.device] = torch.tensor(_PACKED_ENTRIES, device=flat.device)
+    packed = flat.index_select(1, columns)
+    return packed if packed.shape[0] == num_cameras else packed.expand(num_cameras, 4).contiguous()
 
 
 def _full_background(background: torch.Tensor | None, num_channels: int, device: torch.device) -> torch.Tensor:
@@ -59,8 +83,12 @@ class CheckedGeometry:
     scales: torch.Tensor | None
     quats: torch.Tensor | None
     camera_from_world: torch.Tensor
-    K: torch.Tensor
-    K_given: torch.Tensor
+    intrinsics: torch.Tensor
+    """[C, 4] (fx, fy, cx, cy) of K, checked (see _packed_intrinsics)."""
+    width: int
+    height: int
+    near: float
+    far: float
     batched: bool
     device: torch.device
 
@@ -74,12 +102,9 @@ def check_geometry(means, opacities, camera_from_world, K, width, height, radii,
     K_given = K
     K, k_batched = check_batched("K", K, (3, 3))
     num_cameras = camera_from_world.shape[0]
-    if K.shape[0] != num_cameras:
-        if K.shape[0] == 1 and not k_batched:
-            K = K.expand(num_cameras, 3, 3)
-        else:
-            raise ValueError(f"K has {K.shape[0]} cameras but camera_from_world has {num_cameras}")
-    check_image_size(width, height)
+    if K.shape[0] != num_cameras and not (K.shape[0] == 1 and not k_batched):
+        raise ValueError(f"K has {K.shape[0]} cameras but camera_from_world has {num_cameras}")
+    width, height = check_image_size(width, height)
     if radii is not None and (scales is not None or quats is not None):
         raise ValueError("give either radii or (scales and quats), not both")
     if radii is None and (scales is None or quats is None):
@@ -89,12 +114,14 @@ def check_geometry(means, opacities, camera_from_world, K, width, height, radii,
     else:
         scales = check_tensor("scales", scales, (n, 3))
         quats = check_tensor("quats", quats, (n, 4))
-    if not (isinstance(near, (int, float)) and isinstance(far, (int, float)) and 0 < near < far):
-        raise ValueError(f"near and far must satisfy 0 < near < far, got near={near!r}, far={far!r}")
+    near, far = check_clip_distances(near, far)
     device = check_same_device(dict(means=means, opacities=opacities, camera_from_world=camera_from_world, K=K,
                                     radii=radii, scales=scales, quats=quats))
-    check_intrinsics(K)
-    return CheckedGeometry(means, opacities, radii, scales, quats, camera_from_world, K, K_given, batched, device)
+    check_counts(num_cameras, n, width, height)
+    check_poses(camera_from_world, batched)
+    intrinsics = _packed_intrinsics(K_given, num_cameras, k_batched)
+    return CheckedGeometry(means, opacities, radii, scales, quats, camera_from_world, intrinsics, width, height, near,
+                           far, batched, device)
 
 
 def render(
@@ -143,11 +170,14 @@ def render(
         camera_from_world is batched.
 
     Raises:
-        ValueError: naming the argument, for a wrong type, dtype, shape, device or combination.
+        ValueError: naming the argument, for a wrong type, dtype, shape, device or combination; a size past
+            the renderer's limits (validation.MAX_PIXELS, MAX_PAIRS); and, for CPU tensors, a pose that is
+            not rigid, a K that is not a finite pinhole matrix, or a non-finite background.
     """
     geometry = check_geometry(means, opacities, camera_from_world, K, width, height, radii, scales, quats, near, far)
     means, opacities, radii, scales, quats = geometry.means, geometry.opacities, geometry.radii, geometry.scales, geometry.quats
-    camera_from_world, K, batched = geometry.camera_from_world, geometry.K, geometry.batched
+    camera_from_world, batched = geometry.camera_from_world, geometry.batched
+    width, height, near, far = geometry.width, geometry.height, geometry.near, geometry.far
     n = means.shape[0]
     num_cameras = camera_from_world.shape[0]
     colors = check_tensor("colors", colors, (n, 3))
@@ -158,19 +188,20 @@ def render(
     if background is not None:
         background = check_tensor("background", background, (3,))
     device = check_same_device(dict(means=means, colors=colors, features=features, background=background))
-    K_given = geometry.K_given
+    if background is not None:
+        check_background(background)
 
     channels = colors if features is None else torch.cat([colors, features], dim=1)
     num_channels = channels.shape[1]
     full_background = _full_background(background, num_channels, device)
-    intrinsics = _packed_intrinsics(K_given, K)
+    intrinsics = geometry.intrinsics
 
     def contiguous(t):
         return None if t is None else t.contiguous()
 
     arguments = (means.contiguous(), contiguous(radii), contiguous(scales), contiguous(quats), opacities.contiguous(),
-                 channels.contiguous(), camera_from_world.contiguous(), intrinsics.contiguous(), full_background,
-                 width, height, float(near), float(far))
+                 channels.contiguous(), camera_from_world.contiguous(), intrinsics, full_background,
+                 width, height, near, far)
     differentiable = torch.is_grad_enabled() and any(
         t is not None and t.requires_grad for t in (means, radii, scales, quats, opacities, channels, camera_from_world))
     # A render no gradient can be asked of (a viewer, an evaluation, `torch.no_grad()`) skips autograd and

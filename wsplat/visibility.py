@@ -8,7 +8,7 @@ import torch
 
 from .rasterize import Rasterization
 from .scene import Scene
-from .render import _full_background, _packed_intrinsics, check_geometry
+from .render import _full_background, check_geometry
 
 _no_channels: dict[str, torch.Tensor] = {}
 
@@ -66,7 +66,8 @@ def visibility(
         VisibilityOutput with visibility [N] and radii_px [N] ([C, N] when cameras are batched).
 
     Raises:
-        ValueError: naming the argument, for a wrong type, dtype, shape, device or combination.
+        ValueError: naming the argument, as `wsplat.render` (a wrong type, dtype, shape, device, combination,
+            size past the limits, or for CPU tensors a pose that is not rigid or a K that is not a pinhole).
     """
     geometry = check_geometry(means, opacities, camera_from_world, K, width, height, radii, scales, quats, near, far)
     n = geometry.means.shape[0]
@@ -78,8 +79,8 @@ def visibility(
 
     scene = Scene(contiguous(geometry.means), contiguous(geometry.radii), contiguous(geometry.scales),
                   contiguous(geometry.quats), contiguous(geometry.opacities), _channels_placeholder(n, device),
-                  contiguous(geometry.camera_from_world), _packed_intrinsics(geometry.K_given, geometry.K).contiguous(),
-                  _full_background(None, 1, device), width, height, float(near), float(far))
+                  contiguous(geometry.camera_from_world), geometry.intrinsics,
+                  _full_background(None, 1, device), geometry.width, geometry.height, geometry.near, geometry.far)
     seen, radii_px = Rasterization(scene, visibility_only=True).forward_visibility()
     cameras = (num_cameras,) if geometry.batched else ()
     return VisibilityOutput(visibility=seen.view(*cameras, n), radii_px=radii_px.view(*cameras, n))

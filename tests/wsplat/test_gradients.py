@@ -104,6 +104,9 @@ def test_gradients_match_finite_differences(device, isotropic):
     for name, grad in grads.items():
         base = getattr(scene, name) if hasattr(scene, name) else scene.kwargs[name]
         direction = torch.randn(base.shape, generator=gen).to(device)
+        if name == "camera_from_world":  # a general 3 x 4 direction, kept within wsplat's rigidity tolerance
+            direction[3] = 0.0
+            direction /= direction.abs().max()
         step = 1e-3 * float(base.abs().mean().clamp(min=0.05))
 
         def loss_at(t):

@@ -318,3 +318,130 @@ def test_the_launch_path_setting_is_checked_and_restored():
     with settings.overridden(launch="public"):
         assert launcher.launch_path() == "public"
     assert launcher.launch_path() == before
+
+
+def _with(tensor: torch.Tensor, index, value) -> torch.Tensor:
+    changed = tensor.clone()
+    changed[index] = value
+    return changed
+
+
+def _scaled(pose, factor):
+    return _with(pose, (slice(0, 3), slice(0, 3)), pose[:3, :3] * factor)
+
+
+_POSE = make_scene().camera_from_world
+
+
+@pytest.mark.parametrize("pose, problem", [
+    (_scaled(_POSE, 1.1), "not a rotation"),
+    (_with(_POSE, (0, 1), 0.3), "not a rotation"),  # sheared
+    (_POSE @ torch.diag(torch.tensor([1.0, 1.0, -1.0, 1.0])), "reflection"),
+    (_scaled(_POSE, 0.0), "not a rotation"),  # singular
+    (_with(_POSE, (3, 2), 1.0), "last row"),
+    (_with(_POSE, (3, 3), 2.0), "last row"),
+])
+def test_a_pose_that_is_not_rigid_is_refused(pose, problem):
+    """A scaled, sheared, reflected or singular camera_from_world, or one whose last row is not
+    [0, 0, 0, 1], is a ValueError naming it (rendered as it was, it gave a wrong image without a word);
+    in a batch the message names the camera."""
+    with pytest.raises(ValueError, match=f"camera_from_world: .*{problem}"):
+        _render(make_scene(), camera_from_world=pose)
+    batch = torch.stack([_POSE, pose])
+    with pytest.raises(ValueError, match=rf"camera_from_world\[1\]: .*{problem}"):
+        _render(make_scene(), camera_from_world=batch)
+
+
+def test_a_rigid_pose_within_float32_rounding_is_accepted():
+    """A rotation orthonormal only to float32 rounding (as composed poses are) renders as the exact one."""
+    scene = make_scene()
+    nearly = _scaled(scene.camera_from_world, 1.0 + 3e-7)
+    assert torch.allclose(_render(scene, camera_from_world=nearly).color, _render(scene).color, atol=1e-5)
+
+
+@pytest.mark.parametrize("index, value, problem", [
+    ((2, 2), 2.0, "last row"),
+    ((2, 0), 0.1, "last row"),
+    ((0, 0), -30.0, "positive focal"),
+    ((1, 1), 0.0, "positive focal"),
+    ((0, 2), float("inf"), "finite"),
+    ((1, 2), float("nan"), "finite"),
+])
+def test_bad_intrinsics_are_refused(index, value, problem):
+    """A K whose last row is not [0, 0, 1], with a non-positive focal length or a non-finite entry is a
+    ValueError naming K."""
+    scene = make_scene()
+    with pytest.raises(ValueError, match=f"K.*{problem}"):
+        _render(scene, K=_with(scene.K, index, value))
+    with pytest.raises(ValueError, match=f"K.*{problem}"):
+        wsplat.visibility(scene.means, scene.opacities, scene.camera_from_world, _with(scene.K, index, value),
+                          scene.width, scene.height, radii=scene.kwargs["radii"])
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")])
+def test_a_non_finite_background_is_refused(value):
+    """A NaN or infinite background is a ValueError naming it (it filled every uncovered pixel with it)."""
+    with pytest.raises(ValueError, match="background must be finite"):
+        _render(make_scene(), background=torch.tensor([0.0, value, 0.0]))
+
+
+def test_sizes_past_the_renderers_limits_are_refused_before_allocating():
+    """An image of more pixels than the renderer indexes, or more camera x Gaussian pairs than it sorts,
+    is a ValueError naming the argument, not an allocator error (or a machine out of memory)."""
+    with pytest.raises(ValueError, match="width x height"):
+        _render(make_scene(), width=100_000, height=100_000)
+    n, cameras = 2**20, 1025
+    with pytest.raises(ValueError, match="means and camera_from_world"):
+        wsplat.render(torch.zeros(n, 3), torch.zeros(n), torch.zeros(n, 3), torch.eye(4).expand(cameras, 4, 4),
+                      make_scene().K, 8, 8, radii=torch.zeros(n))
+
+
+def test_numpy_sizes_and_clip_distances_are_accepted():
+    """width and height may be any integer (np.int64 from a shape or a config), near and far any real."""
+    import numpy as np
+
+    scene = make_scene()
+    out = _render(scene, width=np.int64(scene.width), height=np.int32(scene.height), near=np.float32(0.01),
+                  far=np.float64(100.0))
+    assert torch.equal(out.color, _render(scene, far=100.0).color)
+    with pytest.raises(ValueError, match="width"):
+        _render(scene, width=True)
+
+
+@pytest.mark.parametrize("how", ["numpy", "data"])
+def test_intrinsics_changed_in_place_behind_autograd_are_used(how):
+    """K changed through the numpy array behind it (torch.from_numpy) or through K.data, neither of which
+    moves its version counter, renders with the new values, not the cached old ones."""
+    import numpy as np
+
+    scene = make_scene()
+    values = scene.K.numpy().copy()
+    K = torch.from_numpy(values)
+    before = _render(scene, K=K).color
+    if how == "numpy":
+        values[0, 0] *= 2.0
+        values[1, 2] += 3.0
+    else:
+        K.data[0, 0] *= 2.0
+        K.data[1, 2] += 3.0
+    expected = _render(scene, K=torch.from_numpy(np.array(K.numpy()))).color
+    after = _render(scene, K=K).color
+    assert not torch.equal(before, expected)
+    assert torch.equal(after, expected)
+
+
+@pytest.mark.parametrize("shape, cameras", [((3, 3), 1), ((3, 3), 3), ((3, 3, 3), 3)])
+def test_the_device_gather_packs_intrinsics_as_the_cpu_cache_does(shape, cameras):
+    """The packing a CUDA K gets (one gather per render, no host read) gives the CPU path's (fx, fy, cx, cy),
+    for a single K, one shared by a batch, and one per camera (run here on the CPU, where CUDA is absent)."""
+    import importlib
+
+    module = importlib.import_module("wsplat.render")  # wsplat.render is also the function's name
+    K = torch.tensor([[30.0, 0.0, 19.5], [0.0, 32.0, 14.5], [0.0, 0.0, 1.0]])
+    if len(shape) == 3:
+        K = torch.stack([K * torch.tensor([[1.0 + c, 1, 1], [1, 1.0 + c, 1], [1, 1, 1]]) for c in range(shape[0])])
+    gathered = module._gathered_intrinsics(K, cameras)
+    cached = module._packed_intrinsics(K, cameras, len(shape) == 3)
+    assert gathered.shape == (cameras, 4) and torch.equal(gathered, cached)
+    last = K.reshape(-1, 3, 3)[-1]
+    assert torch.equal(cached[-1], torch.tensor([last[0, 0], last[1, 1], 19.5, 14.5]))
