@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from neds_slam.commands.options import path_option  # every path option: an empty one is refused
 from neds_slam import datasets
 from neds_slam.commands.options import check_options
 from neds_slam.commands.run import parse_frames
@@ -25,7 +26,7 @@ def register(subparsers) -> None:
         description="Estimate the colour camera of a recording whose colour and depth cameras differ (a raw "
                     "Kinect v1, 7-Scenes) from where the colour edges meet the depth outlines, and print it as "
                     "camera.yaml's `color:` block. See docs/datasets.md, 'Colour from a second camera'.")
-    parser.add_argument("data", type=Path, help="the dataset folder (any layout)")
+    parser.add_argument("data", type=path_option, help="the dataset folder (any layout)")
     parser.add_argument("--frames", type=parse_range, default=None, metavar="A:B:S",
                         help="the part of the sequence to estimate from, start:stop:stride as in `run` (default all)")
     parser.add_argument("--count", type=int, default=40,

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from neds_slam.commands.options import path_option  # every path option: an empty one is refused
 from neds_slam.commands.options import check_options
 from neds_slam.export import CameraIntrinsics, ExportError, UsdMode, WorldUp, write_ply, write_usd
 from neds_slam.export.usd import DEFAULT_SIGMA_K
@@ -22,12 +23,12 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("export", help="export a run's map to USD and/or 3DGS PLY",
                                    description="Export a run's Gaussian map (and camera trajectory) to USD and/or "
                                                "the 3DGS PLY layout. See docs/export.md.")
-    parser.add_argument("run_dir", type=Path, help="run folder holding map.pt, intrinsics.json, trajectory_*.txt")
-    parser.add_argument("--usd", type=Path, help="write a USD stage here (.usd / .usdc binary, .usda text)")
+    parser.add_argument("run_dir", type=path_option, help="run folder holding map.pt, intrinsics.json, trajectory_*.txt")
+    parser.add_argument("--usd", type=path_option, help="write a USD stage here (.usd / .usdc binary, .usda text)")
     parser.add_argument("--usd-mode", choices=[m.value for m in UsdMode], default=UsdMode.BOTH.value,
                         help="point instancer of spheres, Gaussian splat prim, or both (default)")
-    parser.add_argument("--ply", type=Path, help="write a 3DGS PLY here")
-    parser.add_argument("--map", type=Path, help="export this map (.pt or .ply) instead of RUN_DIR/map.pt")
+    parser.add_argument("--ply", type=path_option, help="write a 3DGS PLY here")
+    parser.add_argument("--map", type=path_option, help="export this map (.pt or .ply) instead of RUN_DIR/map.pt")
     parser.add_argument("--trajectory", choices=["est", "gt", "none"], default="est",
                         help="which camera trajectory the USD stage animates (default est)")
     parser.add_argument("--world-up", choices=["auto"] + [w.value for w in WorldUp], default="auto",

@@ -10,6 +10,7 @@ line before anything is read.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import torch
 
@@ -54,3 +55,19 @@ def pick_device(name: str | None) -> torch.device:
         if device.index is not None and device.index >= count:
             raise DeviceError(f"--device: {name!r} does not exist; this machine has {count} CUDA device(s)")
     return device
+
+
+def path_option(text: str) -> Path:
+    """The argparse `type` of every file or folder option and argument: a non-empty path. An empty one
+    (`--out ''`, an unset shell variable) silently meant the current folder."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"an empty path ({text!r}: an unset variable?); give a file or folder")
+    return Path(text)
+
+
+def name_or_path_option(text: str) -> str:
+    """The argparse `type` of an option that takes a preset's name or a file (`--config`, a sweep's spec):
+    non-empty text, kept as given."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"empty ({text!r}: an unset variable?); give a preset name or a file")
+    return text

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 import torch
 
+from neds_slam.commands.options import path_option  # every path option: an empty one is refused
 from neds_slam.commands.export import (INTRINSICS_FILE, inputs_of, load_semantics, load_splats, load_trajectory,
                                       resolve_world_up)
 from neds_slam.commands.options import check_options, pick_device
@@ -46,17 +47,17 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("render", help="render a saved map along a trajectory or an orbit",
                                    description="Render color, depth and semantic images of a saved map "
                                                "(RUN_DIR/map.pt or --map file.ply) with wsplat.")
-    parser.add_argument("run_dir", type=Path, nargs="?", help="run folder (optional with --map and --trajectory orbit)")
+    parser.add_argument("run_dir", type=path_option, nargs="?", help="run folder (optional with --map and --trajectory orbit)")
     parser.add_argument("--trajectory", choices=["est", "gt", "orbit"], default="est")
-    parser.add_argument("--out", type=Path, required=True, help="output folder (created)")
+    parser.add_argument("--out", type=path_option, required=True, help="output folder (created)")
     parser.add_argument("--width", type=int, help="image width (default: the run's intrinsics, else 640)")
     parser.add_argument("--height", type=int, help="image height (default: the run's intrinsics, else 480)")
-    parser.add_argument("--video", type=Path, help="also write the color frames as an mp4 video")
+    parser.add_argument("--video", type=path_option, help="also write the color frames as an mp4 video")
     parser.add_argument("--fps", type=float, default=30.0, help="video frame rate")
     parser.add_argument("--semantic", action="store_true",
                         help="decode the rendered semantic codes with RUN_DIR/semantics.pt into semantic/*.png")
-    parser.add_argument("--semantic-video", type=Path, help="with --semantic: also write the decoded classes as an mp4")
-    parser.add_argument("--map", type=Path, help="render this map (.ply or .pt) instead of RUN_DIR/map.pt")
+    parser.add_argument("--semantic-video", type=path_option, help="with --semantic: also write the decoded classes as an mp4")
+    parser.add_argument("--map", type=path_option, help="render this map (.ply or .pt) instead of RUN_DIR/map.pt")
     parser.add_argument("--every", type=int, default=1, help="render every k-th pose of the trajectory")
     parser.add_argument("--orbit-frames", type=int, default=120)
     parser.add_argument("--orbit-radius", type=float, help="metres (default: median distance of the Gaussians "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from neds_slam.commands.options import name_or_path_option, path_option  # every path option: an empty one is refused
 from neds_slam import datasets
 from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
@@ -28,10 +29,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -> None:
     """The flags shared by `neds-slam run` and examples/run_replica.py."""
-    parser.add_argument("--data", type=Path, required=data_required, help="dataset folder (layout auto-detected)")
-    parser.add_argument("--config", default=None,
+    parser.add_argument("--data", type=path_option, required=data_required, help="dataset folder (layout auto-detected)")
+    parser.add_argument("--config", type=name_or_path_option, default=None,
                         help="preset name (synthetic, replica, tum, scannet, ci) or a YAML file; default by layout")
-    parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<dataset name>)")
+    parser.add_argument("--out", type=path_option, default=None, help="run folder (default runs/<dataset name>)")
     parser.add_argument("--device", default=None, help="cpu or cuda[:N] (default: cuda when available)")
     parser.add_argument("--dataset-type", choices=DATASET_TYPES, default=None,
                         help="force the folder's layout instead of recognising it (default auto)")

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from neds_slam.commands.options import name_or_path_option, path_option  # every path option: an empty one is refused
+
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "configs" / "sweeps"
 
 
@@ -14,8 +16,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("sweep", help="run every dataset x configuration of a sweep spec",
                                    description=__doc__)
     shipped = ", ".join(sorted(p.stem for p in SHIPPED_DIR.glob("*.yaml")))
-    parser.add_argument("spec", help=f"the sweep spec (YAML), or a shipped one by name ({shipped})")
-    parser.add_argument("--out", type=Path, required=True, help="folder for the run folders and the summary")
+    parser.add_argument("spec", type=name_or_path_option, help=f"the sweep spec (YAML), or a shipped one by name ({shipped})")
+    parser.add_argument("--out", type=path_option, required=True, help="folder for the run folders and the summary")
     parser.add_argument("--workers", type=int, default=1,
                         help="local worker processes (default 1); with several GPUs visible, runs go round-robin to them")
     parser.add_argument("--ray", metavar="ADDRESS", default=None,

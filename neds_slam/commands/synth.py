@@ -7,11 +7,13 @@ import argparse
 import time
 from pathlib import Path
 
+from neds_slam.commands.options import path_option  # every path option: an empty one is refused
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `synth` sub-command."""
     parser = subparsers.add_parser("synth", help="render the built-in synthetic room to a dataset folder")
-    parser.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (Replica layout + semantic/, instance/, camera.yaml)")
+    parser.add_argument("out_dir", type=path_option, metavar="OUT_DIR", help="folder to write (Replica layout + semantic/, instance/, camera.yaml)")
     parser.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
     parser.add_argument("--width", type=int, default=320, help="image width in pixels (default 320)")
     parser.add_argument("--height", type=int, default=240, help="image height in pixels (default 240)")

@@ -6,6 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
+from neds_slam.commands.options import path_option  # every path option: an empty one is refused
 from neds_slam.commands.options import check_options
 from neds_slam.commands.run import port_number
 from neds_slam.common.value_range import AT_LEAST_ONE
@@ -14,7 +15,7 @@ from neds_slam.common.value_range import AT_LEAST_ONE
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `view` sub-command."""
     parser = subparsers.add_parser("view", help="look at a saved map in the browser", description=__doc__)
-    parser.add_argument("path", type=Path, help="a run folder (map.pt, trajectories, semantics) or a .ply map")
+    parser.add_argument("path", type=path_option, help="a run folder (map.pt, trajectories, semantics) or a .ply map")
     parser.add_argument("--port", type=port_number, default=8080, help="TCP port (default 8080)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="interface to listen on (default localhost; others are warned about)")

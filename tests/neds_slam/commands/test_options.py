@@ -36,3 +36,33 @@ def test_unset_options_pass_and_nan_and_infinity_never_do():
     for value in (float("nan"), float("inf"), -float("inf")):
         with pytest.raises(OptionError, match="--x: .* is out of range"):
             check_options(argparse.Namespace(x=value), {"--x": Range()})
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["run", "--data", "", "--out", "O"], "--data"),
+    (["run", "--data", "D", "--out", ""], "--out"),
+    (["run", "--data", "D", "--config", " "], "--config"),
+    (["export", "", "--ply", "x.ply"], "run_dir"),
+    (["export", "R", "--ply", ""], "--ply"),
+    (["export", "R", "--usd", "", "--map", "m.pt"], "--usd"),
+    (["render", "R", "--out", ""], "--out"),
+    (["render", "", "--out", "O"], "run_dir"),
+    (["render", "R", "--out", "O", "--video", ""], "--video"),
+    (["synth", ""], "OUT_DIR"),
+    (["ablate", "scff", "--data", "D", "--out", ""], "--out"),
+    (["ablate", "scff", "--data", "D", "--out", "O", "--config", ""], "--config"),
+    (["sweep", "", "--out", "O"], "spec"),
+    (["sweep", "vcvp", "--out", ""], "--out"),
+    (["view", ""], "path"),
+    (["calibrate-color", ""], "data"),
+])
+def test_an_empty_path_is_refused_instead_of_meaning_the_current_folder(tmp_path, monkeypatch, capsys, args, flag):
+    """`--out ''` (an unset variable) wrote into the current folder; every path option now refuses it in one
+    line naming the option, and nothing is created."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1, err
+    assert err.startswith("neds-slam: error: ") and f"argument {flag}: " in err and "empty" in err, err
+    assert list(tmp_path.iterdir()) == []
