@@ -168,6 +168,8 @@ def _convert(annotation: Any, value: Any, path: str, source: str) -> Any:
             raise ConfigError(f"{where}{path}: expected a bool, got {type(value).__name__} {brief(value)}")
         return value
     if annotation is int:
+        if isinstance(value, float) and value.is_integer() and abs(value) <= 2**53:
+            return int(value)  # `final_iterations: 3e4`, now that 3e4 reads as a float (exact up to 2^53)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{where}{path}: expected an int, got {type(value).__name__} {brief(value)}")
         return value

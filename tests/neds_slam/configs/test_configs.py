@@ -143,6 +143,23 @@ def test_an_absurd_count_in_a_config_file_is_refused_with_its_bound(tmp_path, te
         load_config(path)
 
 
+def test_a_whole_number_in_exponent_notation_is_an_int(tmp_path):
+    """`final_iterations: 3e4` (a float since 1e-3 reads as one) is 30000; 2.5 for an int key is refused, and
+    so is 1e17 (beyond 2^53 a float is no exact int); 1e7 is out of range."""
+    path = tmp_path / "c.yaml"
+    path.write_text("base: ci\nmapping:\n  final_iterations: 3e4\n")
+    config = load_config(path)
+    assert config.mapping.final_iterations == 30000 and type(config.mapping.final_iterations) is int
+    with pytest.raises(ConfigError, match=r"mapping\.final_iterations: expected an int, got float 2\.5"):
+        load_config("ci", overrides={"mapping": {"final_iterations": 2.5}})
+    path.write_text("base: ci\ntracking:\n  iterations: 1e7\n")
+    with pytest.raises(ConfigError, match=r"tracking\.iterations: 10000000 is out of range; allowed: \[0, 1000000\]"):
+        load_config(path)
+    path.write_text("base: ci\ntracking:\n  iterations: 1e17\n")
+    with pytest.raises(ConfigError, match=r"tracking\.iterations: expected an int, got float 1e\+17"):
+        load_config(path)
+
+
 def test_range_bounds():
     from neds_slam.configs.ranges import Range
 
