@@ -184,16 +184,18 @@ def _dataset(document: LinedDocument, index: int, entry: Any) -> DatasetEntry:
     if not isinstance(synthetic, dict):
         _fail(document, where + ("synthetic",), "synthetic: expected a mapping of write_synthetic_scene arguments")
     _check_keys(document, where + ("synthetic",), synthetic, SYNTHETIC_KEYS)
-    _check_synthetic(document, where + ("synthetic",), synthetic)
+    synthetic = _check_synthetic(document, where + ("synthetic",), synthetic)
     name = str(entry.get("name") or f"synthetic_{synthetic.get('seed', 0)}")
     return DatasetEntry(name, None, dict(synthetic), overrides, line)
 
 
-def _check_synthetic(document: LinedDocument, where: tuple, synthetic: dict) -> None:
+def _check_synthetic(document: LinedDocument, where: tuple, synthetic: dict) -> dict:
     """Types and ranges of a synthetic entry's arguments, each error at its own line (they used to fail
-    when the sweep wrote the scene, as a traceback)."""
+    when the sweep wrote the scene, as a traceback); returns them with whole numbers written 1e3 as ints."""
     from neds_slam.datasets.synthetic import check_scene_arguments
 
+    synthetic = {key: int(value) if key in ("frames", "width", "height", "seed") and isinstance(value, float)
+                 and value.is_integer() and abs(value) <= 2**53 else value for key, value in synthetic.items()}
     for key, value in synthetic.items():
         at = where + (key,)
         if key == "kinect":
@@ -207,6 +209,7 @@ def _check_synthetic(document: LinedDocument, where: tuple, synthetic: dict) -> 
             check_scene_arguments({key: f"synthetic.{key}"}, **{key: value})
         except UserError as error:
             _fail(document, at, str(error))
+    return synthetic
 
 
 def _frames(document: LinedDocument, where: tuple, value: Any) -> dict:

@@ -47,6 +47,7 @@ def test_a_good_spec_plans_its_runs(tmp_path):
 @pytest.mark.parametrize(("text", "line", "words"), [
     (GOOD + "extra: 1\n", 9, "unknown key 'extra'"),
     (GOOD.replace("    synthetic:", "    colour: red\n    synthetic:"), 3, "unknown key 'colour'"),
+    (GOOD.replace("frames: 4", "frames: 1e8"), 3, "synthetic.frames: 100000000 is out of range; allowed: [1, 100000]"),
     (GOOD.replace("frames: 4", "frames: 1000000"), 3, "synthetic.frames: 1000000 is out of range; allowed: [1, 100000]"),
     (GOOD.replace("    synthetic:", "    synthetc:"), 3, "unknown key 'synthetc' (did you mean 'synthetic'? known here:"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "did you mean 'iterations'?"),
@@ -142,3 +143,9 @@ def test_the_run_limit_counts_every_configuration_and_dataset(tmp_path):
     assert len(read_spec(_spec(tmp_path, text)).configs) == 10_000
     message = _error(tmp_path, text + "  - name: one more\n    config: ci\n")
     assert message.startswith(f"{tmp_path / 'spec.yaml'}:10: this configuration x 1 dataset(s) bring the sweep to 10001 runs")
+
+
+def test_synthetic_sizes_in_exponent_notation_are_ints(tmp_path):
+    """`frames: 4e0` in a synthetic entry is the int 4 (exponent numbers read as floats)."""
+    spec = read_spec(_spec(tmp_path, GOOD.replace("frames: 4", "frames: 4e0")))
+    assert spec.datasets[0].synthetic["frames"] == 4 and type(spec.datasets[0].synthetic["frames"]) is int
