@@ -116,7 +116,8 @@ def _live_viewer(port: int, host: str, dataset, out: Path):
     from neds_slam.viewer.live import LiveViewer  # viser only when the viewer is asked for
     from neds_slam.viewer.server import open_viewer
 
-    viewer = open_viewer(port, host, title=f"neds_slam: {dataset.name}")
+    viewer = open_viewer(port, host, title=f"neds_slam: {dataset.name}", host_option="--viewer-host",
+                         port_option="--viewer")
     try:
         observer = LiveViewer(viewer, dataset.gt_world_from_camera() if dataset.has_poses else None)
         yield observer
@@ -129,6 +130,10 @@ def _live_viewer(port: int, host: str, dataset, out: Path):
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam run`."""
     device = pick_device(args.device)  # before anything is created
+    if args.viewer is not None:
+        from neds_slam.viewer.server import check_listen_address
+
+        check_listen_address(args.viewer_host, "--viewer-host")  # one not on this machine hung, silently
     config = resolve_config(args, args.data)
     run_sequence(args.data, config, args.out, device, args.resume, args.overwrite, args.viewer, args.viewer_host)
     return 0

@@ -39,6 +39,9 @@ def serve(path: Path, port: int, host: str = "127.0.0.1", max_splats: int | None
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam view`: serve until Ctrl-C."""
     check_options(args, {"--max-splats": AT_LEAST_ONE})
+    from neds_slam.viewer.server import check_listen_address
+
+    check_listen_address(args.host, "--host")  # before the map is read: an address not on this machine hung
     viewer = serve(args.path, args.port, args.host, args.max_splats)
     print("Ctrl-C to stop")
     try:

@@ -7,6 +7,8 @@ viser is an optional extra; `open_viewer` says how to install it when it is miss
 
 from __future__ import annotations
 
+import errno
+import socket
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -24,6 +26,104 @@ LOCALHOST = "127.0.0.1"
 
 class ViewerUnavailable(UserError):
     """The viewer was asked for but viser is not installed."""
+
+
+class ViewerAddressError(UserError):
+    """The viewer cannot listen where it was asked to: a host that is not this machine's, or no free port."""
+
+
+#: How many ports after a busy one the viewer tries (viser itself tried 1000, and hung when none would do).
+PORT_TRIES = 100
+
+
+def check_listen_address(host: str, option: str = "--host") -> None:
+    """Check that the viewer can listen on `host` here (resolved, and each of its addresses bound on a free
+    port), before anything else is done.
+
+    viser retries the next port on any failure to bind and waits for one that succeeds: with an address
+    that is not on this machine (203.0.113.7) none does, and `view --host` or `run --viewer-host` hung
+    without a word.
+
+    Raises:
+        ViewerAddressError: naming `option` and `host`, with the system's reason.
+    """
+    problem = _bind_problem(_addresses(host, option), 0)
+    if problem is not None:
+        raise _address_error(host, option, problem)
+
+
+def listening_port(host: str, port: int, *, host_option: str = "--host", port_option: str = "--port") -> int:
+    """The port the viewer will listen on: `port` when it is free on `host` (0: any free one), else the next
+    free one, said in one line (`viewer: port 8080 is in use on 127.0.0.1; using 8081 instead`).
+
+    Raises:
+        ViewerAddressError: `host` is not this machine's (see `check_listen_address`), or `port` and the
+            PORT_TRIES after it are all in use.
+    """
+    addresses = _addresses(host, host_option)
+    last = min(port + PORT_TRIES, 65535) if port else 0
+    for candidate in range(port, last + 1):
+        problem = _bind_problem(addresses, candidate)
+        if problem is None:
+            if candidate != port:
+                print(f"viewer: port {port} is in use on {host or 'every interface'}; using {candidate} instead "
+                      f"(give {port_option} to choose another)")
+            return candidate
+        if problem.errno != errno.EADDRINUSE:
+            raise _address_error(host, host_option, problem)
+    raise ViewerAddressError(f"{port_option} {port}: ports {port} to {last} are all in use on {host}; give another "
+                             f"{port_option} (0 picks any free one)")
+
+
+def viewer_url(host: str, port: int) -> str:
+    """The page's address: localhost for 127.0.0.1, an IPv6 address in brackets (http://[::1]:8080)."""
+    shown = "localhost" if host == LOCALHOST else host
+    if ":" in shown:
+        shown = f"[{shown}]"
+    return f"http://{shown}:{port}"
+
+
+def _addresses(host: str, option: str) -> list[tuple]:
+    """(family, sockaddr) of every address asyncio (under viser) would listen on for `host`."""
+    try:
+        found = socket.getaddrinfo(host or None, 0, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except (socket.gaierror, UnicodeError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        raise ViewerAddressError(f"{option} {host}: not an address or host name this machine can resolve ({reason}); "
+                                 "give one of its addresses (127.0.0.1, 0.0.0.0 for every interface)") from None
+    unique = []
+    for family, _, _, _, sockaddr in found:
+        if (family, sockaddr[:2]) not in [(f, a[:2]) for f, a in unique]:
+            unique.append((family, sockaddr))
+    return unique
+
+
+def _bind_problem(addresses: list[tuple], port: int) -> OSError | None:
+    """Bind a listening socket on each address at `port` as asyncio would (SO_REUSEADDR, IPv6-only for
+    IPv6), then release them; the first OSError, or None when every bind succeeded."""
+    sockets = []
+    try:
+        for family, sockaddr in addresses:
+            sock = socket.socket(family, socket.SOCK_STREAM)
+            sockets.append(sock)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if family == socket.AF_INET6 and hasattr(socket, "IPV6_V6ONLY"):
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+            sock.bind((sockaddr[0], port, *sockaddr[2:]))
+        return None
+    except OSError as error:
+        return error
+    finally:
+        for sock in sockets:
+            sock.close()
+
+
+def _address_error(host: str, option: str, error: OSError) -> ViewerAddressError:
+    reason = error.strerror or str(error)
+    if error.errno == errno.EADDRNOTAVAIL:
+        reason = f"not an address of this machine: {reason}"
+    return ViewerAddressError(f"{option} {host}: the viewer cannot listen there ({reason}); give one of this "
+                              "machine's addresses (127.0.0.1, the default, or 0.0.0.0 for every interface)")
 
 
 def import_viser():
@@ -57,6 +157,9 @@ class MapViewer:
     port: int = 8080
     host: str = LOCALHOST
     title: str = "neds_slam"
+    #: The command-line options of host and port, for the messages (`run` names them --viewer-host and --viewer).
+    host_option: str = "--host"
+    port_option: str = "--port"
     _server: object = field(init=False, repr=False)
     # Re-entrant: viser runs the dropdown's callback (a redraw) synchronously when its options change.
     _lock: threading.RLock = field(init=False, repr=False, default_factory=threading.RLock)
@@ -67,8 +170,12 @@ class MapViewer:
     def __post_init__(self) -> None:
         viser = import_viser()
         check_host(self.host)
-        self._server = viser.ViserServer(host=self.host, port=self.port, label=self.title, verbose=False)
+        # Checked first: viser waits forever for a port it can bind, and moves to another without a word.
+        port = listening_port(self.host, self.port, host_option=self.host_option, port_option=self.port_option)
+        self._server = viser.ViserServer(host=self.host, port=port, label=self.title, verbose=False)
         self.port = int(self._server.get_port())
+        if port and self.port != port:  # taken in between: viser moved on by itself
+            print(f"viewer: port {port} is in use on {self.host}; using {self.port} instead")
         gui = self._server.gui
         self._stats = gui.add_markdown(f"**{self.title}**")
         self._coloring = gui.add_dropdown("Colour by", options=("color",), initial_value="color")
@@ -82,7 +189,7 @@ class MapViewer:
     # ------------------------------------------------------------------------------------ state
     @property
     def url(self) -> str:
-        return f"http://{'localhost' if self.host == LOCALHOST else self.host}:{self.port}"
+        return viewer_url(self.host, self.port)
 
     def has_clients(self) -> bool:
         """Whether a page is open (a closed page makes every update a no-op for the caller to skip)."""
@@ -174,8 +281,9 @@ class MapViewer:
         self._stats.content = f"**{self.title}**<br>" + "<br>".join(f"{k}: {v}" for k, v in lines.items())
 
 
-def open_viewer(port: int, host: str = LOCALHOST, title: str = "neds_slam") -> MapViewer:
-    """Start the viewer and print where to open it."""
-    viewer = MapViewer(port=port, host=host, title=title)
+def open_viewer(port: int, host: str = LOCALHOST, title: str = "neds_slam", *, host_option: str = "--host",
+                port_option: str = "--port") -> MapViewer:
+    """Start the viewer and print where to open it (`host_option`, `port_option`: the command's options)."""
+    viewer = MapViewer(port=port, host=host, title=title, host_option=host_option, port_option=port_option)
     print(f"viewer: open {viewer.url} (from another machine: ssh -L {viewer.port}:localhost:{viewer.port} HOST)")
     return viewer

@@ -18,7 +18,7 @@ import torch
 viser = pytest.importorskip("viser", reason="the viewer needs viser: pip install -e '.[viewer]'")
 
 from neds_slam.slam.map.gaussian_map import GaussianMap  # noqa: E402
-from neds_slam.viewer.server import MapViewer, ViewerUnavailable, check_host  # noqa: E402
+from neds_slam.viewer.server import MapViewer, ViewerAddressError, ViewerUnavailable, check_host  # noqa: E402
 
 CHROMIUM = next((shutil.which(name) for name in ("chromium", "chromium-browser", "google-chrome") if shutil.which(name)),
                 None)
@@ -152,3 +152,70 @@ def test_a_closed_page_costs_nothing():
     observer = LiveViewer(NoPage())
     observer(Untouchable(), Report(), None)
     assert observer.updates == 0
+
+
+def _within(seconds: float, body):
+    """body()'s result, run in a thread that must end within `seconds` (the case tested used to hang)."""
+    import threading
+
+    result = {}
+    thread = threading.Thread(target=lambda: result.setdefault("value", body()), daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert not thread.is_alive(), f"still running after {seconds} s: it hangs"
+    return result["value"]
+
+
+TEST_NET = "203.0.113.7"  # TEST-NET-3 (RFC 5737): never an address of this machine
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["view", "{run}", "--host", TEST_NET, "--port", "0"], "--host"),
+    (["run", "--data", "{run}", "--out", "{out}", "--viewer", "0", "--viewer-host", TEST_NET], "--viewer-host"),
+])
+def test_an_address_not_on_this_machine_is_one_line_not_a_hang(tmp_path, capsys, argv, option):
+    """view --host and run --viewer-host with an address not on the machine hung without a word (viser
+    retried the bind forever); each is now one line naming the option, before the map or data is read."""
+    from neds_slam.cli import build_parser, main
+
+    build_parser()  # every command module imported here, not in the thread timed below
+    run = _green_plane_run(tmp_path / "run")
+    argv = [a.format(run=run, out=tmp_path / "out") for a in argv]
+    assert _within(120, lambda: main(argv)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"neds-slam: error: {option} {TEST_NET}: "), err
+    assert "not an address of this machine" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_busy_port_is_replaced_by_the_next_with_a_line(capsys):
+    """A busy port was silently replaced by the next one; the viewer now says which port it used instead."""
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        viewer = _within(60, lambda: MapViewer(port=port))
+        try:
+            assert viewer.port != port
+            out = capsys.readouterr().out
+            assert f"viewer: port {port} is in use on 127.0.0.1; using {viewer.port} instead" in out
+        finally:
+            viewer.stop()
+
+
+def test_an_ipv6_url_has_its_brackets():
+    """The page's URL of an IPv6 host is http://[::1]:PORT (it was printed as http://::1:PORT)."""
+    from neds_slam.viewer.server import viewer_url
+
+    assert viewer_url("::1", 8080) == "http://[::1]:8080"
+    assert viewer_url("127.0.0.1", 8080) == "http://localhost:8080"
+    assert viewer_url("0.0.0.0", 80) == "http://0.0.0.0:80"
+    try:
+        viewer = _within(60, lambda: MapViewer(port=0, host="::1"))
+    except ViewerAddressError:
+        pytest.skip("no IPv6 loopback on this machine")
+    try:
+        assert viewer.url == f"http://[::1]:{viewer.port}"
+        assert "<html" in urllib.request.urlopen(viewer.url, timeout=10).read().decode("utf-8", "replace").lower()
+    finally:
+        viewer.stop()
