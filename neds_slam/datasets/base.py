@@ -217,9 +217,12 @@ class RGBDDataset(abc.ABC):
         raise DatasetError(None, f"{cause} {self._size[0]}x{self._size[1]}; SLAM needs at least {minimum} px on "
                                  f"each side{hint}")
 
-    def check_frames(self) -> list[int]:
+    def check_frames(self, *, label_count: int | None = None) -> list[int]:
         """Read every frame's files once, as a run will (decode, channels, bit depth, sizes), so that a bad
         file stops the run before its first frame rather than an hour into it.
+
+        Args:
+            label_count: when given, every label image's ids must lie below it (the run's class count).
 
         Returns:
             The positions (0-based, in this dataset) of frames without a single valid depth pixel.
@@ -231,6 +234,12 @@ class RGBDDataset(abc.ABC):
         for position, index in enumerate(self._indices):
             images = self._read_images(index)
             self._check_sizes(images)
+            if label_count is not None and images.semantics is not None and images.semantics.size:
+                largest = int(images.semantics.max())
+                if largest >= label_count:
+                    raise DatasetError(images.semantics_path or self.root,
+                                       f"class id {largest} is not below the class count {label_count} "
+                                       "(set semantics.num_classes or fix classes.json)")
             if not (self._depth_metres(images.depth_raw) > 0).any():
                 no_depth.append(position)
         return no_depth

@@ -21,7 +21,7 @@ from neds_slam.run import report
 from neds_slam.common import files
 from neds_slam.run import folder as run_folder
 from neds_slam.run.concurrent import frame_steps
-from neds_slam.configs import KeyframeMode, RunConfig, SlamConfig, dump_yaml
+from neds_slam.configs import KeyframeMode, RunConfig, SemanticHead, SlamConfig, dump_yaml
 from neds_slam.datasets import DatasetError
 from neds_slam.configs.loader import ConfigError
 from neds_slam.evaluation import image as image_metrics
@@ -37,7 +37,7 @@ from neds_slam.slam.back_end.mapping import Mapper
 from neds_slam.common.poses import invert_rigid, predict_constant_velocity
 from neds_slam.slam.map.pruning import default_rules
 from neds_slam.run.result import FrameReport, RunResult
-from neds_slam.semantics.fusion import SemanticSystem
+from neds_slam.semantics.fusion import SemanticSystem, resolve_num_classes
 from neds_slam.common.timing import Timers, synchronized_now
 from neds_slam.slam.front_end.tracking import TrackingResult, check_frame_size, track_frame
 from neds_slam.slam.map.view_pruning import ViewConsistency
@@ -516,9 +516,9 @@ def warn_on_depth_units(dataset, frames: int = 3) -> None:
         return
 
 
-def check_dataset(dataset, config: RunConfig) -> None:
+def check_dataset(dataset, config: RunConfig, *, label_count: int | None = None) -> None:
     """What can be checked before the first frame: the image size and (with `run.check_frames`) every
-    frame's files, decoded once; prints what it found.
+    frame's files, decoded once (with `label_count`, the label images' ids below it); prints what it found.
 
     Raises:
         DatasetError: images too small for SLAM, the first bad file, or no frame with valid depth.
@@ -528,7 +528,7 @@ def check_dataset(dataset, config: RunConfig) -> None:
     if not config.check_frames:
         return
     start = time.perf_counter()
-    no_depth = dataset.check_frames()
+    no_depth = dataset.check_frames(label_count=label_count)
     if len(no_depth) == len(dataset):
         raise DatasetError(dataset.root, f"none of the {len(dataset)} frames has a valid depth pixel "
                                          "(check dataset.depth_scale and dataset.max_depth_m)")
@@ -623,11 +623,14 @@ def _run_locked(dataset, config: SlamConfig, folder: run_folder.RunFolder, *, de
     """`run`'s body, with the folder locked."""
     config_yaml = dump_yaml(config)
     found = folder.prepare(config_yaml, resume=resume, overwrite=overwrite)
-    check_dataset(dataset, config.run)
+    labels = config.semantics.enabled and config.semantics.head in (SemanticHead.GT, SemanticHead.NOISY)
+    check_dataset(dataset, config.run, label_count=resolve_num_classes(config.semantics, dataset) if labels else None)
     check_frame_size(config.tracking, dataset.width, dataset.height)
     check_report_inputs(config.run)
     device = torch.device(device)
     semantics = SemanticSystem(config.semantics, dataset, device, seed=config.run.seed) if config.semantics.enabled else None
+    if semantics is not None and config.run.check_frames:
+        semantics.check_files(dataset)  # predicted labels and feature files, before the first frame
     slam = Slam(config, torch.as_tensor(dataset.K, dtype=torch.float32, device=device), semantics)
     start_position, refined = 0, False
     if resume and found.checkpoint:

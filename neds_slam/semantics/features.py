@@ -102,12 +102,21 @@ class FileFeatures:
         first = self.files.path(dataset.source_indices[0])
         self.channels = self._shape(first)[2]
 
+    def check_files(self, dataset) -> None:
+        """Read every frame's .npy header (shape and dtype, memory-mapped: no data is loaded) before the run:
+        a broken file or one of another channel count stops it before its first frame."""
+        for index in dataset.source_indices:
+            path = self.files.path(index)
+            channels = self._shape(path)[2]
+            if channels != self.channels:
+                raise DatasetError(path, f"features have {channels} channels, the sequence's first has {self.channels}")
+
     @staticmethod
     def _shape(path: Path) -> tuple[int, int, int]:
         try:
             array = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (ValueError, OSError) as error:
-            raise DatasetError(path, f"not a .npy array ({error})") from None
+        except (ValueError, OSError, EOFError) as error:  # EOFError: an empty file
+            raise DatasetError(path, f"not a .npy array ({error or 'empty file'})") from None
         if array.ndim != 3 or array.dtype not in (np.float16, np.float32):
             raise DatasetError(path, f"features must be float16/float32 [h, w, C], got {array.dtype} {list(array.shape)}")
         return tuple(int(s) for s in array.shape)

@@ -171,6 +171,15 @@ class SemanticSystem:
             self.decoder_optimizer = (torch.optim.Adam(decoder_parameters, lr=config.decoder_lr)
                                       if decoder_parameters else None)
 
+    def check_files(self, dataset) -> None:
+        """Check the per-frame files the semantic path reads beyond the dataset's own (the predicted label
+        PNGs, the feature .npy files) before the first frame; the GT labels' ids are checked with the
+        dataset's frames (`reads_dataset_labels`)."""
+        for source in (self.head, self.features):
+            check = getattr(source, "check_files", None)
+            if check is not None:
+                check(dataset)
+
     # ------------------------------------------------------------------------------------- properties
     @property
     def gaussian_dim(self) -> int:

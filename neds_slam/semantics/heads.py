@@ -85,6 +85,13 @@ class PredictedHead:
         self.files = PerFrameFiles(Path(dataset.root) / "semantic_pred", (".png",),
                                    "one label PNG per frame from a 2D segmentation model", dataset.source_indices)
 
+    def check_files(self, dataset) -> None:
+        """Decode every frame's label PNG once before the run: a bad file, or an id at or above the class
+        count, stops it before its first frame (it was found when its frame was reached)."""
+        for index in dataset.source_indices:
+            path = self.files.path(index)
+            check_label_range(read_labels(path), self.num_classes, path)
+
     def labels(self, frame: Frame) -> np.ndarray:
         path = self.files.path(frame.index)
         labels = read_labels(path)

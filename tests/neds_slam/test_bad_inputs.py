@@ -398,3 +398,47 @@ def test_lpips_weights_that_are_not_lpips_weights_stop_the_run_before_its_first_
         code, err = run_cli(run_args(workspace, out, config=config), capsys)
         assert_one_line_error(code, err, "run.lpips_weights", str(weights))
         assert not out.exists()
+
+
+SEMANTIC_CONFIG = TINY_CONFIG + "semantics:\n  enabled: true\n  num_classes: 16\n"
+
+
+def test_a_label_id_at_or_above_the_class_count_stops_the_run_before_its_first_frame(workspace, tmp_path, capsys):
+    """A label id of 200 in the last frame (16 classes) was found only when that frame was reached; now the
+    up-front check names the label file, and no run folder is made."""
+    from neds_slam.datasets.image_io import read_labels
+
+    scene = copied_scene(workspace, tmp_path)
+    png = scene / "semantic" / "semantic000003.png"
+    labels = read_labels(png).astype(np.uint8)
+    labels[5, 7] = 200
+    import cv2
+
+    assert cv2.imwrite(str(png), labels)
+    config = tmp_path / "semantic.yaml"
+    config.write_text(SEMANTIC_CONFIG)
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, data=scene, config=config), capsys)
+    assert_one_line_error(code, err, "semantic000003.png", "class id 200", "class count 16")
+    assert not out.exists()
+
+
+def test_a_broken_feature_file_stops_the_run_before_its_first_frame(workspace, tmp_path, capsys):
+    """`semantics.features: files` with the last frame's .npy cut short (or of another channel count) was
+    found only at that frame; now each file's header is read up front and the file named."""
+    scene = copied_scene(workspace, tmp_path)
+    (scene / "features").mkdir()
+    for index in range(4):
+        np.save(scene / "features" / f"{index:06d}.npy", np.zeros((4, 6, 8), np.float16))
+    config = tmp_path / "features.yaml"
+    config.write_text(SEMANTIC_CONFIG + "  features: files\n")
+    out = tmp_path / "run"
+    last = scene / "features" / "000003.npy"
+    for broken in (last.read_bytes()[:100], None):
+        if broken is None:
+            np.save(last, np.zeros((4, 6, 5), np.float16))
+        else:
+            last.write_bytes(broken)
+        code, err = run_cli(run_args(workspace, out, data=scene, config=config), capsys)
+        assert_one_line_error(code, err, "000003.npy")
+        assert not out.exists()
