@@ -84,11 +84,14 @@ def test_the_documented_token_steps_run_a_sweep(tmp_path):
     short = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # Ray's socket paths must stay short
     home, stranger = short / "home", short / "stranger"
     home.mkdir(), stranger.mkdir()
-    env = {**os.environ, "HOME": str(home), "RAY_USAGE_STATS_ENABLED": "0"}
-    for name in ("RAY_ADDRESS", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH", "RAY_AUTH_MODE"):
-        env.pop(name, None)
-    subprocess.run(ray_cli + ["get-auth-token", "--generate"], env=env, check=True, capture_output=True, timeout=120)
-    assert (home / ".ray" / "auth_token").is_file()
+    base = {k: v for k, v in os.environ.items() if not k.startswith(("RAY_ADDRESS", "RAY_AUTH"))}
+    base["RAY_USAGE_STATS_ENABLED"] = "0"
+    subprocess.run(ray_cli + ["get-auth-token", "--generate"], env={**base, "HOME": str(home)}, check=True,
+                   capture_output=True, timeout=120)
+    token = home / ".ray" / "auth_token"
+    assert token.is_file()
+    # The token by its path, the HOME kept: Warp's kernel cache (~/.cache/warp) spares the run a rebuild.
+    env = {**base, "RAY_AUTH_TOKEN_PATH": str(token)}
     port = _free_port()
     head = subprocess.Popen(ray_cli + ["start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
                                        "--num-cpus=1", "--include-dashboard=false", f"--temp-dir={short / 't'}",
@@ -106,7 +109,7 @@ def test_the_documented_token_steps_run_a_sweep(tmp_path):
         spec = tmp_path / "spec.yaml"
         spec.write_text(SPEC)
         sweep = [sys.executable, "-m", "neds_slam.cli", "sweep", str(spec), "--ray", f"127.0.0.1:{port}", "--no-progress"]
-        refused = subprocess.run(sweep + ["--out", str(tmp_path / "refused")], env={**env, "HOME": str(stranger)},
+        refused = subprocess.run(sweep + ["--out", str(tmp_path / "refused")], env={**base, "HOME": str(stranger)},
                                  capture_output=True, text=True, timeout=300, cwd=REPO)
         errors = [line for line in refused.stderr.splitlines() if line.startswith("neds-slam:")]
         assert refused.returncode == 2 and len(errors) == 1 and "ray get-auth-token" in errors[0], refused.stderr
