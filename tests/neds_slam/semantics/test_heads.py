@@ -58,6 +58,8 @@ def test_predicted_head_reads_resizes_and_checks(tiny_scene, tmp_path):
     write_labels(copy / "semantic_pred" / "000004.png", np.full((18, 24), 20, np.int64))
     with pytest.raises(DatasetError, match="000004.png.*not below the class count 16"):
         head.labels(dataset[4])
+    with pytest.raises(DatasetError, match="000004.png.*not below the class count 16"):
+        head.check_files(dataset)  # what a run calls before its first frame
     (copy / "semantic_pred" / "000005.png").unlink()
     with pytest.raises(DatasetError, match=r"semantic_pred.*frame\(s\) 5"):
         PredictedHead(dataset, 16)
