@@ -442,3 +442,21 @@ def test_a_broken_feature_file_stops_the_run_before_its_first_frame(workspace, t
         code, err = run_cli(run_args(workspace, out, data=scene, config=config), capsys)
         assert_one_line_error(code, err, "000003.npy")
         assert not out.exists()
+
+
+def test_a_second_writer_of_an_export_render_or_synth_output_is_refused(workspace, tmp_path, capsys):
+    """While another process holds an output (a render folder, a PLY file, a synthetic scene folder), the
+    command writing it exits 2 naming the output and that process's pid, and writes nothing there."""
+    from tests.neds_slam.common.test_locks import Holder
+
+    for output, args in ((tmp_path / "frames", ["render", str(workspace["run"]), "--out", str(tmp_path / "frames")]),
+                         (tmp_path / "map.ply", ["export", str(workspace["run"]), "--ply", str(tmp_path / "map.ply")]),
+                         (tmp_path / "room", ["synth", str(tmp_path / "room"), "--frames", "2", "--width", "32",
+                                              "--height", "24"])):
+        holder = Holder(output)
+        try:
+            code, err = run_cli(args, capsys)
+            assert_one_line_error(code, err, str(output), f"pid {holder.pid}")
+        finally:
+            holder.release()
+        assert not output.exists()
