@@ -128,14 +128,19 @@ def resolve_world_up(choice: str, run_dir: Path | None, trajectory: np.ndarray |
     if choice != "auto":
         return WorldUp(choice)
     if trajectory is None and run_dir is not None and (run_dir / TRAJECTORY_FILES["est"]).is_file():
-        trajectory = load_trajectory(run_dir, "est")[1]
+        trajectory = load_trajectory(run_dir, "est", allow_empty=True)[1]
     if trajectory is None or len(trajectory) == 0:
         return WorldUp.NEG_Y
     return WorldUp.from_trajectory(trajectory)
 
 
-def load_trajectory(run_dir: Path, which: str) -> tuple[np.ndarray, np.ndarray]:
-    """(timestamps [F] s, world_from_camera [F, 4, 4] OpenCV axes) of RUN_DIR's `est` or `gt` trajectory."""
+def load_trajectory(run_dir: Path, which: str, *, allow_empty: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(timestamps [F] s, world_from_camera [F, 4, 4] OpenCV axes) of RUN_DIR's `est` or `gt` trajectory.
+
+    Raises:
+        ExportError: naming the file: missing, unreadable, or (unless `allow_empty`) holding no poses, which
+            rendered "0 views" with exit 0 and exported a camera without frames.
+    """
     from neds_slam.evaluation.trajectory_io import read_tum
 
     path = run_dir / TRAJECTORY_FILES[which]
@@ -145,4 +150,7 @@ def load_trajectory(run_dir: Path, which: str) -> tuple[np.ndarray, np.ndarray]:
         timestamps, world_from_camera = read_tum(path)
     except ValueError as error:  # a DatasetError names the file itself
         raise ExportError(f"{path}: {getattr(error, 'problem', error)}") from None
-    return np.asarray(timestamps, np.float64), np.asarray(world_from_camera, np.float64)
+    if len(timestamps) == 0 and not allow_empty:
+        raise ExportError(f"{path}: holds no poses (an empty trajectory); render --trajectory orbit and "
+                          "export --trajectory none do without one")
+    return np.asarray(timestamps, np.float64), np.asarray(world_from_camera, np.float64).reshape(-1, 4, 4)

@@ -392,7 +392,13 @@ class GaussianMap:
         # Every row's shape is checked (on a one-row map of the same layout) before anything is allocated or
         # copied: a file of the wrong shapes (hand-made, or another tool's) is a ValueError naming the
         # tensor, not a broadcasting RuntimeError, nor a huge allocation for a wrong num_gaussians.
-        shapes = cls(int(state["feature_dim"]), capacity=1, **layout)
+        feature_dim = int(state["feature_dim"])
+        features = tensors.get("features")
+        if feature_dim and not (isinstance(features, torch.Tensor) and features.dim() == 2
+                                and features.shape[1] == feature_dim):
+            got = list(features.shape) if isinstance(features, torch.Tensor) else "none"
+            raise ValueError(f"tensors['features']: expected shape [{n}, {feature_dim}] (feature_dim), got {got}")
+        shapes = cls(feature_dim, capacity=1, **layout)  # now no wider than the file's own features
         required = set(shapes._param_shapes()) | ({"labels"} if shapes._with_labels else set())
         missing = sorted(required - set(tensors))
         if missing:

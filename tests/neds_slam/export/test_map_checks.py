@@ -100,3 +100,27 @@ def test_a_semantics_file_of_another_map_is_one_line(run_dir, tmp_path, capsys):
     make_map(16, labels=True).save(run_dir / "map.pt")
     assert main(["render", str(run_dir), "--out", str(tmp_path / "r"), "--semantic", *SMALL]) == 2
     one_line_error(capsys, str(run_dir / "semantics.pt"), "holds no semantic codes")
+
+
+def test_a_feature_dim_unlike_the_features_is_refused_before_allocating(run_dir, tmp_path, capsys):
+    """A map.pt whose feature_dim disagrees with its features (10^9 allocated 12 GB before failing) names
+    the key and both sizes, from the file's own tensors, before any map is built."""
+    state = torch.load(run_dir / "map.pt", weights_only=True)
+    state["feature_dim"] = 10**9
+    torch.save(state, run_dir / "map.pt")
+    assert main(["export", str(run_dir), "--ply", str(tmp_path / "x.ply")]) == 2
+    one_line_error(capsys, str(run_dir / "map.pt"), "tensors['features']: expected shape [64, 1000000000] (feature_dim), "
+                                                     "got [64, 4]")
+
+
+def test_an_empty_trajectory_is_one_line_not_zero_views(run_dir, tmp_path, capsys):
+    """A run whose trajectory_est.txt holds no poses rendered '0 views' with exit 0 and exported a camera of
+    no frames; both now say the trajectory is empty, and an orbit (which needs none) still renders."""
+    (run_dir / "trajectory_est.txt").write_text("# timestamp tx ty tz qx qy qz qw\n")
+    for argv in (["render", str(run_dir), "--out", str(tmp_path / "r"), *SMALL],
+                 ["export", str(run_dir), "--usd", str(tmp_path / "x.usda")]):
+        assert main(argv) == 2
+        one_line_error(capsys, str(run_dir / "trajectory_est.txt"), "holds no poses")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert main(["render", str(run_dir), "--trajectory", "orbit", "--orbit-frames", "2", "--out", str(tmp_path / "r"),
+                 *SMALL]) == 0
