@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from neds_slam.common.errors import brief
+from neds_slam.common.value_range import FOCAL_PX, IMAGE_SIDE, out_of_range
 from neds_slam.export.errors import ExportError
 from neds_slam.common.text_files import read_text
 
@@ -89,6 +90,11 @@ class CameraIntrinsics:
                          float(data["cx"]), float(data["cy"]))
         if intrinsics.width <= 0 or intrinsics.height <= 0 or not (intrinsics.fx > 0 and intrinsics.fy > 0):
             raise ExportError(f"{path}: intrinsics need positive width, height, fx, fy; got {intrinsics}")
+        # The ranges a run's camera has (a 10^6 px side was the renderer's int32 traceback in render).
+        for key, allowed in (("width", IMAGE_SIDE), ("height", IMAGE_SIDE), ("fx", FOCAL_PX), ("fy", FOCAL_PX)):
+            problem = out_of_range(key, data[key], allowed)
+            if problem:
+                raise ExportError(f"{path}: {problem}")
         return intrinsics
 
 

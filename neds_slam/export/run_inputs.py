@@ -65,11 +65,14 @@ def check_map(splats: GaussianSplats, map_path: Path, purpose: str = "export") -
 
     Raises:
         ExportError: naming `map_path`: the map has no Gaussians (a run whose map emptied), or a NaN or
-            infinite value (a NaN Gaussian turns every pixel it touches NaN, and a render black, silently).
+            infinite value, a scale that overflows included (a NaN Gaussian turns every pixel it touches
+            NaN, and a render black, silently; export refused an infinite scale that render drew).
     """
     if splats.num_gaussians == 0:
         raise ExportError(f"{map_path}: the map has no Gaussians; nothing to {purpose}")
     bad = splats.first_non_finite()
+    if bad is None and not bool(torch.isfinite(splats.scales).all()):  # a log scale past 88: inf in float32
+        bad = ("scales", int(torch.nonzero(~torch.isfinite(splats.scales).all(dim=1))[0, 0]))
     if bad is not None:
         raise ExportError(f"{map_path}: {bad[0]} is not finite at Gaussian {bad[1]} of {splats.num_gaussians}; "
                           "the map is damaged (a diverged run?)")

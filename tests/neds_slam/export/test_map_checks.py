@@ -124,3 +124,30 @@ def test_an_empty_trajectory_is_one_line_not_zero_views(run_dir, tmp_path, capsy
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     assert main(["render", str(run_dir), "--trajectory", "orbit", "--orbit-frames", "2", "--out", str(tmp_path / "r"),
                  *SMALL]) == 0
+
+
+def test_a_scale_that_overflows_is_refused_by_render_as_by_export(run_dir, tmp_path, capsys):
+    """A log radius of 100 (e^100 is infinite in float32) rendered with exit 0 while export refused it; the
+    shared check now refuses it for every command."""
+    state = torch.load(run_dir / "map.pt", weights_only=True)
+    state["tensors"]["log_radii"][3] = 100.0
+    torch.save(state, run_dir / "map.pt")
+    for _, argv in _reading_commands(run_dir, tmp_path):
+        assert main(argv) == 2
+        one_line_error(capsys, str(run_dir / "map.pt"), "scales is not finite at Gaussian 3 of 64")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_intrinsics_out_of_range_are_one_line(run_dir, tmp_path, capsys):
+    """An intrinsics.json of 10^6 px sides was the renderer's int32 traceback; it is now out of range, as
+    camera.yaml's sides are."""
+    import json
+
+    intrinsics = json.loads((run_dir / "intrinsics.json").read_text())
+    (run_dir / "intrinsics.json").write_text(json.dumps({**intrinsics, "width": 10**6, "height": 10**6}))
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "r"), "--device", "cpu"]) == 2
+    one_line_error(capsys, str(run_dir / "intrinsics.json"), "width: 1000000 is out of range; allowed: [1, 16384]")
+    (run_dir / "intrinsics.json").write_text(json.dumps({**intrinsics, "fx": 1e30}))
+    assert main(["export", str(run_dir), "--usd", str(tmp_path / "x.usda")]) == 2
+    one_line_error(capsys, str(run_dir / "intrinsics.json"), "fx: 1e+30 is out of range")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
