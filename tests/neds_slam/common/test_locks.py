@@ -101,3 +101,28 @@ def test_claim_keeps_the_lock_for_its_scope_only(tmp_path, holder):
     other = holder(out)
     with pytest.raises(locks.LockedError, match=str(other.pid)):
         locks.claim(out, "render")
+
+
+def test_sigterm_gives_the_lock_back_and_sigkill_leaves_a_lock_the_next_writer_takes(tmp_path, capsys):
+    """A holder stopped by SIGTERM (which the command line turns into an exception) removes its lock file; one
+    killed by SIGKILL leaves it, unlocked, and the next writer takes it over."""
+    import signal
+
+    out = tmp_path / "run"
+    script = ("import sys; from neds_slam.common.interrupts import TerminateRaises\n"
+              "from neds_slam.common.locks import FolderLock\n"
+              "with TerminateRaises(), FolderLock(sys.argv[1], 'run'):\n"
+              "    print('held', flush=True)\n"
+              "    sys.stdin.read()\n")
+    root = Path(__file__).resolve().parents[3]
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        process = subprocess.Popen([sys.executable, "-c", script, str(out)], stdin=subprocess.PIPE,
+                                   stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=root)
+        assert process.stdout.readline().strip() == "held"
+        process.send_signal(sig)
+        process.wait(timeout=60)
+        process.stdin.close()
+        assert locks.lock_file(out).exists() == (sig == signal.SIGKILL)
+    with locks.FolderLock(out, "run"):
+        pass
+    assert f"taking over the lock left by the run of pid {process.pid}" in capsys.readouterr().err
