@@ -93,9 +93,17 @@ def load_semantics(run_dir: Path | None, device: str = "cpu"):
 
     path = Path(run_dir) / SEMANTICS_FILE
     try:
-        return SavedSemantics.load(path, device)
+        torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch.load raises many kinds; name the file either way
         raise ExportError(f"{path}: cannot load the semantics: {torch_load_problem(error)}") from None
+    try:  # a torch file; what it holds may still not be semantics (another file renamed, a damaged one)
+        return SavedSemantics.load(path, device)
+    except KeyError as error:
+        raise ExportError(f"{path}: not a semantics file neds-slam wrote (no {brief(error.args[0])} entry)") from None
+    except AttributeError:  # not even a dict (a list, a number): nothing to name
+        raise ExportError(f"{path}: not a semantics file neds-slam wrote (expected its dict)") from None
+    except (ValueError, TypeError, RuntimeError) as error:  # RuntimeError: decoder weights of other shapes
+        raise ExportError(f"{path}: not a semantics file neds-slam wrote, or a damaged one: {_cut(error)}") from None
 
 
 def with_semantic_classes(splats: GaussianSplats, run_dir: Path | None) -> GaussianSplats:

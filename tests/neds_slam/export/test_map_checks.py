@@ -151,3 +151,14 @@ def test_intrinsics_out_of_range_are_one_line(run_dir, tmp_path, capsys):
     assert main(["export", str(run_dir), "--usd", str(tmp_path / "x.usda")]) == 2
     one_line_error(capsys, str(run_dir / "intrinsics.json"), "fx: 1e+30 is out of range")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+@pytest.mark.parametrize("content, named", [
+    ({"format_version": 4, "representation": "codes"}, "not a semantics file neds-slam wrote (no 'gaussian_dim' entry)"),
+    ([1, 2, 3], "not a semantics file neds-slam wrote (expected its dict)"),
+])
+def test_a_torch_file_that_is_no_semantics_file_says_so(run_dir, tmp_path, capsys, content, named):
+    """A semantics.pt that loads but holds something else was called 'not a torch file, or one cut short'."""
+    torch.save(content, run_dir / "semantics.pt")
+    assert main(["export", str(run_dir), "--ply", str(tmp_path / "x.ply")]) == 2
+    one_line_error(capsys, str(run_dir / "semantics.pt"), named)
