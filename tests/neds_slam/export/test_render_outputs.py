@@ -121,3 +121,18 @@ def test_a_render_into_a_new_folder_that_fails_leaves_nothing(run_dir, tmp_path,
     line = one_line_error(capsys, f"{tmp_path / 'new'}/", ".png: cannot write: No space left on device")
     assert ".render-" not in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_killed_renders_staging_folder_is_removed_by_the_next_render(run_dir, tmp_path):
+    """A render killed outright (SIGKILL) leaves its hidden staging folder; the next render into the same
+    --out removes it (its process is gone), and leaves one of a live process alone."""
+    import os
+
+    dead = tmp_path / ".renders.render-999999999"  # above Linux's largest pid: no such process
+    live = tmp_path / f".renders.render-{os.getppid()}"
+    for folder in (dead, live):
+        (folder / "color").mkdir(parents=True)
+        (folder / "color" / "000000.png").write_bytes(b"half a frame")
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "renders"), *SMALL]) == 0
+    assert not dead.exists() and live.exists()
+    assert frames(tmp_path / "renders") == ["000000.png", "000001.png", "000002.png"]
