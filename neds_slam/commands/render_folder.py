@@ -97,7 +97,7 @@ class RenderFolder:
         An empty output folder is replaced by the staging folder in one rename. Otherwise the
         marker says "unfinished" while the old frames are removed and the new moved in (renames only)."""
         self.made_from = made_from
-        if not any(self.root.iterdir()):
+        if not self.root.is_symlink() and not any(self.root.iterdir()):  # a link to a folder stays a link
             self.found.write_marker({**made_from, "complete": True}, staging)
             os.replace(staging, self.root)  # onto an empty folder too (rename(2) replaces an empty directory)
             return
