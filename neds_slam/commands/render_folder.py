@@ -60,8 +60,10 @@ class RenderFolder:
                 for p in (self.root / sub).iterdir() if _FRAME_NAME.fullmatch(p.name)]
 
     def staging_folder(self) -> Path:
-        """The hidden folder beside the output that this process renders into."""
-        return self.root.parent / f".{self.root.name}.render-{os.getpid()}"
+        """The hidden folder beside the output (beside its target, for a link: on the same file system, so
+        that the frames are moved in by rename) that this process renders into."""
+        root = self.root.resolve()
+        return root.parent / f".{root.name}.render-{os.getpid()}"
 
     @contextlib.contextmanager
     def staged(self, made_from: dict) -> Iterator[Path]:
@@ -113,7 +115,8 @@ class RenderFolder:
 
     def _remove_stale_staging(self) -> None:
         """Remove staging folders of this output left by renders whose process is gone (a SIGKILL)."""
-        for path in self.root.parent.glob(f".{glob.escape(self.root.name)}.render-*"):
+        root = self.root.resolve()
+        for path in root.parent.glob(f".{glob.escape(root.name)}.render-*"):
             pid = path.name.rsplit("-", 1)[-1]
             if path.is_dir() and pid.isdigit() and not _alive(int(pid)):
                 shutil.rmtree(path, ignore_errors=True)
