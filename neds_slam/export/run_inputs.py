@@ -125,7 +125,10 @@ def check_semantics_match(saved, splats: GaussianSplats, run_dir: Path | None, m
         ExportError: naming RUN_DIR/semantics.pt (and the map): the map has no codes, or codes of another size.
     """
     where = Path(run_dir) / SEMANTICS_FILE if run_dir is not None else Path(SEMANTICS_FILE)
-    the_map = Path(map_path) if map_path is not None else (Path(run_dir) / MAP_FILE if run_dir is not None else "the map")
+    if map_path is not None:
+        the_map = Path(map_path)
+    else:
+        the_map = Path(run_dir) / MAP_FILE if run_dir is not None else "the map"
     if splats.features is None:
         raise ExportError(f"{where}: {the_map} holds no semantic codes to decode (a map without features)")
     if splats.features.shape[1] != saved.gaussian_dim:

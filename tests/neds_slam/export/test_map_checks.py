@@ -67,8 +67,8 @@ def test_an_empty_map_is_one_line_in_every_command(run_dir, tmp_path, capsys):
     one_line_error(capsys, "empty.ply: the map has no Gaussians; nothing to render")
 
 
-@pytest.mark.parametrize("device, named", [("tpu", "unknown device 'tpu'"), ("mps", "'mps' is not supported"), ("cuda", "no CUDA device"),
-                                           ("cpu:x", "unknown device 'cpu:x'")])
+@pytest.mark.parametrize("device, named", [("tpu", "unknown device 'tpu'"), ("mps", "'mps' is not supported"),
+                                           ("cuda", "no CUDA device"), ("cpu:x", "unknown device 'cpu:x'")])
 def test_render_refuses_a_device_the_machine_lacks_in_one_line(run_dir, tmp_path, capsys, device, named):
     """render --device tpu (and cuda without CUDA) was a traceback; it now gets run's one line, before
     anything is read or written."""
