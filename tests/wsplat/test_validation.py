@@ -445,3 +445,28 @@ def test_the_device_gather_packs_intrinsics_as_the_cpu_cache_does(shape, cameras
     assert gathered.shape == (cameras, 4) and torch.equal(gathered, cached)
     last = K.reshape(-1, 3, 3)[-1]
     assert torch.equal(cached[-1], torch.tensor([last[0, 0], last[1, 1], 19.5, 14.5]))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_the_checks_of_cuda_inputs_never_wait_for_the_gpu():
+    """On CUDA the argument checks and K's packing read no value back (torch's sync debug mode raises on
+    any synchronising call), and the packed intrinsics follow an in-place change of K."""
+    import importlib
+
+    module = importlib.import_module("wsplat.render")
+    scene = make_scene(cameras=2, isotropic=False).to("cuda:0")
+    K = scene.K.clone()
+    module.check_geometry(scene.means, scene.opacities, scene.camera_from_world, K, scene.width, scene.height, None,
+                          scene.kwargs["scales"], scene.kwargs["quats"], 0.01, 1e4)  # makes the gather's index once
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        geometry = module.check_geometry(scene.means, scene.opacities, scene.camera_from_world, K, scene.width,
+                                         scene.height, None, scene.kwargs["scales"], scene.kwargs["quats"], 0.01, 1e4)
+        K.data[0, 0] = 50.0
+        again = module.check_geometry(scene.means, scene.opacities, scene.camera_from_world, K, scene.width,
+                                      scene.height, None, scene.kwargs["scales"], scene.kwargs["quats"], 0.01, 1e4)
+    finally:
+        torch.cuda.set_sync_debug_mode(0)
+    assert geometry.intrinsics.shape == (2, 4) and float(geometry.intrinsics[1, 0]) == 30.0
+    assert float(again.intrinsics[1, 0]) == 50.0
