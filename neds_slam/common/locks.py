@@ -122,13 +122,19 @@ class FolderLock:
             _held[self.path] = [fd, 1, made]
             self._holding = True
 
-    def _open_locked(self) -> tuple[int, list[Path]]:
+    def _open_locked(self) -> tuple[int | None, list[Path]]:
         made = _make_parents(self.path.parent, self.target)
         while True:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
             except OSError as error:
                 _remove_made(made)
+                if error.errno in (errno.EACCES, errno.EPERM, errno.EROFS) and os.access(self.target, os.W_OK):
+                    # A writable output in a folder this user may not write to: it worked before the locks,
+                    # so it still does, unlocked, with a line saying so.
+                    print(f"warning: {self.target}: not locked ({self.path.parent} is not writable); another "
+                          "writer at the same time would not be noticed", file=sys.stderr)
+                    return None, []
                 raise OSError(error.errno, error.strerror or str(error), str(self.target)) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -180,6 +186,8 @@ class FolderLock:
                 return
             del _held[self.path]
             fd, made = entry[0], entry[2]
+            if fd is None:  # not locked (`_open_locked`)
+                return
             try:
                 if os.fstat(fd).st_ino == os.stat(self.path).st_ino:
                     os.unlink(self.path)

@@ -126,3 +126,24 @@ def test_sigterm_gives_the_lock_back_and_sigkill_leaves_a_lock_the_next_writer_t
     with locks.FolderLock(out, "run"):
         pass
     assert f"taking over the lock left by the run of pid {process.pid}" in capsys.readouterr().err
+
+
+def test_a_writable_output_in_a_folder_the_user_cannot_write_is_written_unlocked_with_a_line(tmp_path, capsys):
+    """Where the lock file cannot be made but the output itself is writable (an existing folder in a
+    read-only parent), the writer goes on as before the locks, saying it is not locked; a missing output
+    there is an error naming it."""
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root writes through any permission bits")
+    parent = tmp_path / "shared"
+    (parent / "mine").mkdir(parents=True)
+    parent.chmod(0o500)
+    try:
+        with locks.FolderLock(parent / "mine", "run"):
+            pass
+        assert f"warning: {parent / 'mine'}: not locked" in capsys.readouterr().err
+        with pytest.raises(PermissionError, match=str(parent / "new")):
+            locks.FolderLock(parent / "new", "run").acquire()
+    finally:
+        parent.chmod(0o700)
