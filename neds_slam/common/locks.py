@@ -56,7 +56,9 @@ _held: dict[Path, list] = {}  # lock file -> [fd, count, folders made]: what thi
 def _holder_text(info: dict) -> str:
     pid, host = info.get("pid", "?"), info.get("host", "?")
     started = info.get("started")
-    since = f", since {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime(started))}" if isinstance(started, (int, float)) else ""
+    since = ""
+    if isinstance(started, (int, float)):
+        since = f", since {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime(started))}"
     what = info.get("what") or "process"
     return f"{what} of pid {pid} on {host}{since}"
 

@@ -201,7 +201,8 @@ def _load_lpips(path: str, mtime: float) -> _AlexLpips:
     if not isinstance(state, dict):
         raise ValueError(f"holds a {type(state).__name__}, not a state dict")
     state = {_rename_lpips_key(str(k)): v for k, v in state.items()}
-    needed = [f"features.{i}.{p}" for i in _ALEX_CONVS for p in ("weight", "bias")] + [f"lin{k}.model.1.weight" for k in range(5)]
+    needed = ([f"features.{i}.{p}" for i in _ALEX_CONVS for p in ("weight", "bias")]
+              + [f"lin{k}.model.1.weight" for k in range(5)])
     missing = [key for key in needed if not isinstance(state.get(key), torch.Tensor)]
     if missing:
         raise ValueError(f"no tensor {missing[0]}" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))

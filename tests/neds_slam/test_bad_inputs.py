@@ -363,7 +363,8 @@ def test_a_run_whose_map_prunes_to_nothing_fails_and_keeps_its_trajectory(worksp
     code, err = run_cli(run_args(workspace, out, config=config), capsys)
     assert_one_line_error(code, err, str(out), "the map is empty after frame 0", "pruning")
     assert not (out / "metrics.json").exists() and (out / "checkpoint.pt").is_file()
-    assert len([line for line in (out / "trajectory_est.txt").read_text().splitlines() if not line.startswith("#")]) == 1
+    poses = [line for line in (out / "trajectory_est.txt").read_text().splitlines() if not line.startswith("#")]
+    assert len(poses) == 1
 
 
 def test_a_run_with_one_valid_depth_pixel_per_frame_is_degenerate(workspace, tmp_path, capsys):
