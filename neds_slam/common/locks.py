@@ -169,9 +169,16 @@ class FolderLock:
                   file=sys.stderr)
         info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time(), "what": self.what,
                 "target": str(self.target)}
-        os.ftruncate(fd, 0)
-        os.lseek(fd, 0, os.SEEK_SET)
-        os.write(fd, json.dumps(info).encode("utf-8"))
+        try:
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, json.dumps(info).encode("utf-8"))
+        except OSError as error:  # a full disk: no lock file left behind, the user's path named
+            with contextlib.suppress(OSError):
+                os.unlink(self.path)
+            os.close(fd)
+            _remove_made(made)
+            raise OSError(error.errno, error.strerror or str(error), str(self.target)) from None
         return fd, made
 
     def release(self) -> None:

@@ -278,7 +278,7 @@ def test_a_depth_image_of_another_size_is_named(workspace, tmp_path, capsys):
     assert_one_line_error(code, err, "depth000001.png", "16x16")
 
 
-@pytest.mark.parametrize("line, names", [("fx: -16.0", ["fx", "positive"]), ("fx: sixteen", ["fx", "finite number"]),
+@pytest.mark.parametrize("line, names", [("fx: -16.0", ["fx", "out of range", "(0, 1000000]"]), ("fx: sixteen", ["fx", "finite number"]),
                                          ("width: 47.5", ["width", "positive integer"])])
 def test_bad_intrinsics_name_the_file_and_key(workspace, tmp_path, capsys, line, names):
     scene = copied_scene(workspace, tmp_path)

@@ -147,3 +147,21 @@ def test_a_writable_output_in_a_folder_the_user_cannot_write_is_written_unlocked
             locks.FolderLock(parent / "new", "run").acquire()
     finally:
         parent.chmod(0o700)
+
+
+def test_a_full_disk_at_the_lock_names_the_output_and_leaves_no_lock_file(tmp_path, monkeypatch):
+    """A lock file that cannot be written (ENOSPC) raises an OSError naming the user's output, not the lock
+    file or nothing, and leaves no empty lock file behind."""
+    import errno
+    import os
+
+    def full(fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    target = tmp_path / "map.ply"
+    monkeypatch.setattr(locks.os, "write", full)
+    with pytest.raises(OSError) as caught:
+        locks.FolderLock(target, "export").acquire()
+    monkeypatch.undo()
+    assert caught.value.errno == errno.ENOSPC and caught.value.filename == str(target)
+    assert os.listdir(tmp_path) == []
