@@ -100,6 +100,14 @@ def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
             raise
         print(f"neds-slam: error: {describe_error(error)}", file=sys.stderr)
         return 2
+    except (MemoryError, RuntimeError) as error:
+        # Memory runs out on sizes each within its range (a large image, map or sequence at once): the
+        # machine's limit, not a bug, so one line; any other RuntimeError is a bug and keeps its traceback.
+        if debug or not is_out_of_memory(error):
+            raise
+        print(f"neds-slam: error: out of memory: {describe_memory_error(error)}; try smaller images (--width, "
+              "--height, --downscale), fewer frames or Gaussians, or another --device", file=sys.stderr)
+        return 2
     except UnicodeDecodeError as error:
         # Every text file is read through neds_slam.common.text_files, which names it; this is the fallback for
         # one read elsewhere (a library's), still the user's file rather than a bug.
@@ -118,6 +126,37 @@ def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
             raise
         print("neds-slam: terminated (SIGTERM)", file=sys.stderr)
         return 143
+
+
+#: What torch's and Warp's allocators say when an allocation fails (torch.cuda.OutOfMemoryError is also caught
+#: by its type).
+_OUT_OF_MEMORY_TEXTS = ("can't allocate memory", "out of memory", "failed to allocate")
+
+
+def is_out_of_memory(error: BaseException) -> bool:
+    """Whether `error` is an allocation that failed (numpy's MemoryError, torch's CPU or CUDA allocator)."""
+    if isinstance(error, MemoryError):
+        return True
+    cuda_oom = getattr(torch_cuda_module(), "OutOfMemoryError", None)
+    if cuda_oom is not None and isinstance(error, cuda_oom):
+        return True
+    text = str(error).lower()
+    return any(phrase in text for phrase in _OUT_OF_MEMORY_TEXTS)
+
+
+def torch_cuda_module():
+    """torch.cuda when torch is already imported (every command that allocates imports it), else None."""
+    torch = sys.modules.get("torch")
+    return getattr(torch, "cuda", None) if torch is not None else None
+
+
+def describe_memory_error(error: BaseException) -> str:
+    """The allocator's own words, on one line and without its C++ source location."""
+    text = " ".join(str(error).split())
+    marker = text.lower().find("you tried to allocate")
+    if marker >= 0:
+        return text[marker:].split(". ")[0]
+    return text or type(error).__name__
 
 
 def describe_error(error: BaseException) -> str:

@@ -36,11 +36,13 @@ def pick_device(name: str | None) -> torch.device:
     """The requested device, or CUDA when available, else the CPU.
 
     Raises:
-        DeviceError: a name torch does not know, CUDA on a machine without it, or a GPU index beyond the
-            machine's (checked before anything is created).
+        DeviceError: an empty name, a name torch does not know, CUDA on a machine without it, or a GPU
+            index beyond the machine's (checked before anything is created).
     """
-    if not name:
+    if name is None:
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if not name.strip():  # an unset variable: not a silent choice of the default device
+        raise DeviceError("--device: empty (an unset variable?); give cpu, cuda or cuda:N, or leave the option out")
     try:
         device = torch.device(name)
     except RuntimeError:

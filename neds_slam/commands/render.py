@@ -36,7 +36,7 @@ from neds_slam.common.outputs import check_distinct, check_output_file
 from neds_slam.common.poses import world_from_camera_looking_at
 from neds_slam.semantics.palette import label_colors
 from neds_slam.semantics.readout import classes_of_weights, one_hot_present
-from neds_slam.common.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range
+from neds_slam.common.value_range import AT_LEAST_ONE, IMAGE_SIDE, POSITIVE, Range, image_pixels_problem
 
 _ALPHA_EPS = 1e-6
 _SILHOUETTE = 0.5
@@ -100,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         splats = load_splats(args.run_dir, args.map, device=device, purpose="render")
         intrinsics = load_intrinsics(args.run_dir, args.width, args.height)
+        too_many = image_pixels_problem("--width x --height", intrinsics.width, intrinsics.height)
+        if too_many:
+            raise ExportError(too_many)
         if args.trajectory == "orbit":
             world_from_camera = orbit_poses(scene_centre(splats), args.orbit_radius or default_orbit_radius(splats),
                                             frames=args.orbit_frames, elevation_deg=args.orbit_elevation,

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():  # as render, synth and ablate say it
         raise UserError(f"{args.out}: exists and is not a folder; choose another --out")
     if args.ray is None:
-        device = str(pick_device(args.device)) if args.device else None  # checked before anything runs
+        device = str(pick_device(args.device)) if args.device is not None else None  # checked before anything runs
 
         def backend():
             return LocalBackend(args.workers, device)

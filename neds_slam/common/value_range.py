@@ -46,6 +46,20 @@ UNIT_POSITIVE = Range(0, 1, open_low=True)
 SEED = Range(0, 2**63 - 1)
 #: Image sides a command makes (render, synth): a 100000 px side would be a memory error, not an image.
 IMAGE_SIDE = Range(1, 16384)
+#: Pixels of one image a command makes (render, synth): each side may reach IMAGE_SIDE, but not both at once
+#: (16384 x 16384 took 10 GB for one synthetic frame and was killed for memory): 8192 x 8192, beyond 8K video.
+MAX_IMAGE_PIXELS = 8192 * 8192
+
+
+def image_pixels_problem(names: str, width: int, height: int) -> str | None:
+    """The message for a `width` x `height` image over MAX_IMAGE_PIXELS (None when it fits); `names` names the
+    two options or keys, e.g. "--width x --height"."""
+    if width * height <= MAX_IMAGE_PIXELS:
+        return None
+    return (f"{names}: {width} x {height} = {width * height} pixels is out of range; allowed: at most "
+            f"{MAX_IMAGE_PIXELS} (8192 x 8192)")
+
+
 #: Worker processes of a sweep or ablation: each its own torch and Warp; 1024 is beyond any one host.
 WORKERS = Range(1, 1024)
 #: Focal lengths in pixels (camera.yaml, dataset.fx / fy, a colour camera's): a 16384 px telephoto image is

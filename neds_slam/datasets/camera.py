@@ -81,9 +81,13 @@ def read_color_camera(path: str | Path) -> ColorCameraConfig | None:
     (its fx, fy, cx, cy at the colour images' size; optional width, height, translation_m and rotation of
     colour_from_depth, see `ColorCameraConfig`); None without one."""
     path = Path(path)
-    block = _camera_mapping(path).get("color")
-    if block is None:
+    mapping = _camera_mapping(path)
+    if "color" not in mapping:
         return None
+    block = mapping["color"]
+    if block is None:  # `color:` with nothing under it: a block left empty, not "no colour camera"
+        raise DatasetError(path, f"color: the block is empty; give its {', '.join(COLOR_CAMERA_KEYS[:4])} "
+                                 "(docs/datasets.md) or remove the line")
     if not isinstance(block, dict):
         raise DatasetError(path, f"color: expected a mapping with keys {', '.join(COLOR_CAMERA_KEYS)}, got {block!r}")
     for key in block:

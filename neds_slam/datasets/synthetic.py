@@ -27,7 +27,7 @@ from neds_slam.datasets.errors import DatasetError
 from neds_slam.datasets.image_io import write_color, write_depth, write_labels
 from neds_slam.datasets.sensor_noise import KinectNoise, corrupt_depth, jitter_poses
 from neds_slam.common.poses import world_from_camera_looking_at
-from neds_slam.common.value_range import IMAGE_SIDE, NON_NEGATIVE, SEED, Range, out_of_range
+from neds_slam.common.value_range import IMAGE_SIDE, NON_NEGATIVE, SEED, Range, image_pixels_problem, out_of_range
 
 DEPTH_SCALE = 6553.5
 CLASSES = {
@@ -522,6 +522,11 @@ def check_scene_arguments(names: dict[str, str] | None = None, **values: float) 
     `SCENE_ARGUMENT_RANGES`, naming it as `names` does (default: the argument's own name)."""
     for name, value in values.items():
         problem = out_of_range((names or {}).get(name, name), value, SCENE_ARGUMENT_RANGES[name])
+        if problem:
+            raise DatasetError(None, problem)
+    if "width" in values and "height" in values:
+        named = {key: (names or {}).get(key, key) for key in ("width", "height")}
+        problem = image_pixels_problem(f"{named['width']} x {named['height']}", values["width"], values["height"])
         if problem:
             raise DatasetError(None, problem)
 

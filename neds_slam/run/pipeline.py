@@ -573,6 +573,20 @@ def degenerate_map(num_gaussians: int, width: int, height: int) -> str | None:
             "depth images) or pruning removed them")
 
 
+def non_finite_map(tensors: dict[str, torch.Tensor]) -> str | None:
+    """What is wrong with a finished map whose quantities (name -> [N, ...]) hold NaN or infinity, or None
+    when every value is finite: such a map renders and exports nothing sensible (learning rates too high
+    for the scene blow the optimisation up), so the run must not report it as a success."""
+    for name, tensor in tensors.items():
+        if tensor.numel() == 0:
+            continue
+        bad = int((~torch.isfinite(tensor.detach().reshape(tensor.shape[0], -1)).all(dim=1)).sum())
+        if bad:
+            return (f"the map is not finite: {name} of {bad} of {tensor.shape[0]} Gaussians is NaN or infinite; "
+                    "the optimisation diverged (check mapping.lr and the tracking learning rates)")
+    return None
+
+
 def check_report_inputs(config: RunConfig) -> None:
     """What the report after the loop reads, checked before the first frame (a bad `run.lpips_weights`
     crashed the run after the whole SLAM loop, with no metrics).
@@ -672,7 +686,8 @@ def _run_locked(dataset, config: SlamConfig, folder: run_folder.RunFolder, *, de
         checkpoint.save_checkpoint(folder.checkpoint, {"slam": slam.state_dict(), "next_position": len(dataset),
                                                        "refined": True, "config_yaml": config_yaml,
                                                        "dataset": checkpoint.dataset_identity(dataset)})
-    problem = degenerate_map(slam.gmap.num_gaussians, dataset.width, dataset.height)
+    problem = (degenerate_map(slam.gmap.num_gaussians, dataset.width, dataset.height)
+               or non_finite_map(slam.gmap.leaf_parameters()))
     if problem:
         report.write_trajectories(slam.result(), dataset, folder)
         slam.gmap.save(folder.map)

@@ -31,6 +31,8 @@ from neds_slam.semantics.loss import code_book_l1, label_color_l1, labelled_cros
 from neds_slam.semantics.palette import nearest_label, palette
 from neds_slam.semantics.readout import classes_of_weights, one_hot_present
 from neds_slam.common.timing import synchronized_now
+from neds_slam.common.value_range import out_of_range
+from neds_slam.configs.ranges import RANGES
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
 
 SEMANTICS_FILE_VERSION = 4
@@ -365,6 +367,26 @@ class SemanticSystem:
                 "networks": None if self.networks is None else {k: v.cpu() for k, v in self.networks.state_dict().items()}}
 
 
+#: The sizes a semantics.pt states, each bounded as the config key it came from (a file stating 10^9 classes
+#: allocated an 11 GB palette before anything could say so).
+SAVED_SIZE_KEYS = {"num_classes": "semantics.num_classes", "gaussian_dim": "map.feature_dim",
+                   "decoder_hidden": "semantics.decoder_hidden"}
+
+
+def check_saved_sizes(path: str | Path, state: dict) -> None:
+    """Raise ValueError naming `path` when a size the file states is not an integer within its config key's
+    range (configs/ranges.py)."""
+    for name, key in SAVED_SIZE_KEYS.items():
+        if name not in state:
+            continue
+        value = state[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{path}: {name}: expected an integer, got {type(value).__name__}")
+        problem = out_of_range(name, value, RANGES[key])
+        if problem:
+            raise ValueError(f"{path}: {problem} (as {key}); not a semantics file neds-slam wrote")
+
+
 @dataclass
 class SavedSemantics:
     """A run's `semantics.pt`: decodes codes (or label colours) into classes without the run's dataset."""
@@ -383,6 +405,7 @@ class SavedSemantics:
         if state.get("format_version") not in range(1, SEMANTICS_FILE_VERSION + 1):
             raise ValueError(f"{path}: unsupported semantics file version {state.get('format_version')!r}")
         representation = SemanticRepresentation(state["representation"])
+        check_saved_sizes(path, state)
         decoder = None
         if representation is SemanticRepresentation.CODES:
             if state["format_version"] >= 4 and state.get("decoder") == "code_book" and not state.get("code_book"):

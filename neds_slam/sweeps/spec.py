@@ -209,6 +209,12 @@ def _check_synthetic(document: LinedDocument, where: tuple, synthetic: dict) -> 
             check_scene_arguments({key: f"synthetic.{key}"}, **{key: value})
         except UserError as error:
             _fail(document, at, str(error))
+    if isinstance(synthetic.get("width"), int) and isinstance(synthetic.get("height"), int):
+        try:
+            check_scene_arguments({"width": "synthetic.width", "height": "synthetic.height"},
+                                  width=synthetic["width"], height=synthetic["height"])
+        except UserError as error:
+            _fail(document, where + ("width",), str(error))
     return synthetic
 
 

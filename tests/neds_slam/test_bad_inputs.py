@@ -231,6 +231,27 @@ def test_an_unknown_device_is_refused(workspace, tmp_path, capsys):
     assert_one_line_error(code, err, "--device", "tpu")
 
 
+@pytest.mark.parametrize("command", ["run", "render", "sweep"])
+def test_an_empty_device_is_refused_instead_of_meaning_the_default(workspace, tmp_path, capsys, command):
+    """`--device ''` (an unset variable) silently ran on the default device; it is one line, as an empty
+    path is, before anything is created."""
+    from neds_slam.commands.options import pick_device
+    from neds_slam.common.errors import UserError
+
+    with pytest.raises(UserError, match="--device: empty"):
+        pick_device("")
+    out = tmp_path / "out"
+    args = {"run": run_args(workspace, out), "render": ["render", str(tmp_path / "no_run"), "--out", str(out)],
+            "sweep": ["sweep", "vcvp", "--out", str(out)]}[command]
+    if "--device" in args:
+        args[args.index("--device") + 1] = ""
+    else:
+        args += ["--device", ""]
+    code, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, "--device", "empty")
+    assert not out.exists()
+
+
 def test_debug_shows_the_traceback(workspace, tmp_path):
     from neds_slam.configs import ConfigError
 
@@ -461,3 +482,17 @@ def test_a_second_writer_of_an_export_render_or_synth_output_is_refused(workspac
         finally:
             holder.release()
         assert not output.exists()
+
+
+def test_a_run_whose_map_blows_up_to_nan_is_not_a_success(workspace, tmp_path, capsys):
+    """In-range but absurd mapping learning rates (1000) fill the map with NaN: the run exited 0 with metrics
+    (PSNR 8 dB) from a map nothing can render; now it says the map is not finite, exits 2 without metrics and
+    keeps the map and trajectories to look at."""
+    config = tmp_path / "blow_up.yaml"
+    config.write_text(TINY_CONFIG.replace("mapping:\n  iterations: 3\n", "mapping:\n  iterations: 3\n  lr:\n"
+                                          "    means: 1000.0\n    log_radii: 1000.0\n    opacity_logits: 1000.0\n"))
+    out = tmp_path / "run"
+    code, err = run_cli(run_args(workspace, out, config=config), capsys)
+    assert_one_line_error(code, err, str(out), "the map is not finite", "NaN or infinite", "mapping.lr")
+    assert not (out / "metrics.json").exists()
+    assert all((out / name).is_file() for name in ("map.pt", "trajectory_est.txt"))

@@ -74,3 +74,29 @@ def test_an_import_error_of_our_own_code_is_a_bug_with_its_traceback(monkeypatch
     with pytest.raises(ImportError) as raised:
         build_parser()
     assert raised.value is error
+
+
+@pytest.mark.parametrize("error", [
+    MemoryError("Unable to allocate 10.0 GiB for an array with shape (5, 16384, 16384) and data type float64"),
+    RuntimeError("[enforce fail at alloc_cpu.cpp:127] err == 0. DefaultCPUAllocator: can't allocate memory: you "
+                 "tried to allocate 6442450944 bytes. Error code 12 (Cannot allocate memory)"),
+])
+def test_memory_running_out_is_one_line_not_a_traceback(capsys, error):
+    """Sizes each within range can still exhaust the machine (numpy's MemoryError, torch's allocator): that was
+    a traceback; it is one line with the allocator's words and what to try, exit 2."""
+    def allocate():
+        raise error
+
+    assert run_guarded(allocate) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("neds-slam: error: out of memory: "), lines
+    assert ("10.0 GiB" in lines[0] or "6442450944 bytes" in lines[0]) and "alloc_cpu.cpp" not in lines[0]
+
+
+def test_another_runtime_error_is_still_a_bug_with_its_traceback():
+    """Only an allocation failure becomes one line: any other RuntimeError keeps its traceback."""
+    def broken():
+        raise RuntimeError("shapes [3] and [4] do not match")
+
+    with pytest.raises(RuntimeError, match="do not match"):
+        run_guarded(broken)

@@ -207,3 +207,13 @@ def test_absurd_camera_overrides_in_a_config_are_out_of_range(changes, message):
 
     with pytest.raises(DatasetError, match=re.escape(message)):
         load_config("ci", overrides={"dataset": changes})
+
+
+def test_an_empty_color_block_is_refused_not_taken_as_no_colour_camera(tmp_path: Path):
+    """`color:` with nothing under it was read as no colour camera (the run went on unregistered); it is an
+    empty block, refused in one line naming it."""
+    root = make_own(tmp_path / "cam")
+    camera = root / "camera.yaml"
+    camera.write_text(camera.read_text() + "color:\n")
+    with pytest.raises(DatasetError, match=r"camera.yaml: color: the block is empty; give its fx, fy, cx, cy"):
+        datasets.open(root)

@@ -99,6 +99,16 @@ def test_an_absurd_frame_count_is_refused_before_anything_is_made(tmp_path, caps
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_an_image_of_too_many_pixels_is_refused_before_anything_is_made(tmp_path, capsys):
+    """`synth --width 16384 --height 16384` passed each side's range and ran out of memory on its first frame
+    (a traceback, or the kernel's kill in a sweep); the product is bounded (8192 x 8192), one line."""
+    out = tmp_path / "room"
+    assert main(["synth", str(out), "--frames", "1", "--width", "16384", "--height", "16384"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("neds-slam: error: --width x --height: 16384 x 16384 = 268435456 pixels is out of range")
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
 def test_a_scene_is_made_part_by_part(tmp_path, monkeypatch):
     """The trajectory is made TRAJECTORY_CHUNK poses at a time while frames are written (memory does not
     grow with --frames), and traj.txt is the same as the whole trajectory's, frame for frame."""

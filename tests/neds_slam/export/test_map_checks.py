@@ -162,3 +162,16 @@ def test_a_torch_file_that_is_no_semantics_file_says_so(run_dir, tmp_path, capsy
     torch.save(content, run_dir / "semantics.pt")
     assert main(["export", str(run_dir), "--ply", str(tmp_path / "x.ply")]) == 2
     one_line_error(capsys, str(run_dir / "semantics.pt"), named)
+
+
+def test_a_semantics_file_stating_absurd_sizes_is_refused_before_allocating(run_dir, tmp_path, capsys):
+    """A semantics.pt stating 10^9 classes built an 11 GB palette (a MemoryError traceback) before anything
+    could say so; each size it states is now held to its config key's range, naming the file."""
+    from neds_slam.common import files
+    from neds_slam.semantics.fusion import SEMANTICS_FILE_VERSION
+
+    files.torch_save(run_dir / "semantics.pt", {
+        "format_version": SEMANTICS_FILE_VERSION, "config": {}, "representation": "label_colors", "gaussian_dim": 4,
+        "num_classes": 10**9, "class_names": {}, "decoder_hidden": 16, "networks": None})
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "r"), "--semantic", *SMALL]) == 2
+    one_line_error(capsys, str(run_dir / "semantics.pt"), "num_classes: 1000000000 is out of range", "[2, 65536]")

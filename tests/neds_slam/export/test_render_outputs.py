@@ -136,3 +136,14 @@ def test_a_killed_renders_staging_folder_is_removed_by_the_next_render(run_dir, 
     assert main(["render", str(run_dir), "--out", str(tmp_path / "renders"), *SMALL]) == 0
     assert not dead.exists() and live.exists()
     assert frames(tmp_path / "renders") == ["000000.png", "000001.png", "000002.png"]
+
+
+def test_an_image_of_too_many_pixels_is_one_line_before_any_allocation(run_dir, tmp_path, capsys):
+    """--width 16384 --height 16384 passed each side's range and died in the allocator (a traceback asking for
+    6 GB); the product is now bounded (8192 x 8192) and refused in one line, nothing written."""
+    out = tmp_path / "r"
+    args = ["render", str(run_dir), "--out", str(out), "--trajectory", "orbit", "--device", "cpu",
+            "--width", "16384", "--height", "16384"]
+    assert main(args) == 2
+    one_line_error(capsys, "--width x --height: ", "16384 x 16384", "out of range", "8192 x 8192")
+    assert not out.exists()
