@@ -22,6 +22,9 @@ import yaml
 MERGE_TAG = "tag:yaml.org,2002:merge"
 #: The deepest nesting of mappings and lists accepted (a config is 4 deep; 64 is no real file's).
 MAX_DEPTH = 64
+INT_TAG = "tag:yaml.org,2002:int"
+#: An integer: decimal digits (leading zeros are decimal, not octal), or 0x hex; `_` allowed between digits.
+PLAIN_INT = re.compile(r"^[-+]?(?:[0-9][0-9_]*|0x[0-9a-fA-F_]+)$")
 #: A float with an exponent, with or without a dot or the exponent's sign: 1e-3, 1E5, -2e+4, .5e3, 2.e-2.
 EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
@@ -55,6 +58,22 @@ class BoundedLoader(yaml.SafeLoader):
 
 
 BoundedLoader.add_implicit_resolver("tag:yaml.org,2002:float", EXPONENT_FLOAT, list("-+0123456789."))
+# Integers as YAML 1.2 and every user reads them: YAML 1.1 took `010` for octal 8, `1:30` for sexagesimal 90
+# (a sweep's frame range written unquoted) and `0b11` for binary. Decimal digits (with `_`) or 0x hex only;
+# anything else with a colon stays a string.
+for _first, _resolvers in BoundedLoader.yaml_implicit_resolvers.items():
+    _resolvers[:] = [(tag, regexp) for tag, regexp in _resolvers if tag != INT_TAG]
+BoundedLoader.add_implicit_resolver(INT_TAG, PLAIN_INT, list("-+0123456789"))
+
+
+def _construct_plain_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    text = loader.construct_scalar(node).replace("_", "")
+    sign = -1 if text.startswith("-") else 1
+    digits = text.lstrip("-+")
+    return sign * (int(digits, 16) if digits.lower().startswith("0x") else int(digits, 10))
+
+
+BoundedLoader.add_constructor(INT_TAG, _construct_plain_int)
 
 
 class QuotingDumper(yaml.SafeDumper):

@@ -8,7 +8,7 @@ import yaml
 
 from neds_slam.cli import main
 from neds_slam.common.errors import yaml_error_text
-from neds_slam.common.safe_yaml import load_yaml
+from neds_slam.common.safe_yaml import dump_yaml, load_yaml
 
 
 def alias_bomb(levels: int = 12) -> str:
@@ -148,4 +148,20 @@ def test_a_string_that_looks_like_an_exponent_float_round_trips():
     from neds_slam.common.safe_yaml import dump_yaml
 
     data = {"name": "1e5", "lr": 1e-3, "n": 3}
+    assert load_yaml(dump_yaml(data)) == data
+
+
+@pytest.mark.parametrize("text, value", [("010", 10), ("007", 7), ("1:30", "1:30"), ("2:05:10", "2:05:10"),
+                                         ("0b11", "0b11"), ("-12_000", -12000), ("+7", 7), ("0x1F", 31), ("3", 3)])
+def test_integers_read_as_written_not_as_yaml_1_1_octal_or_sexagesimal(text, value):
+    """YAML 1.1 read `010` as octal 8 and `1:30` (a sweep's frame range left unquoted) as sexagesimal 90: a
+    config meant ten iterations and got eight, a range became a number; now decimal is decimal and
+    anything with a colon stays the string written."""
+    loaded = load_yaml(f"x: {text}\n")["x"]
+    assert loaded == value and type(loaded) is type(value)
+
+
+def test_strings_that_look_like_yaml_1_1_integers_survive_a_dump():
+    """What the dumper writes reads back the same (a frame range '1:30' and a name '010' stay strings)."""
+    data = {"frames": "1:30", "name": "010", "iterations": 10}
     assert load_yaml(dump_yaml(data)) == data
