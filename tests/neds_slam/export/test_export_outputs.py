@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 
 import pytest
@@ -98,10 +99,11 @@ def test_a_torch_file_that_is_no_map_is_one_plain_line(run_dir, tmp_path, capsys
     assert "AttributeError" not in (message or "")
 
 
-@pytest.fixture
+@contextlib.contextmanager
 def small_file_limit():
     """Writes past 2 KB fail with EFBIG in this process (RLIMIT_FSIZE, SIGXFSZ ignored): a disk that fills
-    midway through an export, for real, in USD's C++ writer as in Python's."""
+    midway through an export, for real, in USD's C++ writer as in Python's. Held only around the command:
+    pytest's own report, written to a log file of any size, must not meet the limit."""
     import resource
     import signal
 
@@ -116,13 +118,14 @@ def small_file_limit():
 
 
 @pytest.mark.parametrize("flag, name", [("--usd", "x.usdc"), ("--usd", "x.usda"), ("--ply", "x.ply")])
-def test_a_disk_that_fills_during_an_export_is_one_line_naming_the_file(run_dir, tmp_path, capsys, flag, name,
-                                                                        small_file_limit):
+def test_a_disk_that_fills_during_an_export_is_one_line_naming_the_file(run_dir, tmp_path, capsys, flag, name):
     """A USD export that hit a full disk was a traceback of USD's C++ errors (naming the temporary file), the
     PLY one a line without the file; both now say `OUT: cannot write: <reason>`, and leave no file behind."""
     out = tmp_path / "out"
     out.mkdir()
-    assert main(["export", str(run_dir), flag, str(out / name)]) == 2
+    with small_file_limit():
+        code = main(["export", str(run_dir), flag, str(out / name)])
+    assert code == 2
     line = one_line_error(capsys, f"{out / name}: cannot write: File too large")
     assert ".tmp" not in line
     assert list(out.iterdir()) == []
