@@ -14,7 +14,6 @@ writing the same file or folder at the same time is refused in one line naming t
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from typing import Iterable
 from neds_slam.common import files, locks
 from neds_slam.common.errors import OutputError
 from neds_slam.common.files import describe_entries, folder_entries
+from neds_slam.common.text_files import parse_json
 
 
 def same_file(a: Path, b: Path) -> bool:
@@ -112,7 +112,7 @@ class FolderClaim:
         saved = None
         if (root / marker).is_file():
             try:
-                saved = json.loads((root / marker).read_text(encoding="utf-8"))
+                saved = parse_json((root / marker).read_text(encoding="utf-8"))
             except (ValueError, UnicodeDecodeError):
                 saved = {}  # ours, but unreadable: treated as made from something else
         return cls(root, marker, saved if saved is None or isinstance(saved, dict) else {}, folder_entries(root))

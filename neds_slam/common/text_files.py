@@ -60,3 +60,14 @@ def read_text(path: str | os.PathLike) -> str:
         return decode_text(data)
     except ValueError as error:
         raise TextFileError(path, str(error)) from None
+
+
+def parse_json(text: str):
+    """`json.loads(text)`, with JSON nested too deeply for Python's parser (a file of 100000 `[`) raised
+    as the JSONDecodeError every caller already reports with its file's name, not a RecursionError."""
+    import json
+
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise json.JSONDecodeError("nested too deeply to read", text, 0) from None

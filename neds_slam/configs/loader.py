@@ -50,11 +50,18 @@ def resolve_config_path(name_or_path: str | Path, *, relative_to: Path | None = 
     return path
 
 
+#: The longest `base:` chain followed (a preset is two deep; a chain of 1000 files was a RecursionError).
+MAX_BASE_CHAIN = 32
+
+
 def load_yaml_tree(name_or_path: str | Path, *, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The merged mapping of a YAML config and its `base:` chain (the file's own values win)."""
     path = resolve_config_path(name_or_path, relative_to=_chain[-1].parent if _chain else None).resolve()
     if path in _chain:
         raise ConfigError(f"{path}: 'base:' cycle through {' -> '.join(str(p) for p in _chain + (path,))}")
+    if len(_chain) >= MAX_BASE_CHAIN:
+        raise ConfigError(f"{_chain[0]}: its 'base:' chain is longer than {MAX_BASE_CHAIN} files (at {path}); "
+                          "a config builds on a preset, or on a few files of its own")
     try:
         data = load_yaml(read_text(path))
     except yaml.YAMLError as error:

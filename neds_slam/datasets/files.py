@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
 from neds_slam.datasets.errors import DatasetError, DatasetFileNotFoundError
 from neds_slam.common.text_files import decode_text
+from neds_slam.common.text_files import parse_json
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 _LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
@@ -81,7 +81,7 @@ def read_num_classes(path: Path) -> int | None:
     if not path.is_file():
         return None
     try:
-        data = json.loads(read_dataset_text(path))
+        data = parse_json(read_dataset_text(path))
         ids = [int(key) for key in data]
     except (ValueError, TypeError, AttributeError):
         raise DatasetError(path, "expected a JSON object mapping integer class ids to names") from None

@@ -8,7 +8,6 @@ the one place that conversion is written.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from neds_slam.common.errors import brief
 from neds_slam.common.value_range import FOCAL_PX, IMAGE_SIDE, out_of_range
 from neds_slam.export.errors import ExportError
 from neds_slam.common.text_files import read_text
+from neds_slam.common.text_files import parse_json
 
 # p_opencv_camera = OPENCV_CAMERA_FROM_USD_CAMERA @ p_usd_camera (it is its own inverse).
 OPENCV_CAMERA_FROM_USD_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -76,7 +76,7 @@ class CameraIntrinsics:
     def from_json(cls, path: str | os.PathLike) -> "CameraIntrinsics":
         """Read a run folder's `intrinsics.json` = {"width", "height", "fx", "fy", "cx", "cy"}."""
         try:
-            data = json.loads(read_text(path))
+            data = parse_json(read_text(path))
         except (OSError, ValueError) as error:  # JSONDecodeError and TextFileError are ValueErrors
             raise ExportError(f"{path}: cannot read intrinsics: {getattr(error, 'problem', error)}") from None
         keys = ("width", "height", "fx", "fy", "cx", "cy")

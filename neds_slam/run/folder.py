@@ -17,6 +17,7 @@ from neds_slam.common.text_files import TextFileError, read_text
 from neds_slam.common.files import (  # noqa: F401
     atomic_write, current_umask, describe_entries, folder_entries, save_figure, torch_load_problem, torch_save,
     write_bytes, write_intrinsics, write_json, write_text)
+from neds_slam.common.text_files import parse_json
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ class RunFolder:
             RunFolderError: it is not a readable JSON object (edited, or cut short by a full disk).
         """
         try:
-            metrics = json.loads(read_text(self.metrics))
+            metrics = parse_json(read_text(self.metrics))
         except ValueError as error:  # JSONDecodeError and TextFileError alike
             metrics = getattr(error, "problem", str(error))
         if not isinstance(metrics, dict):

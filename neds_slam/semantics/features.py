@@ -14,7 +14,6 @@ Sources (config `semantics.features` / `semantics.spatial`):
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Protocol
@@ -30,6 +29,7 @@ from neds_slam.datasets.files import require_file
 from neds_slam.datasets.image_io import read_labels, resize_nearest
 from neds_slam.semantics.frame_files import PerFrameFiles
 from neds_slam.semantics.pretrained import load_pretrained
+from neds_slam.common.text_files import parse_json
 
 #: ImageNet statistics, which both DINOv2 and Depth Anything were trained with.
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -149,7 +149,7 @@ class SimulatedFeatures:
 
         spec_path = require_file(root / SIM_FEATURES_FILE, "the simulated features' parameters, written by neds-slam synth")
         try:
-            spec = json.loads(spec_path.read_text())
+            spec = parse_json(spec_path.read_text())
             instance_classes = {int(k): int(v) for k, v in spec["instance_classes"].items()}
             seed = int(spec["seed"])
         except (ValueError, KeyError, TypeError, AttributeError):

@@ -14,7 +14,6 @@ When things happen (docs/semantics.md has the whole schedule):
 
 from __future__ import annotations
 
-import json
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +33,7 @@ from neds_slam.common.timing import synchronized_now
 from neds_slam.common.value_range import out_of_range
 from neds_slam.configs.ranges import RANGES
 from neds_slam.semantics.scff import FUSED_CHANNELS, ScffNetwork
+from neds_slam.common.text_files import parse_json
 
 SEMANTICS_FILE_VERSION = 4
 """4: the code book's layout as built (`code_book`: palette or sphere); 3: the readout (`readout`:
@@ -73,7 +73,7 @@ def read_class_names(root: Path, num_classes: int, known: dict[int, str] | None 
     if known:
         names.update({k: v for k, v in known.items() if k < num_classes})
     elif path.is_file():
-        names.update({int(k): str(v) for k, v in json.loads(path.read_text()).items() if int(k) < num_classes})
+        names.update({int(k): str(v) for k, v in parse_json(path.read_text()).items() if int(k) < num_classes})
     names[0] = "unlabeled"
     return names
 

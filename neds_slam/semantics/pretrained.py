@@ -9,13 +9,13 @@ missing model is an error that says what to put where, never a download. docs/se
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 from pathlib import Path
 
 import torch
 
 from neds_slam.configs import ConfigError
+from neds_slam.common.text_files import parse_json
 
 #: kind -> (transformers auto class, accepted config.model_type values, what to fetch elsewhere)
 MODEL_KINDS = {
@@ -80,7 +80,7 @@ def load_pretrained(kind: str, reference: str, *, key: str, device: torch.device
     if looks_like_path and not (path / "config.json").is_file():
         raise _missing(key, reference, kind, "has no config.json (not a save_pretrained folder)")
     if looks_like_path:
-        _check_model_type(json.loads((path / "config.json").read_text()).get("model_type", ""), model_types, key, reference)
+        _check_model_type(parse_json((path / "config.json").read_text()).get("model_type", ""), model_types, key, reference)
     auto = getattr(transformers, auto_name)
     with _hub_offline():
         try:

@@ -4,7 +4,6 @@ wrong result reported as success, so the sweep refuses before anything runs (doc
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import yaml
@@ -14,6 +13,7 @@ from neds_slam.run.folder import RunFolder, config_differences
 from neds_slam.sweeps.plan import SweepRun
 from neds_slam.sweeps.spec import SpecError, SweepSpec
 from neds_slam.common.text_files import read_text
+from neds_slam.common.text_files import parse_json
 
 
 def check_unchanged(spec: SweepSpec, runs: list[SweepRun]) -> None:
@@ -43,7 +43,7 @@ def _completed_dataset_root(folder: RunFolder) -> str | None:
     """The dataset folder a completed run names in its metrics.json (None before it finished, or for a run
     written before metrics.json named it)."""
     try:
-        saved = json.loads(read_text(folder.metrics)).get("dataset")
+        saved = parse_json(read_text(folder.metrics)).get("dataset")
     except (OSError, ValueError, AttributeError):
         return None
     return saved.get("root") if isinstance(saved, dict) else None

@@ -16,6 +16,7 @@ from pathlib import Path
 from neds_slam.common import files
 from neds_slam.common.errors import UserError
 from neds_slam.common.text_files import read_text
+from neds_slam.common.text_files import parse_json
 
 STATE_FILE = "sweep_state.json"
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
@@ -41,7 +42,7 @@ class Ledger:
         self.records: dict[str, RunRecord] = {}
         if self.path.is_file():
             try:
-                saved = json.loads(read_text(self.path))
+                saved = parse_json(read_text(self.path))
                 self.records = {name: RunRecord(**record) for name, record in saved.get("runs", {}).items()}
             except (ValueError, TypeError, AttributeError) as error:  # edited by hand, or another program's
                 raise UserError(f"{self.path}: not a sweep's state file ({getattr(error, 'problem', error)}); "

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from neds_slam.sweeps.ledger import DONE, FAILED
 from neds_slam.sweeps.plan import SweepRun
+from neds_slam.common.text_files import parse_json
 
 PROGRESS_EVERY_S = 1.0
 """How often a run's progress file is rewritten (the sweep reads it for its 'frame x/y' lines)."""
@@ -48,7 +49,7 @@ class ProgressFile:
 def read_progress(path: Path) -> tuple[int, int] | None:
     """(frames done, frames) from a progress file, or None while there is none (or it is mid-write)."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = parse_json(path.read_text(encoding="utf-8"))
         return int(data["frame"]), int(data["frames"])
     except (OSError, ValueError, KeyError, TypeError):
         return None

@@ -8,7 +8,6 @@ the focal point, since a run folder keeps no sensor images).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from neds_slam.common.text_files import read_text
 from neds_slam.slam.map.view_pruning import ViewConsistency
 from neds_slam.viewer.scene import (UP_VECTORS, CameraPose, camera_pose, class_colors, class_legend, depth_colors,
                                    overview_camera, splat_arrays)
+from neds_slam.common.text_files import parse_json
 
 #: A browser draws this many splats smoothly on a laptop GPU; larger maps show a seeded subset.
 DEFAULT_MAX_SPLATS = 300_000
@@ -90,7 +90,7 @@ def load_saved_scene(path: Path) -> SavedScene:
 def _keyframe_cameras(run_dir: Path, intrinsics_path: Path, estimated: np.ndarray):
     """The keyframes' cameras: every `keyframes.every`-th estimated pose (the run's rule), K and size."""
     try:
-        intrinsics = json.loads(read_text(intrinsics_path))
+        intrinsics = parse_json(read_text(intrinsics_path))
         K = np.array([[intrinsics["fx"], 0.0, intrinsics["cx"]], [0.0, intrinsics["fy"], intrinsics["cy"]],
                       [0.0, 0.0, 1.0]])
         width, height = int(intrinsics["width"]), int(intrinsics["height"])

@@ -93,3 +93,30 @@ def test_a_latin1_file_read_elsewhere_is_still_one_line(capsys):
 
     assert run_guarded(read_latin1) == 2
     assert capsys.readouterr().err.startswith("neds-slam: error: a file is not UTF-8 text")
+
+
+def test_json_nested_too_deeply_is_a_decode_error_not_a_recursion():
+    """100000 nested arrays made json.loads raise RecursionError (a traceback in every command reading
+    intrinsics.json, metrics.json, classes.json, sweep_state.json ...); parse_json raises the JSONDecodeError
+    their callers already report with the file's name, and still reads ordinary JSON."""
+    import json
+
+    from neds_slam.common.text_files import parse_json
+
+    with pytest.raises(json.JSONDecodeError, match="nested too deeply"):
+        parse_json("[" * 100000 + "]" * 100000)
+    assert parse_json('{"a": [1, {"b": 2}]}') == {"a": [1, {"b": 2}]}
+
+
+def test_a_deeply_nested_intrinsics_file_is_one_line_in_render(tmp_path, capsys):
+    """render of a run whose intrinsics.json is nested 100000 deep: one line naming the file."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "intrinsics.json").write_text("[" * 100000 + "]" * 100000)
+    from tests.neds_slam.export.export_fixtures import make_map
+
+    make_map(16).save(run / "map.pt")
+    (run / "trajectory_est.txt").write_text("0 0 0 0 0 0 0 1\n")
+    assert main(["render", str(run), "--out", str(tmp_path / "r"), "--device", "cpu"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "intrinsics.json" in lines[0] and "nested too deeply" in lines[0], lines

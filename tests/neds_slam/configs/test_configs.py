@@ -70,6 +70,16 @@ def test_base_cycle_is_an_error(tmp_path):
         load_config(tmp_path / "a.yaml")
 
 
+def test_a_base_chain_of_a_thousand_files_is_one_error_not_a_recursion(tmp_path):
+    """1000 files each naming the next as base was a RecursionError; the chain is bounded (32 files) and
+    refused naming the first file; a short chain still loads."""
+    for index in range(1000):
+        (tmp_path / f"c{index}.yaml").write_text(f"base: c{index + 1}.yaml\n" if index < 999 else "base: ci\n")
+    with pytest.raises(ConfigError, match=r"c0.yaml: its 'base:' chain is longer than 32 files"):
+        load_config(tmp_path / "c0.yaml")
+    assert load_config(tmp_path / "c990.yaml").name == load_config("ci").name
+
+
 def test_resolved_config_round_trips(tmp_path):
     """The saved resolved config loads back to an equal SlamConfig, and configs are frozen."""
     config = load_config("synthetic", overrides={"densify": {"depth_error_mode": "absolute"}})
