@@ -6,6 +6,7 @@ import argparse
 import typing
 import importlib
 import sys
+from pathlib import Path
 from typing import Callable
 
 from neds_slam.common import locks
@@ -23,7 +24,18 @@ OPTIONAL_MODULES = frozenset({"pxr", "viser", "ray", "gtsam", "transformers"})
 def is_missing_optional_dependency(error: ImportError) -> bool:
     """Whether `error` says an optional dependency is not installed (or fails to load), rather than that
     neds_slam's own code imports something wrong, which is a bug and keeps its traceback."""
-    return error.name is not None and error.name.partition(".")[0] in OPTIONAL_MODULES
+    if error.name is not None:
+        return error.name.partition(".")[0] in OPTIONAL_MODULES
+    # No name: a library that is installed but fails to load (usd-core without its shared libraries). It is
+    # that dependency's failure when the error was raised inside its own package, not inside neds_slam.
+    own = Path(__file__).resolve().parent
+    frame = error.__traceback__
+    while frame is not None:
+        path = Path(frame.tb_frame.f_code.co_filename).resolve()
+        if own not in path.parents and any(part in OPTIONAL_MODULES for part in path.parts[:-1]):
+            return True
+        frame = frame.tb_next
+    return False
 
 
 def _register_unavailable(subparsers, name: str, error: ImportError) -> None:

@@ -69,6 +69,9 @@ class RayBackend:
             raise UserError("--ray: the ray package is not installed (pip install 'wsplat-neds-slam[ray]')") from None
         self.ray = ray
         if not ray.is_initialized():
+            unreachable = unreachable_address_problem(address)
+            if unreachable:  # ray.init retries an address nothing listens on for many minutes, in silence
+                raise UserError(unreachable)
             try:
                 ray.init(address=address, **(init_kwargs or {}))
             except (ConnectionError, RuntimeError, ValueError) as error:
@@ -94,6 +97,28 @@ class RayBackend:
 
     def shutdown(self, cancel: bool = False) -> None:
         pass  # the cluster is the user's: it is left running
+
+
+#: How long `--ray HOST:PORT` waits for a TCP connection before saying nothing answers there.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def unreachable_address_problem(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> str | None:
+    """The one line for a `--ray` address ('HOST:PORT' or 'ray://HOST:PORT') where nothing accepts a TCP
+    connection within `timeout_s`, or None when something does (or the address is 'auto', found by Ray)."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if address == "auto" or not host or not port.isdigit():
+        return None
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return None
+    except OSError as error:
+        reason = "timed out" if isinstance(error, TimeoutError) else (error.strerror or str(error))
+        return (f"--ray {address}: nothing answers there ({reason}); start the cluster on that machine "
+                "(docs/sweeps.md: ray start --head ...) or give its address")
 
 
 #: What Ray's errors say when the cluster and this machine disagree on authentication (Ray >= 2.52 has

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 
 import pytest
 
@@ -100,3 +101,33 @@ def test_another_runtime_error_is_still_a_bug_with_its_traceback():
 
     with pytest.raises(RuntimeError, match="do not match"):
         run_guarded(broken)
+
+
+def test_an_installed_optional_library_that_fails_to_load_makes_its_command_unavailable(monkeypatch, tmp_path,
+                                                                                       capsys):
+    """usd-core installed without its shared libraries raises an ImportError without a module name from inside
+    pxr: that was a traceback for export (and render); raised inside the optional package, it now makes
+    the command 'unavailable' in one line, while the same nameless error from neds_slam stays a bug."""
+    import importlib
+
+    from neds_slam.cli import build_parser, is_missing_optional_dependency
+
+    (tmp_path / "pxr").mkdir()
+    (tmp_path / "pxr" / "__init__.py").write_text("raise ImportError('libusd_ms.so: cannot open shared object file')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "pxr", raising=False)
+    real = importlib.import_module
+
+    def import_module(name, *args, **kwargs):
+        if name == "neds_slam.commands.export":
+            return real("pxr")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", import_module)
+    args = build_parser().parse_args(["export", "anything"])
+    assert args.func(args) == 2
+    assert "neds-slam export: unavailable on this machine: libusd_ms.so" in capsys.readouterr().err
+    try:
+        raise ImportError("libfoo.so: cannot open shared object file")
+    except ImportError as ours:
+        assert not is_missing_optional_dependency(ours)

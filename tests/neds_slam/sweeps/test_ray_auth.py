@@ -58,6 +58,26 @@ def test_the_backend_maps_ray_init_errors_to_one_user_error(monkeypatch):
         RayBackend("auto")
 
 
+def test_an_address_nothing_listens_on_is_one_line_not_a_silent_wait(monkeypatch):
+    """`--ray 127.0.0.1:PORT` with nothing listening waited over 600 s in ray.init's retries; the address is
+    tried first (TCP, bounded) and refused in one line naming it, before Ray is asked."""
+    def init(**kwargs):
+        raise AssertionError("ray.init must not be reached")
+
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(is_initialized=lambda: False, init=init))
+    port = _free_port()
+    for address in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}"):
+        with pytest.raises(UserError, match=rf"^--ray {address}: nothing answers there \(.*\); start the cluster"):
+            RayBackend(address)
+    with socket.socket() as listening:  # something that accepts: no complaint, Ray is asked
+        listening.bind(("127.0.0.1", 0))
+        listening.listen()
+        from neds_slam.sweeps.backends import unreachable_address_problem
+
+        assert unreachable_address_problem(f"127.0.0.1:{listening.getsockname()[1]}") is None
+    assert unreachable_address_problem("auto") is None
+
+
 def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
