@@ -9,6 +9,7 @@ The table is written as markdown from the rows' metrics.json.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -18,6 +19,7 @@ from typing import Any, Callable
 
 from neds_slam.common import files
 from neds_slam.configs import SlamConfig, load_config
+from neds_slam.configs.loader import dump_yaml
 from neds_slam.common.errors import OutputError, UserError
 from neds_slam.common.outputs import FolderClaim
 from neds_slam.run.folder import RunFolder
@@ -101,7 +103,8 @@ def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) ->
 
 
 MARKER = ".neds-ablation.json"
-"""In an ablation's output folder: the table and the dataset its rows are of."""
+"""In an ablation's output folder: the table and the dataset its rows are of, the base config named and a
+digest of the rows' resolved configs (`settings`)."""
 
 
 def claim_folder(out: Path, made_from: dict, *, overwrite: bool) -> FolderClaim:
@@ -112,8 +115,11 @@ def claim_folder(out: Path, made_from: dict, *, overwrite: bool) -> FolderClaim:
         OutputError: `out` holds another table's or dataset's ablation, or other files, without `overwrite`.
     """
     claim = FolderClaim.of(out, MARKER)
+    if claim.own and "settings" not in (claim.saved or {}):  # a marker from before the settings were kept
+        made_from = {key: value for key, value in made_from.items() if key not in ("base", "settings")}
     if claim.own and claim.differences(made_from) and not overwrite:
-        raise OutputError(f"{out}: holds an ablation of other rows or data ({'; '.join(claim.differences(made_from))}); "
+        raise OutputError(f"{out}: holds an ablation of other rows, data or settings "
+                          f"({'; '.join(claim.differences(made_from))}); "
                           "--overwrite runs every row again, or choose another --out")
     legacy = all(RunFolder(out / name).is_run_folder() or re.fullmatch(r"ablation_\w+\.md", name) for name in claim.entries)
     if not legacy:
@@ -149,7 +155,10 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
     from neds_slam import datasets
 
     datasets.open(data, configs[0].dataset)  # a missing or bad dataset is refused before a folder is made
-    made_from = {"table": table, "data": str(Path(data).resolve())}
+    # The rows' settings too: a killed ablation restarted with another --config ran its missing rows with the
+    # new settings beside finished rows of the old ones, one table of two configurations.
+    settings = hashlib.sha256("".join(dump_yaml(config) for config in configs).encode("utf-8")).hexdigest()[:16]
+    made_from = {"table": table, "data": str(Path(data).resolve()), "base": str(base), "settings": settings}
     claim = claim_folder(Path(out), made_from, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
     claim.write_marker(made_from)

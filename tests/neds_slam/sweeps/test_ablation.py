@@ -90,7 +90,7 @@ def test_a_folder_of_other_work_is_refused_before_any_row_runs(tiny_room, tmp_pa
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
     (out / "notes.txt").unlink()
     (out / MARKER).write_text(json.dumps({"table": "vcvp", "data": str(data.resolve())}))
-    with pytest.raises(OutputError, match=r"holds an ablation of other rows or data \(table: 'vcvp' -> 'scff'\)"):
+    with pytest.raises(OutputError, match=r"holds an ablation of other rows, data or settings \(table: 'vcvp' -> 'scff'\)"):
         run_table("scff", data, out, base="ci", device="cpu")
     legacy = tmp_path / "legacy"
     legacy.mkdir()
@@ -99,3 +99,25 @@ def test_a_folder_of_other_work_is_refused_before_any_row_runs(tiny_room, tmp_pa
     with pytest.raises(UserError, match="nowhere: dataset folder not found"):  # before any folder is made
         run_table("scff", tmp_path / "nowhere", tmp_path / "new", base="ci", device="cpu")
     assert not (tmp_path / "new").exists()
+
+
+def test_an_ablation_restarted_with_other_settings_is_refused_before_any_row_runs(tiny_room, tmp_path, monkeypatch):
+    """A killed ablation restarted with another --config ran its missing rows with the new settings beside
+    finished rows of the old (one table, two configurations); the marker now keeps the rows' settings and
+    a restart with others is refused before any row runs, while the same settings continue."""
+    from neds_slam.common.errors import OutputError
+    from neds_slam.sweeps import ablation
+
+    ran = []
+    monkeypatch.setattr(ablation, "_run_row", lambda data, config, out, *rest: ran.append(config) or {})
+    monkeypatch.setitem(ablation.FORMATTERS, "scff", lambda rows: "| row |\n")
+    out = tmp_path / "out"
+    run_table("scff", tiny_room, out, base="ci", device="cpu")
+    assert len(ran) == 4
+    other = tmp_path / "other.yaml"
+    other.write_text("base: ci\ntracking:\n  iterations: 7\n")
+    with pytest.raises(OutputError, match=r"holds an ablation of other rows, data or settings \(base: 'ci' -> "):
+        run_table("scff", tiny_room, out, base=other, device="cpu")
+    assert len(ran) == 4
+    run_table("scff", tiny_room, out, base="ci", device="cpu")  # the same settings: it continues
+    assert len(ran) == 8
