@@ -79,7 +79,7 @@ ORBIT_FRAMES = Range(1, 100_000)
 
 #: The range of each numeric option. The orbit's height is radius x tan(elevation): at 90 degrees there is
 #: no circle, and past 80 the cameras are over 5.7 radii up (at 89.999, 57,000), looking at a speck.
-OPTION_RANGES = {"--width": IMAGE_SIDE, "--height": IMAGE_SIDE, "--fps": POSITIVE, "--every": AT_LEAST_ONE,
+OPTION_RANGES = {"--width": IMAGE_SIDE, "--height": IMAGE_SIDE, "--fps": Range(0, 1000, open_low=True), "--every": AT_LEAST_ONE,
                  "--orbit-frames": ORBIT_FRAMES, "--orbit-radius": POSITIVE,
                  "--orbit-elevation": Range(-80, 80)}
 

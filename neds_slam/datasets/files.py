@@ -76,15 +76,24 @@ def _is_number(text: str) -> bool:
     return True
 
 
+#: Class ids a classes.json may hold: below semantics.num_classes' upper bound (configs/ranges.py).
+MAX_CLASSES = 65536
+
+
 def read_num_classes(path: Path) -> int | None:
     """Number of class ids (max id + 1) from a classes.json mapping id -> name, or None if absent."""
     if not path.is_file():
         return None
     try:
         data = parse_json(read_dataset_text(path))
+        if not isinstance(data, dict):  # a list [1, 2] read its items as ids
+            raise TypeError
         ids = [int(key) for key in data]
     except (ValueError, TypeError, AttributeError):
         raise DatasetError(path, "expected a JSON object mapping integer class ids to names") from None
     if not ids or min(ids) < 0:
         raise DatasetError(path, "class ids must be non-negative and at least one must be given")
+    if max(ids) >= MAX_CLASSES:  # an id of 10^8 made a palette of 10^8 colours before anything said so
+        raise DatasetError(path, f"class id {max(ids)} is out of range; ids must be below {MAX_CLASSES} "
+                                 "(semantics.num_classes' bound)")
     return max(ids) + 1

@@ -218,6 +218,8 @@ def _load_lpips(path: str, mtime: float) -> _AlexLpips:
 def lpips_weights_problem(weights_path: str | Path) -> str | None:
     """Why `weights_path` cannot serve as LPIPS weights (missing, not a torch file, missing or misshapen
     tensors), or None when it can: a run checks its `run.lpips_weights` with this before its first frame."""
+    if not str(weights_path).strip():  # an empty value would be the current folder: "not a file"
+        return "an empty path (an unset variable?)"
     path = Path(weights_path)
     if not path.is_file():
         return "not found" if not path.exists() else "not a file"

@@ -597,7 +597,8 @@ def check_report_inputs(config: RunConfig) -> None:
     if config.lpips_weights is not None:
         problem = image_metrics.lpips_weights_problem(config.lpips_weights)
         if problem:
-            raise ConfigError(f"run.lpips_weights: {config.lpips_weights}: {problem}; it must be the LPIPS "
+            shown = config.lpips_weights if str(config.lpips_weights).strip() else repr(config.lpips_weights)
+            raise ConfigError(f"run.lpips_weights: {shown}: {problem}; it must be the LPIPS "
                               "(AlexNet) weights file docs/datasets.md describes, or null for no LPIPS")
 
 

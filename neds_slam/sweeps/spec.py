@@ -174,6 +174,8 @@ def _dataset(document: LinedDocument, index: int, entry: Any) -> DatasetEntry:
         overrides["downscale"] = float(entry["downscale"])
     line = document.line_of(where)
     if "path" in entry:
+        if not str(entry["path"] or "").strip():  # it meant the spec's own folder
+            _fail(document, where + ("path",), "path: empty; give the dataset's folder")
         folder = Path(str(entry["path"])).expanduser()
         if not folder.is_absolute():
             folder = (document.source.parent / folder).resolve()
@@ -258,7 +260,7 @@ def _configs(document: LinedDocument, index: int, entry: Any, shared: dict, shar
         _fail(document, where, "a configuration is a mapping with a 'name'")
     _check_keys(document, where, entry, CONFIG_KEYS)
     config = entry.get("config")
-    if config is not None and not isinstance(config, str):
+    if config is not None and (not isinstance(config, str) or not config.strip()):  # '' meant the layout's preset
         _fail(document, where + ("config",), f"config: expected a preset name or a YAML file, got {config!r}")
     if isinstance(config, str) and ("/" in config or config.endswith((".yaml", ".yml"))):
         file = Path(config).expanduser()

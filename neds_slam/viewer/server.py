@@ -47,6 +47,9 @@ def check_listen_address(host: str, option: str = "--host") -> None:
     Raises:
         ViewerAddressError: naming `option` and `host`, with the system's reason.
     """
+    if not host.strip():  # an unset variable: it listened on every interface and printed http://:PORT
+        raise ViewerAddressError(f"{option}: empty (an unset variable?); give an address of this machine, "
+                                 "127.0.0.1 for this machine only or 0.0.0.0 for every interface")
     problem = _bind_problem(_addresses(host, option), 0)
     if problem is not None:
         raise _address_error(host, option, problem)

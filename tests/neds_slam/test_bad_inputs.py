@@ -496,3 +496,21 @@ def test_a_run_whose_map_blows_up_to_nan_is_not_a_success(workspace, tmp_path, c
     assert_one_line_error(code, err, str(out), "the map is not finite", "NaN or infinite", "mapping.lr")
     assert not (out / "metrics.json").exists()
     assert all((out / name).is_file() for name in ("map.pt", "trajectory_est.txt"))
+
+
+def test_empty_values_in_a_run_config_and_absurd_class_ids_are_refused_before_the_first_frame(workspace, tmp_path,
+                                                                                             capsys):
+    """`run.lpips_weights: ''` said ': : not a file'; a classes.json listing ids as an array was read as ids,
+    and one with id 10^8 built a palette of 10^8 colours: each is one line naming the key or file."""
+    config = tmp_path / "lpips.yaml"
+    config.write_text(TINY_CONFIG + "  lpips_weights: ''\n")
+    code, err = run_cli(run_args(workspace, tmp_path / "run", config=config), capsys)
+    assert_one_line_error(code, err, "run.lpips_weights: '': an empty path")
+    from neds_slam.datasets.errors import DatasetError
+    from neds_slam.datasets.files import read_num_classes
+
+    classes = tmp_path / "classes.json"
+    for text, words in (("[1, 2]", "expected a JSON object"), ('{"0": "a", "100000000": "b"}', "class id 100000000")):
+        classes.write_text(text)
+        with pytest.raises(DatasetError, match=words):
+            read_num_classes(classes)

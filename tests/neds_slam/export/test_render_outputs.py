@@ -61,7 +61,7 @@ def test_an_existing_video_is_kept_without_overwrite(run_dir, tmp_path, capsys):
     ("--orbit-elevation", "90", "[-80, 80]"), ("--orbit-elevation", "-89.999", "[-80, 80]"),
     ("--width", "-5", "[1, 16384]"), ("--width", "0", "[1, 16384]"), ("--orbit-frames", "0", "[1, 100000]"),
     ("--orbit-frames", "100000000", "[1, 100000]"),
-    ("--fps", "0", "(0, inf)"), ("--every", "0", "[1, inf)"),
+    ("--fps", "0", "(0, 1000]"), ("--fps", "1e9", "(0, 1000]"), ("--every", "0", "[1, inf)"),
 ])
 def test_numeric_options_out_of_range_are_one_line(run_dir, tmp_path, capsys, option, value, allowed):
     """NaN orbits rendered black images with exit 0, elevation 90 was a traceback, --width -5 too, 10^8 orbit

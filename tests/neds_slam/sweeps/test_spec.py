@@ -51,6 +51,8 @@ def test_a_good_spec_plans_its_runs(tmp_path):
     (GOOD.replace("frames: 4", "frames: 1000000"), 3, "synthetic.frames: 1000000 is out of range; allowed: [1, 100000]"),
     (GOOD.replace("width: 32, height: 24", "width: 16384, height: 16384"), 3,
      "synthetic.width x synthetic.height: 16384 x 16384 = 268435456 pixels is out of range"),
+    (GOOD.replace("    synthetic: {frames: 4, width: 32, height: 24}", "    path: ''"), 3, "path: empty"),
+    (GOOD.replace("config: ci", "config: ''"), 6, "config: expected a preset name or a YAML file, got ''"),
     (GOOD.replace("    synthetic:", "    synthetc:"), 3, "unknown key 'synthetc' (did you mean 'synthetic'? known here:"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "did you mean 'iterations'?"),
     (GOOD.replace("tracking.iterations: 3", "tracking.iterationz: 3"), 8, "unknown config key 'tracking.iterationz'"),

@@ -219,3 +219,13 @@ def test_an_ipv6_url_has_its_brackets():
         assert "<html" in urllib.request.urlopen(viewer.url, timeout=10).read().decode("utf-8", "replace").lower()
     finally:
         viewer.stop()
+
+
+def test_an_empty_host_is_refused_not_every_interface():
+    """`view --host ''` (an unset variable) listened on every interface and printed http://:PORT; it is refused
+    naming the option."""
+    from neds_slam.viewer.server import ViewerAddressError, check_listen_address
+
+    for host in ("", "  "):
+        with pytest.raises(ViewerAddressError, match=r"^--host: empty \(an unset variable\?\)"):
+            check_listen_address(host)
