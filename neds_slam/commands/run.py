@@ -13,11 +13,14 @@ from neds_slam.commands.options import name_or_path_option, path_option  # every
 from neds_slam import datasets
 from neds_slam.datasets.config import DATASET_TYPES
 from neds_slam.configs import SlamConfig, load_config
-from neds_slam.commands.options import pick_device  # noqa: F401  (kept importable from here)
+from neds_slam.commands.options import OptionError, pick_device  # noqa: F401  (pick_device kept importable from here)
 from neds_slam.run import sequence
 
 #: The preset used when --config is not given, by detected dataset layout.
 DEFAULT_PRESETS = {"synthetic": "synthetic", "replica": "replica", "tum": "tum", "scannet": "scannet", "own": "replica"}
+
+#: Where the viewer listens unless --viewer-host says otherwise: this machine only.
+VIEWER_HOST_DEFAULT = "127.0.0.1"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,7 +51,7 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
                         help="track the next frame while the current one is mapped (run.concurrent: true)")
     parser.add_argument("--viewer", type=port_number, nargs="?", const=8080, default=None, metavar="PORT",
                         help="watch the run in a browser at http://localhost:PORT (default 8080; needs viser)")
-    parser.add_argument("--viewer-host", default="127.0.0.1",
+    parser.add_argument("--viewer-host", default=VIEWER_HOST_DEFAULT,
                         help="interface the viewer listens on (default localhost; others are warned about)")
 
 
@@ -130,6 +133,8 @@ def _live_viewer(port: int, host: str, dataset, out: Path):
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam run`."""
     device = pick_device(args.device)  # before anything is created
+    if args.viewer is None and args.viewer_host != VIEWER_HOST_DEFAULT:  # it was dropped without a word
+        raise OptionError("--viewer-host: given without --viewer; add --viewer [PORT] to open the viewer")
     if args.viewer is not None:
         from neds_slam.viewer.server import check_listen_address
 

@@ -58,7 +58,8 @@ def check_output_file(path: Path, flag: str, *, inputs: Iterable[Path] = (), ove
         raise OutputError(f"{flag} {path}: is a folder; give a file name")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir() and not (created is not None and folder.resolve().is_relative_to(Path(created).resolve())):
-        raise OutputError(f"{flag} {path}: cannot write, folder {folder} does not exist")
+        what = "is a file, not a folder" if folder.exists() else "does not exist"
+        raise OutputError(f"{flag} {path}: cannot write, folder {folder} {what}")
     if path.exists() or path.is_symlink():
         if not overwrite:
             raise OutputError(f"{flag} {path}: exists (this command did not write it now); pass --overwrite to "

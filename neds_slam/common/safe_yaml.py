@@ -20,6 +20,8 @@ from typing import Any
 import yaml
 
 MERGE_TAG = "tag:yaml.org,2002:merge"
+#: The longest YAML text read (characters): the largest preset is about 3 kB.
+MAX_CHARACTERS = 1_000_000
 #: The deepest nesting of mappings and lists accepted (a config is 4 deep; 64 is no real file's).
 MAX_DEPTH = 64
 INT_TAG = "tag:yaml.org,2002:int"
@@ -112,8 +114,11 @@ def load_yaml(text: str) -> Any:
 
     Raises:
         yaml.YAMLError: invalid YAML, an alias, a duplicate key, nesting deeper than `MAX_DEPTH` (the
-            message says where).
+            message says where), a text longer than `MAX_CHARACTERS`.
     """
+    if len(text) > MAX_CHARACTERS:  # PyYAML reads about 100 kB a second: a 2 MB file took 17 s to refuse
+        raise yaml.YAMLError(f"longer than {MAX_CHARACTERS // 1000} kB ({len(text) // 1000} kB); a config, "
+                             "camera.yaml or sweep spec is a few kB")
     loader = BoundedLoader(text)
     try:
         return loader.get_single_data()

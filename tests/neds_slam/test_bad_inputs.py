@@ -514,3 +514,19 @@ def test_empty_values_in_a_run_config_and_absurd_class_ids_are_refused_before_th
         classes.write_text(text)
         with pytest.raises(DatasetError, match=words):
             read_num_classes(classes)
+
+
+def test_a_viewer_host_without_a_viewer_and_an_output_under_a_file_are_one_clear_line(workspace, tmp_path, capsys):
+    """`run --viewer-host ADDR` without `--viewer` was dropped without a word; `export --ply afile/x.ply` (afile
+    a file) said the folder 'does not exist'. Each now says what is wrong."""
+    args = run_args(workspace, tmp_path / "run") + ["--viewer-host", "0.0.0.0"]
+    code, err = run_cli(args, capsys)
+    assert_one_line_error(code, err, "--viewer-host: given without --viewer")
+    assert not (tmp_path / "run").exists()
+    from neds_slam.common.outputs import check_output_file
+    from neds_slam.common.errors import OutputError
+
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    with pytest.raises(OutputError, match=r"cannot write, folder .*afile is a file, not a folder"):
+        check_output_file(afile / "x.ply", "--ply", inputs=(), overwrite=False)

@@ -83,8 +83,9 @@ def test_a_duplicate_key_in_a_sweep_spec_names_file_and_line(tmp_path):
 
 
 @pytest.mark.parametrize("text", ["a: " + "[" * 3000 + "]" * 3000 + "\n",
-                                  "".join(" " * i + f"k{i}:\n" for i in range(3000)) + " " * 3000 + "v: 1\n",
-                                  "a:\n" + "".join(" " * (2 * i) + "- \n" for i in range(1, 3000))],
+                                  # the block forms at 900 levels: 3000 would be over the 1 MB text bound
+                                  "".join(" " * i + f"k{i}:\n" for i in range(900)) + " " * 900 + "v: 1\n",
+                                  "a:\n" + "".join(" " * (2 * i) + "- \n" for i in range(1, 900))],
                          ids=["flow", "block-mappings", "block-lists"])
 def test_nesting_a_few_thousand_levels_deep_is_refused_at_its_line(text):
     """A config nested 3000 levels deep (flow, block mappings, block lists) raised RecursionError; now it is
@@ -165,3 +166,12 @@ def test_strings_that_look_like_yaml_1_1_integers_survive_a_dump():
     """What the dumper writes reads back the same (a frame range '1:30' and a name '010' stay strings)."""
     data = {"frames": "1:30", "name": "010", "iterations": 10}
     assert load_yaml(dump_yaml(data)) == data
+
+
+def test_a_text_over_a_megabyte_is_refused_before_it_is_parsed():
+    """A 2 MB config took 17 s of parsing to be refused; a text over MAX_CHARACTERS is refused at once."""
+    from neds_slam.common.safe_yaml import MAX_CHARACTERS
+
+    with pytest.raises(yaml.YAMLError, match=r"longer than 1000 kB \(2000 kB\)"):
+        load_yaml("# " + "x" * (2 * MAX_CHARACTERS - 2))
+    assert load_yaml("a: 1\n" + "# pad\n" * 1000) == {"a": 1}
