@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from neds_slam.cli import run_guarded, split_debug_flag
-from neds_slam.commands.run import add_run_arguments, pick_device, resolve_config, run_sequence
+from neds_slam.commands.run import add_run_arguments, check_viewer_options, pick_device, resolve_config, run_sequence
 
 DEFAULT_SCENE = Path("data/synthetic_240x180")
 #: 240 x 180 and 45 frames keep the CPU demo at about 5 minutes on 2 cores; the synthetic preset is tuned
@@ -67,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     device = pick_device(args.device)  # before anything is created
+    check_viewer_options(args)
     data = args.data if args.data is not None else synthetic_scene()
     if args.data is not None and args.config is None:
         args.config = "replica"

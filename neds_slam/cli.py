@@ -6,7 +6,6 @@ import argparse
 import typing
 import importlib
 import sys
-from pathlib import Path
 from typing import Callable
 
 from neds_slam.common import locks
@@ -28,11 +27,9 @@ def is_missing_optional_dependency(error: ImportError) -> bool:
         return error.name.partition(".")[0] in OPTIONAL_MODULES
     # No name: a library that is installed but fails to load (usd-core without its shared libraries). It is
     # that dependency's failure when the error was raised inside its own package, not inside neds_slam.
-    own = Path(__file__).resolve().parent
     frame = error.__traceback__
     while frame is not None:
-        path = Path(frame.tb_frame.f_code.co_filename).resolve()
-        if own not in path.parents and any(part in OPTIONAL_MODULES for part in path.parts[:-1]):
+        if frame.tb_frame.f_globals.get("__name__", "").partition(".")[0] in OPTIONAL_MODULES:
             return True
         frame = frame.tb_next
     return False

@@ -51,7 +51,7 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, data_required: bool) -
                         help="track the next frame while the current one is mapped (run.concurrent: true)")
     parser.add_argument("--viewer", type=port_number, nargs="?", const=8080, default=None, metavar="PORT",
                         help="watch the run in a browser at http://localhost:PORT (default 8080; needs viser)")
-    parser.add_argument("--viewer-host", default=VIEWER_HOST_DEFAULT,
+    parser.add_argument("--viewer-host", default=None,
                         help="interface the viewer listens on (default localhost; others are warned about)")
 
 
@@ -130,15 +130,29 @@ def _live_viewer(port: int, host: str, dataset, out: Path):
         viewer.stop()
 
 
+def check_viewer_options(args: argparse.Namespace) -> None:
+    """The viewer's options, before anything is created: `--viewer-host` needs `--viewer` (it was dropped
+    without a word), and the host must be one this machine can listen on (one that is not hung, silently).
+
+    Raises:
+        OptionError, ViewerAddressError: naming the option.
+    """
+    if args.viewer is None:
+        if args.viewer_host is not None:
+            raise OptionError("--viewer-host: given without --viewer; add --viewer [PORT] to open the viewer")
+        args.viewer_host = VIEWER_HOST_DEFAULT
+        return
+    if args.viewer_host is None:
+        args.viewer_host = VIEWER_HOST_DEFAULT
+    from neds_slam.viewer.server import check_listen_address
+
+    check_listen_address(args.viewer_host, "--viewer-host")
+
+
 def main(args: argparse.Namespace) -> int:
     """Entry point of `neds-slam run`."""
     device = pick_device(args.device)  # before anything is created
-    if args.viewer is None and args.viewer_host != VIEWER_HOST_DEFAULT:  # it was dropped without a word
-        raise OptionError("--viewer-host: given without --viewer; add --viewer [PORT] to open the viewer")
-    if args.viewer is not None:
-        from neds_slam.viewer.server import check_listen_address
-
-        check_listen_address(args.viewer_host, "--viewer-host")  # one not on this machine hung, silently
+    check_viewer_options(args)
     config = resolve_config(args, args.data)
     run_sequence(args.data, config, args.out, device, args.resume, args.overwrite, args.viewer, args.viewer_host)
     return 0

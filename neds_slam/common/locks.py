@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Iterator
 
 from neds_slam.common.errors import UserError
+from neds_slam.common.text_files import parse_json
 
 SUFFIX = ".neds-lock"
 
@@ -66,7 +67,7 @@ def _holder_text(info: dict) -> str:
 def _read_info(fd: int) -> dict:
     try:
         os.lseek(fd, 0, os.SEEK_SET)
-        info = json.loads(os.read(fd, 4096).decode("utf-8") or "{}")
+        info = parse_json(os.read(fd, 4096).decode("utf-8") or "{}")
     except (OSError, ValueError):
         return {}
     return info if isinstance(info, dict) else {}

@@ -84,6 +84,8 @@ class QuotingDumper(yaml.SafeDumper):
 
 
 QuotingDumper.add_implicit_resolver("tag:yaml.org,2002:float", EXPONENT_FLOAT, list("-+0123456789."))
+# ... and the strings it would read as integers (`08`, which YAML 1.1 took for text).
+QuotingDumper.add_implicit_resolver(INT_TAG, PLAIN_INT, list("-+0123456789"))
 
 
 def dump_yaml(data: Any, **options: Any) -> str:

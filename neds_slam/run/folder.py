@@ -3,7 +3,6 @@ run's config matches the saved one. Its files are written by neds_slam.common.fi
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any

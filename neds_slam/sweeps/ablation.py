@@ -19,10 +19,10 @@ from typing import Any, Callable
 
 from neds_slam.common import files
 from neds_slam.configs import SlamConfig, load_config
-from neds_slam.configs.loader import dump_yaml
+from neds_slam.configs.loader import to_tree
 from neds_slam.common.errors import OutputError, UserError
 from neds_slam.common.outputs import FolderClaim
-from neds_slam.run.folder import RunFolder
+from neds_slam.run.folder import NON_RESULT_KEYS, RunFolder
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,21 @@ def row_config(base: str | Path, row: AblationRow, extra: dict | None = None) ->
 
 
 MARKER = ".neds-ablation.json"
-"""In an ablation's output folder: the table and the dataset its rows are of, the base config named and a
-digest of the rows' resolved configs (`settings`)."""
+"""In an ablation's output folder: the table and the dataset its rows are of, and a digest of the rows'
+resolved configs (`settings`, see `settings_digest`)."""
+
+
+def settings_digest(configs: list[SlamConfig]) -> str:
+    """A digest of the rows' resolved configs, less the keys a row's resume may change (`NON_RESULT_KEYS`:
+    progress, warm-up, checks, checkpoint period), however the base config was named."""
+    trees = []
+    for config in configs:
+        tree = to_tree(config)
+        for key in NON_RESULT_KEYS:
+            section, _, name = key.partition(".")
+            tree.get(section, {}).pop(name, None)
+        trees.append(tree)
+    return hashlib.sha256(json.dumps(trees, sort_keys=True, default=str).encode("utf-8")).hexdigest()[:16]
 
 
 def claim_folder(out: Path, made_from: dict, *, overwrite: bool) -> FolderClaim:
@@ -116,7 +129,7 @@ def claim_folder(out: Path, made_from: dict, *, overwrite: bool) -> FolderClaim:
     """
     claim = FolderClaim.of(out, MARKER)
     if claim.own and "settings" not in (claim.saved or {}):  # a marker from before the settings were kept
-        made_from = {key: value for key, value in made_from.items() if key not in ("base", "settings")}
+        made_from = {key: value for key, value in made_from.items() if key != "settings"}
     if claim.own and claim.differences(made_from) and not overwrite:
         raise OutputError(f"{out}: holds an ablation of other rows, data or settings "
                           f"({'; '.join(claim.differences(made_from))}); "
@@ -157,8 +170,7 @@ def run_table(table: str, data: Path, out: Path, *, base: str | Path, device: st
     datasets.open(data, configs[0].dataset)  # a missing or bad dataset is refused before a folder is made
     # The rows' settings too: a killed ablation restarted with another --config ran its missing rows with the
     # new settings beside finished rows of the old ones, one table of two configurations.
-    settings = hashlib.sha256("".join(dump_yaml(config) for config in configs).encode("utf-8")).hexdigest()[:16]
-    made_from = {"table": table, "data": str(Path(data).resolve()), "base": str(base), "settings": settings}
+    made_from = {"table": table, "data": str(Path(data).resolve()), "settings": settings_digest(configs)}
     claim = claim_folder(Path(out), made_from, overwrite=overwrite)
     out.mkdir(parents=True, exist_ok=True)
     claim.write_marker(made_from)

@@ -519,9 +519,10 @@ def test_empty_values_in_a_run_config_and_absurd_class_ids_are_refused_before_th
 def test_a_viewer_host_without_a_viewer_and_an_output_under_a_file_are_one_clear_line(workspace, tmp_path, capsys):
     """`run --viewer-host ADDR` without `--viewer` was dropped without a word; `export --ply afile/x.ply` (afile
     a file) said the folder 'does not exist'. Each now says what is wrong."""
-    args = run_args(workspace, tmp_path / "run") + ["--viewer-host", "0.0.0.0"]
-    code, err = run_cli(args, capsys)
-    assert_one_line_error(code, err, "--viewer-host: given without --viewer")
+    for host in ("0.0.0.0", "127.0.0.1"):  # the default too, when given
+        args = run_args(workspace, tmp_path / "run") + ["--viewer-host", host]
+        code, err = run_cli(args, capsys)
+        assert_one_line_error(code, err, "--viewer-host: given without --viewer")
     assert not (tmp_path / "run").exists()
     from neds_slam.common.outputs import check_output_file
     from neds_slam.common.errors import OutputError

@@ -164,7 +164,7 @@ def test_integers_read_as_written_not_as_yaml_1_1_octal_or_sexagesimal(text, val
 
 def test_strings_that_look_like_yaml_1_1_integers_survive_a_dump():
     """What the dumper writes reads back the same (a frame range '1:30' and a name '010' stay strings)."""
-    data = {"frames": "1:30", "name": "010", "iterations": 10}
+    data = {"frames": "1:30", "name": "010", "other": "08", "negative": "-09", "iterations": 10}
     assert load_yaml(dump_yaml(data)) == data
 
 

@@ -116,8 +116,12 @@ def test_an_ablation_restarted_with_other_settings_is_refused_before_any_row_run
     assert len(ran) == 4
     other = tmp_path / "other.yaml"
     other.write_text("base: ci\ntracking:\n  iterations: 7\n")
-    with pytest.raises(OutputError, match=r"holds an ablation of other rows, data or settings \(base: 'ci' -> "):
+    with pytest.raises(OutputError, match=r"holds an ablation of other rows, data or settings \(settings: '[0-9a-f]{16}' -> '[0-9a-f]{16}'\)"):
         run_table("scff", tiny_room, out, base=other, device="cpu")
     assert len(ran) == 4
     run_table("scff", tiny_room, out, base="ci", device="cpu")  # the same settings: it continues
     assert len(ran) == 8
+    same = tmp_path / "same.yaml"  # the same settings under another name, and a key a resume may change
+    same.write_text("base: ci\nrun:\n  warmup: false\n")
+    run_table("scff", tiny_room, out, base=same, device="cpu")
+    assert len(ran) == 12
