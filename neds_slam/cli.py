@@ -137,26 +137,15 @@ def run_guarded(body: Callable[[], int | None], *, debug: bool = False) -> int:
         return 143
 
 
-#: What torch's and Warp's allocators say when an allocation fails (torch.cuda.OutOfMemoryError is also caught
-#: by its type).
+#: What the allocators say when an allocation fails: torch's CPU one ("can't allocate memory"), its CUDA one
+#: (torch.cuda.OutOfMemoryError: "CUDA out of memory"), Warp's ("Failed to allocate").
 _OUT_OF_MEMORY_TEXTS = ("can't allocate memory", "out of memory", "failed to allocate")
 
 
 def is_out_of_memory(error: BaseException) -> bool:
     """Whether `error` is an allocation that failed (numpy's MemoryError, torch's CPU or CUDA allocator)."""
-    if isinstance(error, MemoryError):
-        return True
-    cuda_oom = getattr(torch_cuda_module(), "OutOfMemoryError", None)
-    if cuda_oom is not None and isinstance(error, cuda_oom):
-        return True
     text = str(error).lower()
-    return any(phrase in text for phrase in _OUT_OF_MEMORY_TEXTS)
-
-
-def torch_cuda_module():
-    """torch.cuda when torch is already imported (every command that allocates imports it), else None."""
-    torch = sys.modules.get("torch")
-    return getattr(torch, "cuda", None) if torch is not None else None
+    return isinstance(error, MemoryError) or any(phrase in text for phrase in _OUT_OF_MEMORY_TEXTS)
 
 
 def describe_memory_error(error: BaseException) -> str:

@@ -7,7 +7,7 @@ refused unless `--overwrite`, which removes every frame file (`NNNNNN.png` in co
 features/) so that none of the old stays beside the new.
 
 An interrupted `render --overwrite` had already removed the old render. The frames are now rendered into a
-hidden folder beside the output (`.<name>.render-<pid>`, `staged`), and the old frames are replaced by the
+hidden folder beside the output (`.<name>.partial-<pid>`, `staged`), and the old frames are replaced by the
 new only once every view is written; an interrupted or failed render leaves the old one as it was (and its
 staging folder is removed, or, after a SIGKILL, by the next render into the same folder).
 """
@@ -15,7 +15,6 @@ staging folder is removed, or, after a SIGKILL, by the next render into the same
 from __future__ import annotations
 
 import contextlib
-import glob
 import os
 import re
 import shutil
@@ -24,7 +23,7 @@ from pathlib import Path
 from typing import Iterator
 
 from neds_slam.common.errors import OutputError, UserError
-from neds_slam.common.outputs import FolderClaim
+from neds_slam.common.outputs import FolderClaim, staging_folder
 
 MARKER = ".neds-render.json"
 FRAME_FOLDERS = ("color", "depth", "semantic", "features")
@@ -59,23 +58,15 @@ class RenderFolder:
         return [p for sub in FRAME_FOLDERS if (self.root / sub).is_dir()
                 for p in (self.root / sub).iterdir() if _FRAME_NAME.fullmatch(p.name)]
 
-    def staging_folder(self) -> Path:
-        """The hidden folder beside the output (beside its target, for a link: on the same file system, so
-        that the frames are moved in by rename) that this process renders into."""
-        root = self.root.resolve()
-        return root.parent / f".{root.name}.render-{os.getpid()}"
-
     @contextlib.contextmanager
     def staged(self, made_from: dict) -> Iterator[Path]:
         """Yield a fresh staging folder to render into; on success the render replaces the folder's frames
         (`publish`), on any error or interrupt the staging folder goes and the output is as it was."""
-        self._remove_stale_staging()
-        staging = self.staging_folder()
-        if staging.exists():
-            shutil.rmtree(staging)
         made_root = not self.root.exists()
+        # Beside the output's target (a link's), on the same file system, so the frames move in by rename;
+        # those of renders killed outright are removed.
+        staging = staging_folder(self.root.resolve())
         self.root.mkdir(parents=True, exist_ok=True)  # a --video inside it is written there directly
-        staging.mkdir()
         try:
             try:
                 yield staging
@@ -113,14 +104,6 @@ class RenderFolder:
                     os.replace(path, self.root / sub / path.name)
         self.finish()
 
-    def _remove_stale_staging(self) -> None:
-        """Remove staging folders of this output left by renders whose process is gone (a SIGKILL)."""
-        root = self.root.resolve()
-        for path in root.parent.glob(f".{glob.escape(root.name)}.render-*"):
-            pid = path.name.rsplit("-", 1)[-1]
-            if path.is_dir() and pid.isdigit() and not _alive(int(pid)):
-                shutil.rmtree(path, ignore_errors=True)
-
     def finish(self) -> None:
         """Mark the render complete."""
         self.found.write_marker({**(self.made_from or {}), "complete": True})
@@ -133,16 +116,3 @@ def _renamed(error: Exception, staging: Path, root: Path) -> Exception:
     if isinstance(error, UserError) and str(staging) in str(error):
         return type(error)(str(error).replace(str(staging), str(root)))
     return error
-
-
-def _alive(pid: int) -> bool:
-    """Whether a process `pid` exists (one of another user counts as alive)."""
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True

@@ -73,8 +73,9 @@ def _read_info(fd: int) -> dict:
     return info if isinstance(info, dict) else {}
 
 
-def _pid_alive(pid: object) -> bool:
-    if not isinstance(pid, int) or pid <= 0:
+def process_exists(pid: object) -> bool:
+    """Whether a process `pid` runs on this machine (another user's counts); False for what is no pid."""
+    if isinstance(pid, bool) or not isinstance(pid, int) or pid <= 0:
         return False
     try:
         os.kill(pid, 0)
@@ -164,7 +165,7 @@ class FolderLock:
             break
         previous = _read_info(fd)
         if previous:
-            alive = previous.get("host") == socket.gethostname() and _pid_alive(previous.get("pid"))
+            alive = previous.get("host") == socket.gethostname() and process_exists(previous.get("pid"))
             state = "not holding it" if alive else "no longer running"
             print(f"{self.target}: taking over the lock left by the {_holder_text(previous)} ({state})",
                   file=sys.stderr)

@@ -14,6 +14,7 @@ writing the same file or folder at the same time is refused in one line naming t
 
 from __future__ import annotations
 
+import glob
 import os
 import shutil
 from dataclasses import dataclass
@@ -148,24 +149,14 @@ def staging_folder(target: Path) -> Path:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     prefix = f".{target.name}.partial-"
-    for leftover in target.parent.glob(f"{prefix}*"):
+    for leftover in target.parent.glob(f"{glob.escape(prefix)}*"):
         pid = leftover.name[len(prefix):]
-        if pid.isdigit() and not _process_exists(int(pid)):
+        if pid.isdigit() and not locks.process_exists(int(pid)):
             shutil.rmtree(leftover, ignore_errors=True)
     staged = target.parent / f"{prefix}{os.getpid()}"
     shutil.rmtree(staged, ignore_errors=True)
     staged.mkdir()
     return staged
-
-
-def _process_exists(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
 
 
 def install_folder(staged: Path, target: Path, *, remove: Iterable[Path] = ()) -> None:

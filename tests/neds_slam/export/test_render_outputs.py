@@ -119,7 +119,7 @@ def test_a_render_into_a_new_folder_that_fails_leaves_nothing(run_dir, tmp_path,
     monkeypatch.setattr(os, "fsync", disk_fills)
     assert main(["render", str(run_dir), "--out", str(tmp_path / "new"), *SMALL]) == 2
     line = one_line_error(capsys, f"{tmp_path / 'new'}/", ".png: cannot write: No space left on device")
-    assert ".render-" not in line
+    assert ".partial-" not in line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
@@ -128,8 +128,8 @@ def test_a_killed_renders_staging_folder_is_removed_by_the_next_render(run_dir, 
     --out removes it (its process is gone), and leaves one of a live process alone."""
     import os
 
-    dead = tmp_path / ".renders.render-999999999"  # above Linux's largest pid: no such process
-    live = tmp_path / f".renders.render-{os.getppid()}"
+    dead = tmp_path / ".renders.partial-999999999"  # above Linux's largest pid: no such process
+    live = tmp_path / f".renders.partial-{os.getppid()}"
     for folder in (dead, live):
         (folder / "color").mkdir(parents=True)
         (folder / "color" / "000000.png").write_bytes(b"half a frame")
